@@ -1,0 +1,29 @@
+# State of the robot bridge's safety layer, published every cycle it changes
+# and at 10 Hz otherwise.
+
+uint8 DISARMED=0
+uint8 SOFT_START=1
+uint8 RUNNING=2
+uint8 FAULT=3
+
+std_msgs/Header header
+
+# One of the constants above.
+uint8 state
+
+# Human-readable state name (DISARMED, SOFT_START, RUNNING, FAULT).
+string state_name
+
+# Why the last transition happened, e.g. "watchdog: policy command 0.12 s old".
+string reason
+
+# True once an e-stop was received; cleared only by an explicit re-arm.
+bool estop_latched
+
+# Soft start progress from 0 to 1.
+float64 soft_start_progress
+
+# Counters since start.
+uint64 commands_forwarded
+uint64 targets_clipped
+uint64 faults

@@ -1,0 +1,26 @@
+# Health of the policy node, published once per second and on every change.
+
+std_msgs/Header header
+
+# Model file and its format version.
+string model
+uint32 model_format_version
+
+# True while the node publishes joint targets.
+bool active
+
+# Why the node is not active (empty when active), e.g. "/imu is 0.31 s old".
+string inactive_reason
+
+# Last inference time and 50 Hz period error [microseconds].
+float64 inference_time_us
+float64 period_error_us
+
+# Age of each required input [s], matched by name.
+string[] input_names
+float64[] input_ages
+
+# Counters since start.
+uint64 steps
+uint64 skipped_stale
+uint64 malformed_messages

@@ -1,0 +1,5 @@
+# This represents a vector in free space.
+
+float64 x
+float64 y
+float64 z

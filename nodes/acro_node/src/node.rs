@@ -1,0 +1,304 @@
+//! [`AcroNode`]: a ros2-client node with the spinner running, its domain
+//! from `ROS_DOMAIN_ID`, its clock, parameters and per-topic counters.
+
+use crate::clock::Clock;
+use crate::params::Params;
+use crate::qos::QosPreset;
+use crate::stats::SubscriptionStats;
+use acro_msgs::{RosMessage, builtin_interfaces::Time, rosgraph_msgs::Clock as ClockMsg};
+use futures::StreamExt;
+use ros2_client::{Context, ContextOptions, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue};
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error("ROS_DOMAIN_ID='{0}' is not a domain id (an integer 0..=232)")]
+    BadDomain(String),
+    #[error("bad node name '{namespace}/{name}': {reason}")]
+    BadName { namespace: String, name: String, reason: String },
+    #[error("bad topic name '{topic}': {reason}")]
+    BadTopic { topic: String, reason: String },
+    #[error("DDS: {0}")]
+    Dds(String),
+}
+
+/// Who a node is and how it runs; nodes build it from their launch section.
+#[derive(Debug, Clone)]
+pub struct NodeSettings {
+    pub name: String,
+    pub namespace: String,
+    /// `None`: take `ROS_DOMAIN_ID` from the environment (0 when unset).
+    pub domain_id: Option<u16>,
+    /// Follow `/clock` instead of the wall clock.
+    pub use_sim_time: bool,
+    pub params: Params,
+}
+
+impl NodeSettings {
+    pub fn new(name: &str) -> NodeSettings {
+        NodeSettings { name: name.to_string(), namespace: "/".to_string(), domain_id: None, use_sim_time: false, params: Params::default() }
+    }
+}
+
+/// `ROS_DOMAIN_ID` as ROS 2 reads it: unset or empty means 0.
+pub fn domain_id_from_env() -> Result<u16, NodeError> {
+    match std::env::var("ROS_DOMAIN_ID") {
+        Err(_) => Ok(0),
+        Ok(text) if text.trim().is_empty() => Ok(0),
+        Ok(text) => match text.trim().parse::<u16>() {
+            Ok(id) if id <= 232 => Ok(id),
+            _ => Err(NodeError::BadDomain(text)),
+        },
+    }
+}
+
+pub struct AcroNode {
+    // Field order matters: the node (and its spinner) go before the context.
+    node: Node,
+    context: Context,
+    clock: Clock,
+    settings: NodeSettings,
+    stats: Arc<Mutex<BTreeMap<String, Arc<SubscriptionStats>>>>,
+    tasks: Vec<tokio::task::JoinHandle<()>>,
+}
+
+impl AcroNode {
+    /// Creates the node and starts its spinner (graph, parameter services)
+    /// on the current tokio runtime. With `use_sim_time` it also subscribes
+    /// to `/clock`.
+    pub fn new(settings: NodeSettings) -> Result<AcroNode, NodeError> {
+        let domain_id = match settings.domain_id {
+            Some(id) => id,
+            None => domain_id_from_env()?,
+        };
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+            .map_err(|e| NodeError::Dds(format!("cannot create DDS participant on domain {domain_id}: {e}")))?;
+        let node_name = NodeName::new(&settings.namespace, &settings.name).map_err(|e| NodeError::BadName {
+            namespace: settings.namespace.clone(),
+            name: settings.name.clone(),
+            reason: format!("{e:?}"),
+        })?;
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+        for (name, value) in settings.params.iter() {
+            options = options.declare_parameter(name, value.clone());
+        }
+        let mut node = context.new_node(node_name, options).map_err(|e| NodeError::Dds(format!("cannot create node: {e:?}")))?;
+        if settings.use_sim_time {
+            node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
+                .map_err(|e| NodeError::Dds(format!("cannot set use_sim_time: {e}")))?;
+        }
+        let spinner = node.spinner().map_err(|e| NodeError::Dds(format!("cannot start spinner: {e}")))?;
+        let mut tasks = vec![tokio::spawn(async move {
+            if let Err(e) = spinner.spin().await {
+                tracing::error!("node spinner stopped: {e:?}");
+            }
+        })];
+
+        let mut this = AcroNode { node, context, clock: Clock::Wall, settings, stats: Default::default(), tasks: Vec::new() };
+        if this.settings.use_sim_time {
+            let (tx, rx) = tokio::sync::watch::channel(Time::ZERO);
+            let clock_sub = this.subscribe::<ClockMsg>("/clock", QosPreset::SensorData)?;
+            tasks.push(tokio::spawn(async move {
+                loop {
+                    let (msg, _) = clock_sub.recv().await;
+                    // Time only moves forward; a bag played with --loop restarts it, which
+                    // we follow as ROS does (a jump back resets timers' notion of now).
+                    if tx.send(msg.clock).is_err() {
+                        break;
+                    }
+                }
+            }));
+            this.clock = Clock::Sim(rx);
+        }
+        this.tasks = tasks;
+        Ok(this)
+    }
+
+    pub fn settings(&self) -> &NodeSettings {
+        &self.settings
+    }
+
+    pub fn clock(&self) -> Clock {
+        self.clock.clone()
+    }
+
+    pub fn now(&self) -> Time {
+        self.clock.now()
+    }
+
+    pub fn fully_qualified_name(&self) -> String {
+        self.node.fully_qualified_name()
+    }
+
+    pub fn domain_id(&self) -> u16 {
+        self.context.domain_id()
+    }
+
+    pub fn context(&self) -> &Context {
+        &self.context
+    }
+
+    pub fn ros_node(&mut self) -> &mut Node {
+        &mut self.node
+    }
+
+    pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
+        self.node.get_parameter(name)
+    }
+
+    /// Counters of every subscription, by topic.
+    pub fn subscription_stats(&self) -> BTreeMap<String, crate::stats::StatsSnapshot> {
+        self.stats.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(t, s)| (t.clone(), s.snapshot())).collect()
+    }
+
+    fn topic<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+        let name = parse_topic(topic, &self.settings.namespace)?;
+        let def = M::definition();
+        self.node
+            .create_topic(&name, MessageTypeName::new(def.package, def.name), &qos.profile())
+            .map_err(|e| NodeError::Dds(format!("cannot create topic {topic}: {e}")))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Pub<M>, NodeError> {
+        let dds_topic = self.topic::<M>(topic, qos)?;
+        let inner = self
+            .node
+            .create_publisher(&dds_topic, Some(qos.profile()))
+            .map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
+        Ok(Pub { inner, topic: topic.to_string(), failures: Default::default() })
+    }
+
+    pub fn subscribe<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Sub<M>, NodeError> {
+        let dds_topic = self.topic::<M>(topic, qos)?;
+        let inner = self
+            .node
+            .create_subscription(&dds_topic, Some(qos.profile()))
+            .map_err(|e| NodeError::Dds(format!("cannot subscribe {topic}: {e}")))?;
+        let stats = Arc::new(SubscriptionStats::default());
+        self.stats.lock().unwrap_or_else(|p| p.into_inner()).insert(topic.to_string(), stats.clone());
+        Ok(Sub { inner, topic: topic.to_string(), stats })
+    }
+}
+
+impl Drop for AcroNode {
+    fn drop(&mut self) {
+        for task in &self.tasks {
+            task.abort();
+        }
+        self.node.stop_spinner();
+    }
+}
+
+/// Resolves a topic name the way rcl does: absolute names stay, relative
+/// ones go under the node's namespace.
+fn parse_topic(topic: &str, namespace: &str) -> Result<Name, NodeError> {
+    let full = if topic.starts_with('/') {
+        topic.to_string()
+    } else if namespace == "/" {
+        format!("/{topic}")
+    } else {
+        format!("{}/{topic}", namespace.trim_end_matches('/'))
+    };
+    Name::parse(&full).map_err(|e| NodeError::BadTopic { topic: topic.to_string(), reason: format!("{e:?}") })
+}
+
+/// A typed publisher; failed writes are counted and logged, not fatal.
+pub struct Pub<M: RosMessage> {
+    inner: ros2_client::Publisher<M>,
+    topic: String,
+    failures: std::sync::atomic::AtomicU64,
+}
+
+impl<M: RosMessage> Pub<M> {
+    pub fn publish(&self, message: M) {
+        if let Err(e) = self.inner.publish(message) {
+            let n = self.failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            if n.is_power_of_two() {
+                tracing::warn!("publish on {} failed ({n} so far): {e:?}", self.topic);
+            }
+        }
+    }
+
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    pub fn subscription_count(&self, node: &AcroNode) -> usize {
+        self.inner.get_subscription_count(&node.node)
+    }
+}
+
+/// A typed subscription that never fails on what arrives: malformed samples
+/// are counted and skipped.
+pub struct Sub<M: RosMessage> {
+    inner: ros2_client::Subscription<M>,
+    topic: String,
+    stats: Arc<SubscriptionStats>,
+}
+
+impl<M: RosMessage> Sub<M> {
+    /// The next well-formed message.
+    pub async fn recv(&self) -> (M, MessageInfo) {
+        loop {
+            match self.inner.async_take().await {
+                Ok((message, info)) => {
+                    self.stats.note_received(&info);
+                    return (message, info);
+                }
+                Err(e) => self.note_error(e),
+            }
+        }
+    }
+
+    /// A message if one is waiting, without blocking.
+    pub fn try_recv(&self) -> Option<(M, MessageInfo)> {
+        loop {
+            match self.inner.take() {
+                Ok(Some((message, info))) => {
+                    self.stats.note_received(&info);
+                    return Some((message, info));
+                }
+                Ok(None) => return None,
+                Err(e) => self.note_error(e),
+            }
+        }
+    }
+
+    /// Every well-formed message, as a stream.
+    pub fn stream(&self) -> impl futures::Stream<Item = (M, MessageInfo)> + '_ {
+        self.inner.async_stream().filter_map(move |item| {
+            let out = match item {
+                Ok((message, info)) => {
+                    self.stats.note_received(&info);
+                    Some((message, info))
+                }
+                Err(e) => {
+                    self.note_error(e);
+                    None
+                }
+            };
+            futures::future::ready(out)
+        })
+    }
+
+    fn note_error(&self, error: ros2_client::ReadError) {
+        self.stats.note_malformed();
+        let n = self.stats.snapshot().malformed;
+        if n.is_power_of_two() {
+            tracing::warn!("{}: dropped a sample that does not decode ({n} so far): {error}", self.topic);
+        }
+    }
+
+    pub fn topic(&self) -> &str {
+        &self.topic
+    }
+
+    pub fn stats(&self) -> &SubscriptionStats {
+        &self.stats
+    }
+
+    pub fn publisher_count(&self, node: &AcroNode) -> usize {
+        self.inner.get_publisher_count(&node.node)
+    }
+}

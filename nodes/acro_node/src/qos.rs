@@ -1,0 +1,46 @@
+//! The three QoS profiles the SPEC uses (section 4), spelled out because
+//! ros2-client's defaults are not ROS's.
+
+use ros2_client::QosProfile;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QosPreset {
+    /// Sensor streams: best effort, keep last 5, volatile (rmw "sensor data").
+    SensorData,
+    /// Commands: reliable, keep last 1, volatile.
+    Command,
+    /// Results and goals: reliable, keep last 1, transient local, so a late
+    /// subscriber still gets the last value.
+    Latched,
+    /// Reliable keep-last-10 volatile: rclcpp's default profile.
+    Default,
+}
+
+impl QosPreset {
+    pub fn profile(self) -> QosProfile {
+        let reliable = Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) };
+        let base = QosProfile::subscription_default();
+        match self {
+            QosPreset::SensorData => base
+                .reliability(Reliability::BestEffort)
+                .durability(Durability::Volatile)
+                .history(History::KeepLast { depth: 5 }),
+            QosPreset::Command => base.reliability(reliable).durability(Durability::Volatile).history(History::KeepLast { depth: 1 }),
+            QosPreset::Latched => {
+                base.reliability(reliable).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
+            }
+            QosPreset::Default => base.reliability(reliable).durability(Durability::Volatile).history(History::KeepLast { depth: 10 }),
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<QosPreset> {
+        match name {
+            "sensor" | "sensor_data" => Some(QosPreset::SensorData),
+            "command" => Some(QosPreset::Command),
+            "latched" => Some(QosPreset::Latched),
+            "default" => Some(QosPreset::Default),
+            _ => None,
+        }
+    }
+}

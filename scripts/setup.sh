@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Idempotent project set-up: a project-local Python environment (.venv) with the
+# independent peers the tests talk to (Cyclone DDS, rosbags, mcap, onnx).
+# Both README commands call this; a second run costs a second or two.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$root/.venv"
+stamp="$venv/.acro-setup-v1"
+requirements="$root/tests/peers/requirements.txt"
+
+if [ ! -f "$stamp" ] || [ "$requirements" -nt "$stamp" ]; then
+  echo "setup: creating Python environment in $venv" >&2
+  python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --upgrade pip
+  "$venv/bin/python" -m pip install --quiet -r "$requirements"
+  touch "$stamp"
+fi
