@@ -4,6 +4,7 @@
 //! their loop and [`shutdown_signal`] to stop.
 
 pub mod clock;
+pub mod graph;
 pub mod node;
 pub mod params;
 pub mod qos;
@@ -17,14 +18,37 @@ pub use qos::QosPreset;
 pub use stats::{SubscriptionStats, StatsSnapshot};
 pub use timer::{Rate, Tick};
 
-/// Resolves on the first SIGINT or SIGTERM, so nodes can leave the graph
-/// cleanly (RustDDS announces its departure when dropped).
+/// Resolves once SIGINT or SIGTERM has arrived, so nodes can leave the
+/// graph cleanly (RustDDS announces its departure when dropped). Cheap to
+/// call in a loop: one process-wide listener latches the signal, so none is
+/// lost between two calls.
 pub async fn shutdown_signal() {
+    let mut requested = shutdown_receiver();
+    let _ = requested.wait_for(|stop| *stop).await;
+}
+
+/// True once SIGINT or SIGTERM has arrived.
+pub fn shutdown_requested() -> bool {
+    *shutdown_receiver().borrow()
+}
+
+fn shutdown_receiver() -> tokio::sync::watch::Receiver<bool> {
+    use std::sync::OnceLock;
     use tokio::signal::unix::{SignalKind, signal};
-    let mut interrupt = signal(SignalKind::interrupt()).expect("install SIGINT handler");
-    let mut terminate = signal(SignalKind::terminate()).expect("install SIGTERM handler");
-    tokio::select! {
-        _ = interrupt.recv() => tracing::info!("SIGINT: shutting down"),
-        _ = terminate.recv() => tracing::info!("SIGTERM: shutting down"),
-    }
+    static RECEIVER: OnceLock<tokio::sync::watch::Receiver<bool>> = OnceLock::new();
+    RECEIVER
+        .get_or_init(|| {
+            let (tx, rx) = tokio::sync::watch::channel(false);
+            let mut interrupt = signal(SignalKind::interrupt()).expect("install SIGINT handler");
+            let mut terminate = signal(SignalKind::terminate()).expect("install SIGTERM handler");
+            tokio::spawn(async move {
+                tokio::select! {
+                    _ = interrupt.recv() => tracing::info!("SIGINT: shutting down"),
+                    _ = terminate.recv() => tracing::info!("SIGTERM: shutting down"),
+                }
+                let _ = tx.send(true);
+            });
+            rx
+        })
+        .clone()
 }

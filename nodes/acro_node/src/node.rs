@@ -7,7 +7,7 @@ use crate::qos::QosPreset;
 use crate::stats::SubscriptionStats;
 use acro_msgs::{RosMessage, builtin_interfaces::Time, rosgraph_msgs::Clock as ClockMsg};
 use futures::StreamExt;
-use ros2_client::{Context, ContextOptions, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue};
+use ros2_client::{Context, ContextOptions, QosProfile, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
@@ -55,7 +55,8 @@ pub fn domain_id_from_env() -> Result<u16, NodeError> {
 
 pub struct AcroNode {
     // Field order matters: the node (and its spinner) go before the context.
-    node: Node,
+    // An Option only so that `close` can drop it before awaiting the spinner.
+    node: Option<Node>,
     context: Context,
     clock: Clock,
     settings: NodeSettings,
@@ -95,7 +96,7 @@ impl AcroNode {
             }
         })];
 
-        let mut this = AcroNode { node, context, clock: Clock::Wall, settings, stats: Default::default(), tasks: Vec::new() };
+        let mut this = AcroNode { node: Some(node), context, clock: Clock::Wall, settings, stats: Default::default(), tasks: Vec::new() };
         if this.settings.use_sim_time {
             let (tx, rx) = tokio::sync::watch::channel(Time::ZERO);
             let clock_sub = this.subscribe::<ClockMsg>("/clock", QosPreset::SensorData)?;
@@ -128,7 +129,7 @@ impl AcroNode {
     }
 
     pub fn fully_qualified_name(&self) -> String {
-        self.node.fully_qualified_name()
+        self.ros().fully_qualified_name()
     }
 
     pub fn domain_id(&self) -> u16 {
@@ -140,11 +141,28 @@ impl AcroNode {
     }
 
     pub fn ros_node(&mut self) -> &mut Node {
-        &mut self.node
+        self.node.as_mut().expect("node is open until close()")
+    }
+
+    fn ros(&self) -> &Node {
+        self.node.as_ref().expect("node is open until close()")
+    }
+
+    /// Leaves the graph cleanly: drops the node (which tells the spinner to
+    /// stop), waits for the spinner, and only then the DDS participant, so
+    /// that peers hear of our departure and nothing is torn down twice.
+    pub async fn close(mut self) {
+        for task in self.tasks.iter().skip(1) {
+            task.abort();
+        }
+        drop(self.node.take());
+        if let Some(spinner) = self.tasks.first_mut() {
+            let _ = tokio::time::timeout(std::time::Duration::from_secs(2), spinner).await;
+        }
     }
 
     pub fn parameter(&self, name: &str) -> Option<ParameterValue> {
-        self.node.get_parameter(name)
+        self.ros().get_parameter(name)
     }
 
     /// Counters of every subscription, by topic.
@@ -152,61 +170,82 @@ impl AcroNode {
         self.stats.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(t, s)| (t.clone(), s.snapshot())).collect()
     }
 
-    fn topic<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
+    /// The absolute name of `topic` under this node's namespace.
+    pub fn resolve(&self, topic: &str) -> Result<String, NodeError> {
+        let full = absolute_topic(topic, &self.settings.namespace);
+        parse_topic(&full, "/")?;
+        Ok(full)
+    }
+
+    fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
         let name = parse_topic(topic, &self.settings.namespace)?;
         let def = M::definition();
-        self.node
-            .create_topic(&name, MessageTypeName::new(def.package, def.name), &qos.profile())
+        self.ros_node()
+            .create_topic(&name, MessageTypeName::new(def.package, def.name), qos)
             .map_err(|e| NodeError::Dds(format!("cannot create topic {topic}: {e}")))
     }
 
     pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Pub<M>, NodeError> {
-        let dds_topic = self.topic::<M>(topic, qos)?;
+        self.publisher_with_profile(topic, qos.profile())
+    }
+
+    pub fn publisher_with_profile<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Pub<M>, NodeError> {
+        let dds_topic = self.topic::<M>(topic, &qos)?;
         let inner = self
-            .node
-            .create_publisher(&dds_topic, Some(qos.profile()))
+            .ros_node()
+            .create_publisher(&dds_topic, Some(qos))
             .map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
-        Ok(Pub { inner, topic: topic.to_string(), failures: Default::default() })
+        Ok(Pub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, failures: Default::default() })
     }
 
     pub fn subscribe<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Sub<M>, NodeError> {
-        let dds_topic = self.topic::<M>(topic, qos)?;
+        self.subscribe_with_profile(topic, qos.profile())
+    }
+
+    pub fn subscribe_with_profile<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Sub<M>, NodeError> {
+        let dds_topic = self.topic::<M>(topic, &qos)?;
         let inner = self
-            .node
-            .create_subscription(&dds_topic, Some(qos.profile()))
+            .ros_node()
+            .create_subscription(&dds_topic, Some(qos))
             .map_err(|e| NodeError::Dds(format!("cannot subscribe {topic}: {e}")))?;
         let stats = Arc::new(SubscriptionStats::default());
         self.stats.lock().unwrap_or_else(|p| p.into_inner()).insert(topic.to_string(), stats.clone());
-        Ok(Sub { inner, topic: topic.to_string(), stats })
+        Ok(Sub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, stats })
     }
 }
 
 impl Drop for AcroNode {
     fn drop(&mut self) {
-        for task in &self.tasks {
+        // The first task is the spinner: ros2-client's Node stops it when
+        // dropped (a second stop request would fail); the rest are ours.
+        for task in self.tasks.iter().skip(1) {
             task.abort();
         }
-        self.node.stop_spinner();
     }
 }
 
 /// Resolves a topic name the way rcl does: absolute names stay, relative
 /// ones go under the node's namespace.
-fn parse_topic(topic: &str, namespace: &str) -> Result<Name, NodeError> {
-    let full = if topic.starts_with('/') {
+pub fn parse_topic(topic: &str, namespace: &str) -> Result<Name, NodeError> {
+    let full = absolute_topic(topic, namespace);
+    Name::parse(&full).map_err(|e| NodeError::BadTopic { topic: topic.to_string(), reason: format!("{e:?}") })
+}
+
+fn absolute_topic(topic: &str, namespace: &str) -> String {
+    if topic.starts_with('/') {
         topic.to_string()
     } else if namespace == "/" {
         format!("/{topic}")
     } else {
         format!("{}/{topic}", namespace.trim_end_matches('/'))
-    };
-    Name::parse(&full).map_err(|e| NodeError::BadTopic { topic: topic.to_string(), reason: format!("{e:?}") })
+    }
 }
 
 /// A typed publisher; failed writes are counted and logged, not fatal.
 pub struct Pub<M: RosMessage> {
     inner: ros2_client::Publisher<M>,
     topic: String,
+    resolved: String,
     failures: std::sync::atomic::AtomicU64,
 }
 
@@ -224,8 +263,9 @@ impl<M: RosMessage> Pub<M> {
         &self.topic
     }
 
+    /// Subscriptions discovered on this topic (other processes' included).
     pub fn subscription_count(&self, node: &AcroNode) -> usize {
-        self.inner.get_subscription_count(&node.node)
+        node.ros().subscription_count(&self.resolved)
     }
 }
 
@@ -234,6 +274,7 @@ impl<M: RosMessage> Pub<M> {
 pub struct Sub<M: RosMessage> {
     inner: ros2_client::Subscription<M>,
     topic: String,
+    resolved: String,
     stats: Arc<SubscriptionStats>,
 }
 
@@ -298,7 +339,8 @@ impl<M: RosMessage> Sub<M> {
         &self.stats
     }
 
+    /// Publishers discovered on this topic (other processes' included).
     pub fn publisher_count(&self, node: &AcroNode) -> usize {
-        self.inner.get_publisher_count(&node.node)
+        node.ros().publisher_count(&self.resolved)
     }
 }

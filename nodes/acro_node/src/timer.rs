@@ -101,9 +101,12 @@ mod tests {
         let mut rate = Rate::new(Clock::Wall, Duration::from_millis(20));
         rate.tick().await;
         tokio::time::advance(Duration::from_millis(65)).await;
+        // At 85 ms the deadlines at 40 and 60 ms are gone; the one at 80 ms is
+        // served (5 ms late) instead of three ticks in a burst.
         let tick = rate.tick().await;
         assert_eq!(tick.skipped, 2);
-        assert_eq!(tick.index, 5);
+        assert_eq!(tick.index, 4);
+        assert_eq!(tick.lateness, Duration::from_millis(5));
     }
 
     #[tokio::test]
