@@ -1,0 +1,113 @@
+//! Helpers for the system tests: the project's Python peers, our binary,
+//! child processes that never outlive a test, and per-test DDS domains.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub fn repo_root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The project's Python (with Cyclone DDS, rosbags, ...), made by scripts/setup.sh.
+pub fn python() -> PathBuf {
+    let python = repo_root().join(".venv/bin/python");
+    assert!(python.exists(), "{} is missing: run ./scripts/setup.sh first (the README's test command does)", python.display());
+    python
+}
+
+pub fn peer_script(name: &str) -> PathBuf {
+    repo_root().join("tests/peers").join(name)
+}
+
+pub fn acro() -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_acro"))
+}
+
+/// Cyclone DDS cannot find RustDDS on a loopback without multicast unless
+/// it takes a participant index, so that RustDDS's unicast discovery probes
+/// reach it (see README, "DDS discovery").
+pub const CYCLONE_URI: &str =
+    "<CycloneDDS><Domain><Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery></Domain></CycloneDDS>";
+
+/// A command with its own ROS domain, so parallel tests do not hear each other.
+pub fn command_in_domain(program: impl AsRef<std::ffi::OsStr>, domain: u16) -> Command {
+    let mut command = Command::new(program);
+    command.env("ROS_DOMAIN_ID", domain.to_string()).env("CYCLONEDDS_URI", CYCLONE_URI).env("ACRO_LOG", "warn");
+    command
+}
+
+/// A child process killed when dropped, so a failing test leaves nothing behind.
+pub struct ChildGuard {
+    pub child: Option<Child>,
+    pub name: String,
+}
+
+impl ChildGuard {
+    pub fn spawn(name: &str, mut command: Command) -> ChildGuard {
+        let child = command.stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("cannot start {name}: {e}"));
+        ChildGuard { child: Some(child), name: name.to_string() }
+    }
+
+    /// Waits for the process to end (killing it after `timeout`) and returns
+    /// (success, stdout, stderr).
+    pub fn finish(mut self, timeout: Duration) -> (bool, String, String) {
+        let mut child = self.child.take().expect("child");
+        let deadline = Instant::now() + timeout;
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("wait") {
+                break Some(status);
+            }
+            if Instant::now() >= deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                break None;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        };
+        let output = child.wait_with_output().expect("output");
+        let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        if status.is_none() {
+            return (false, stdout, format!("{stderr}\n[{} killed after {:?}]", self.name, timeout));
+        }
+        (status.unwrap().success(), stdout, stderr)
+    }
+
+    /// Sends SIGINT (as Ctrl-C would).
+    pub fn interrupt(&self) {
+        if let Some(child) = &self.child {
+            unsafe { libc_kill(child.id() as i32, 2) };
+        }
+    }
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, signal: i32) -> i32;
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+/// A fresh scratch directory under target/, removed at the start of the next run.
+pub fn scratch_dir(test: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(test);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// Runs a command to completion, panicking with its output if it fails.
+pub fn run_ok(name: &str, command: Command, timeout: Duration) -> String {
+    let (ok, stdout, stderr) = ChildGuard::spawn(name, command).finish(timeout);
+    assert!(ok, "{name} failed\n--- stdout\n{stdout}\n--- stderr\n{stderr}");
+    stdout
+}
