@@ -11,6 +11,12 @@ struct Cli {
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long, global = true)]
     domain_id: Option<u16>,
+    /// Node name of the tool (default: acro_topic_<pid>).
+    #[arg(long, global = true)]
+    node_name: Option<String>,
+    /// Namespace of the node and of relative topic names.
+    #[arg(long, global = true, default_value = "/")]
+    namespace: String,
     /// Follow /clock instead of the wall clock.
     #[arg(long, global = true)]
     use_sim_time: bool,
@@ -29,14 +35,16 @@ enum Command {
 async fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn".into()),
+            tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error".into()),
         )
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();
     match cli.command {
         Command::Topic(command) => {
-            let mut settings = acro_node::NodeSettings::new(&format!("acro_topic_{}", std::process::id()));
+            let name = cli.node_name.clone().unwrap_or_else(|| format!("acro_topic_{}", std::process::id()));
+            let mut settings = acro_node::NodeSettings::new(&name);
+            settings.namespace = cli.namespace.clone();
             settings.domain_id = cli.domain_id;
             settings.use_sim_time = cli.use_sim_time;
             let mut node = acro_node::AcroNode::new(settings)?;

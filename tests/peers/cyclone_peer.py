@@ -1,0 +1,321 @@
+"""A ROS 2 peer on Cyclone DDS (an independent DDS implementation), for the
+interop tests. ROS 2 types are declared here by hand from their .msg files,
+in the DDS naming ROS 2 uses (`pkg::msg::dds_::Type_` on topic `rt/name`).
+
+  receive   --topic /joint_states --type JointState --expect-file V.yaml --count N
+  publish   --topic /joint_states --type JointState --values-file V.yaml --count N --rate R
+  discovery --expect-node /ns/name
+
+Each prints one JSON object on stdout. Needs CYCLONEDDS_URI with
+ParticipantIndex=auto on a loopback without multicast (see README).
+"""
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import yaml
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import array, float32, float64, int32, sequence, uint8, uint16, uint32
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+from cyclonedds.util import duration
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time = None
+    frame_id: str = ""
+
+
+@dataclass
+class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    header: Header = None
+    name: sequence[str] = None
+    position: sequence[float64] = None
+    velocity: sequence[float64] = None
+    effort: sequence[float64] = None
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
+    linear: Vector3 = None
+    angular: Vector3 = None
+
+
+@dataclass
+class Point(IdlStruct, typename="geometry_msgs::msg::dds_::Point_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+class Quaternion(IdlStruct, typename="geometry_msgs::msg::dds_::Quaternion_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+    w: float64 = 1.0
+
+
+@dataclass
+class Pose(IdlStruct, typename="geometry_msgs::msg::dds_::Pose_"):
+    position: Point = None
+    orientation: Quaternion = None
+
+
+@dataclass
+class MultiArrayDimension(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayDimension_"):
+    label: str = ""
+    size: uint32 = 0
+    stride: uint32 = 0
+
+
+@dataclass
+class MultiArrayLayout(IdlStruct, typename="std_msgs::msg::dds_::MultiArrayLayout_"):
+    dim: sequence[MultiArrayDimension] = None
+    data_offset: uint32 = 0
+
+
+@dataclass
+class Float32MultiArray(IdlStruct, typename="std_msgs::msg::dds_::Float32MultiArray_"):
+    layout: MultiArrayLayout = None
+    data: sequence[float32] = None
+
+
+@dataclass
+class GridMapInfo(IdlStruct, typename="grid_map_msgs::msg::dds_::GridMapInfo_"):
+    resolution: float64 = 0.0
+    length_x: float64 = 0.0
+    length_y: float64 = 0.0
+    pose: Pose = None
+
+
+@dataclass
+class GridMap(IdlStruct, typename="grid_map_msgs::msg::dds_::GridMap_"):
+    header: Header = None
+    info: GridMapInfo = None
+    layers: sequence[str] = None
+    basic_layers: sequence[str] = None
+    data: sequence[Float32MultiArray] = None
+    outer_start_index: uint16 = 0
+    inner_start_index: uint16 = 0
+
+
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 16] = None  # 16 bytes since Iron/Jazzy (24 in Humble)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: str = ""
+    node_name: str = ""
+    reader_gid_seq: sequence[Gid] = None
+    writer_gid_seq: sequence[Gid] = None
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid = None
+    node_entities_info_seq: sequence[NodeEntitiesInfo] = None
+
+
+TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap}
+
+
+def to_plain(value):
+    if isinstance(value, IdlStruct):
+        return {name: to_plain(getattr(value, name)) for name in value.__dataclass_fields__}
+    if isinstance(value, (list, tuple)):
+        return [to_plain(v) for v in value]
+    return value
+
+
+def from_plain(cls, data):
+    """Build an IdlStruct from plain values; missing fields get defaults."""
+    hints = cls.__annotations__
+    kwargs = {}
+    for name, hint in hints.items():
+        given = (data or {}).get(name)
+        kwargs[name] = build(hint, given)
+    return cls(**kwargs)
+
+
+def build(hint, given):
+    if isinstance(hint, type) and issubclass(hint, IdlStruct):
+        return from_plain(hint, given)
+    inner = getattr(hint, "__metadata__", None)
+    if inner and not hasattr(inner[0], "subtype"):  # an annotated primitive, e.g. float64
+        return hint.__origin__(given) if given is not None else hint.__origin__()
+    if inner:  # sequence[...] / array[...]
+        element = inner[0].subtype
+        items = given or []
+        if isinstance(element, type) and issubclass(element, IdlStruct):
+            return [from_plain(element, item) for item in items]
+        return list(items)
+    if hint is str:
+        return given or ""
+    return given if given is not None else 0
+
+
+def differences(expected, actual, path=""):
+    """Every field of `expected` compared with `actual` (NaN equals NaN)."""
+    if isinstance(expected, dict):
+        out = []
+        for key, value in expected.items():
+            out += differences(value, (actual or {}).get(key), f"{path}.{key}")
+        return out
+    if isinstance(expected, list):
+        if not isinstance(actual, list) or len(actual) != len(expected):
+            return [f"{path}: expected {len(expected)} items, got {actual if not isinstance(actual, list) else len(actual)}"]
+        out = []
+        for i, (e, a) in enumerate(zip(expected, actual)):
+            out += differences(e, a, f"{path}[{i}]")
+        return out
+    if isinstance(expected, float) and isinstance(actual, float):
+        if (math.isnan(expected) and math.isnan(actual)) or expected == actual:
+            return []
+        # float32 fields come back as the nearest float32
+        if abs(expected - actual) <= 1e-6 * max(1.0, abs(expected)):
+            return []
+    elif expected == actual:
+        return []
+    return [f"{path}: expected {expected!r}, got {actual!r}"]
+
+
+def reliable_qos(keep_all=True, transient=False):
+    policies = [Policy.Reliability.Reliable(duration(seconds=1))]
+    policies.append(Policy.History.KeepAll if keep_all else Policy.History.KeepLast(10))
+    if transient:
+        policies.append(Policy.Durability.TransientLocal)
+    return Qos(*policies)
+
+
+def receive(args, participant):
+    cls = TYPES[args.type]
+    topic = Topic(participant, "rt" + args.topic, cls)
+    reader = DataReader(participant, topic, qos=reliable_qos())
+    with open(args.expect_file, encoding="utf-8") as f:
+        expected = yaml.safe_load(f) or {}
+    # Stamps are set by the publisher per message; checked separately.
+    expected_header = (expected.get("header") or {}).copy()
+    expected_header.pop("stamp", None)
+    if "header" in expected:
+        expected["header"] = expected_header
+    deadline = time.monotonic() + args.timeout
+    received, mismatches, stamps = 0, [], []
+    while received < args.count and time.monotonic() < deadline:
+        samples = reader.take(N=256)
+        if not samples:
+            time.sleep(0.001)
+            continue
+        for sample in samples:
+            if not isinstance(sample, IdlStruct):
+                continue
+            plain = to_plain(sample)
+            received += 1
+            if "header" in plain:
+                stamps.append(plain["header"]["stamp"]["sec"] * 10**9 + plain["header"]["stamp"]["nanosec"])
+            if len(mismatches) < 10:
+                mismatches += differences(expected, plain, args.type)
+    # Anything beyond the expected count is an error too.
+    time.sleep(0.3)
+    # InvalidSample: the writer's unregistration when it leaves, not data.
+    extra = [to_plain(s) for s in reader.take(N=1000) if isinstance(s, IdlStruct)]
+    if extra:
+        print("extra samples:", extra[:3], file=sys.stderr)
+    extra = len(extra)
+    increasing = all(b > a for a, b in zip(stamps, stamps[1:]))
+    print(json.dumps({"received": received, "extra": extra, "mismatches": mismatches[:10],
+                      "stamps_increasing": increasing}))
+
+
+def publish(args, participant):
+    cls = TYPES[args.type]
+    topic = Topic(participant, "rt" + args.topic, cls)
+    writer = DataWriter(participant, topic, qos=reliable_qos(keep_all=False))
+    with open(args.values_file, encoding="utf-8") as f:
+        values = yaml.safe_load(f) or {}
+    deadline = time.monotonic() + args.timeout
+    while writer.get_publication_matched_status().current_count == 0:
+        if time.monotonic() > deadline:
+            print(json.dumps({"sent": 0, "error": "no subscriber matched"}))
+            sys.exit(1)
+        time.sleep(0.01)
+    time.sleep(0.2)
+    period = 1.0 / args.rate
+    start = time.monotonic()
+    for i in range(args.count):
+        message = from_plain(cls, values)
+        if hasattr(message, "header"):
+            message.header.stamp = Time(sec=i, nanosec=0)
+        writer.write(message)
+        next_at = start + (i + 1) * period
+        time.sleep(max(0.0, next_at - time.monotonic()))
+    time.sleep(0.5)
+    print(json.dumps({"sent": args.count}))
+
+
+def discovery(args, participant):
+    topic = Topic(participant, "ros_discovery_info", ParticipantEntitiesInfo)
+    reader = DataReader(participant, topic, qos=reliable_qos(transient=True))
+    deadline = time.monotonic() + args.timeout
+    seen = set()
+    while time.monotonic() < deadline:
+        for info in reader.take(N=64):
+            for node in info.node_entities_info_seq:
+                seen.add((node.node_namespace, node.node_name, len(node.reader_gid_seq), len(node.writer_gid_seq)))
+        if any(ns.rstrip("/") + "/" + name == args.expect_node for ns, name, _, _ in seen):
+            break
+        time.sleep(0.01)
+    print(json.dumps({"nodes": sorted([{"namespace": ns, "name": n, "readers": r, "writers": w}
+                                        for ns, n, r, w in seen], key=lambda d: (d["namespace"], d["name"]))}))
+
+
+def main():
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("receive")
+    r.add_argument("--topic", required=True)
+    r.add_argument("--type", required=True, choices=TYPES)
+    r.add_argument("--expect-file", required=True)
+    r.add_argument("--count", type=int, required=True)
+    r.add_argument("--timeout", type=float, default=30.0)
+    p = sub.add_parser("publish")
+    p.add_argument("--topic", required=True)
+    p.add_argument("--type", required=True, choices=TYPES)
+    p.add_argument("--values-file", required=True)
+    p.add_argument("--count", type=int, default=10)
+    p.add_argument("--rate", type=float, default=50.0)
+    p.add_argument("--timeout", type=float, default=20.0)
+    d = sub.add_parser("discovery")
+    d.add_argument("--expect-node", required=True)
+    d.add_argument("--timeout", type=float, default=20.0)
+    args = parser.parse_args()
+    import os
+    participant = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    {"receive": receive, "publish": publish, "discovery": discovery}[args.command](args, participant)
+
+
+if __name__ == "__main__":
+    main()
