@@ -17,6 +17,9 @@ struct Cli {
     /// Namespace of the node and of relative topic names.
     #[arg(long, global = true, default_value = "/")]
     namespace: String,
+    /// A node parameter, NAME:=VALUE (VALUE as TOML: 80.0, true, 'text', [1, 2]).
+    #[arg(short = 'p', long = "param", global = true, value_name = "NAME:=VALUE")]
+    params: Vec<String>,
     /// Follow /clock instead of the wall clock.
     #[arg(long, global = true)]
     use_sim_time: bool,
@@ -28,7 +31,36 @@ struct Cli {
 enum Command {
     /// Inspect and publish topics (list, echo, hz, info, pub, relay, types).
     #[command(subcommand)]
-    Topic(topic_tools::TopicCommand),
+    Topic(ros_tools::topic::TopicCommand),
+    /// Read a node's parameters (list, get).
+    #[command(subcommand)]
+    Param(ros_tools::param::ParamCommand),
+}
+
+/// `name:=value` → a parameter; values parse as TOML, else as a string.
+fn parse_params(args: &[String]) -> Result<acro_node::Params> {
+    let mut table = toml::Table::new();
+    for arg in args {
+        let Some((name, value)) = arg.split_once(":=") else {
+            anyhow::bail!("parameter '{arg}' is not NAME:=VALUE");
+        };
+        let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        table.insert(name.to_string(), value);
+    }
+    Ok(acro_node::Params::from_toml(&table)?)
+}
+
+fn tool_node(cli: &Cli) -> Result<acro_node::AcroNode> {
+    let name = cli.node_name.clone().unwrap_or_else(|| format!("acro_cli_{}", std::process::id()));
+    let mut settings = acro_node::NodeSettings::new(&name);
+    settings.namespace = cli.namespace.clone();
+    settings.domain_id = cli.domain_id;
+    settings.use_sim_time = cli.use_sim_time;
+    settings.params = parse_params(&cli.params)?;
+    Ok(acro_node::AcroNode::new(settings)?)
 }
 
 #[tokio::main]
@@ -41,14 +73,15 @@ async fn main() -> Result<()> {
         .init();
     let cli = Cli::parse();
     match cli.command {
-        Command::Topic(command) => {
-            let name = cli.node_name.clone().unwrap_or_else(|| format!("acro_topic_{}", std::process::id()));
-            let mut settings = acro_node::NodeSettings::new(&name);
-            settings.namespace = cli.namespace.clone();
-            settings.domain_id = cli.domain_id;
-            settings.use_sim_time = cli.use_sim_time;
-            let mut node = acro_node::AcroNode::new(settings)?;
-            let result = topic_tools::run(command, &mut node).await;
+        Command::Topic(ref command) => {
+            let mut node = tool_node(&cli)?;
+            let result = ros_tools::topic::run(command.clone(), &mut node).await;
+            node.close().await;
+            result
+        }
+        Command::Param(ref command) => {
+            let mut node = tool_node(&cli)?;
+            let result = ros_tools::param::run(command.clone(), &mut node).await;
             node.close().await;
             result
         }

@@ -140,6 +140,17 @@ class ParticipantEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::Pa
     node_entities_info_seq: sequence[NodeEntitiesInfo] = None
 
 
+@dataclass
+class Clock(IdlStruct, typename="rosgraph_msgs::msg::dds_::Clock_"):
+    clock: Time = None
+
+
+@dataclass
+class NotAJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    """Claims the JointState type name but is one byte: malformed for any real reader."""
+    junk: uint8 = 0
+
+
 TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap}
 
 
@@ -263,6 +274,15 @@ def publish(args, participant):
             sys.exit(1)
         time.sleep(0.01)
     time.sleep(0.2)
+    if args.malformed_first:
+        bad_topic = Topic(participant, "rt" + args.topic, NotAJointState)
+        bad_writer = DataWriter(participant, bad_topic, qos=reliable_qos(keep_all=False))
+        while bad_writer.get_publication_matched_status().current_count == 0:
+            time.sleep(0.01)
+        time.sleep(0.2)
+        for i in range(args.malformed_first):
+            bad_writer.write(NotAJointState(junk=i))
+            time.sleep(0.02)
     period = 1.0 / args.rate
     start = time.monotonic()
     for i in range(args.count):
@@ -274,6 +294,19 @@ def publish(args, participant):
         time.sleep(max(0.0, next_at - time.monotonic()))
     time.sleep(0.5)
     print(json.dumps({"sent": args.count}))
+
+
+def clock(args, participant):
+    """Publishes /clock: sim time starts at --start and advances --step per message."""
+    topic = Topic(participant, "rt/clock", Clock)
+    writer = DataWriter(participant, topic, qos=reliable_qos(keep_all=False))
+    start = time.monotonic()
+    steps = int(args.duration * args.rate)
+    for i in range(steps):
+        ns = int(args.start * 1e9) + i * int(args.step * 1e9)
+        writer.write(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
+        time.sleep(max(0.0, start + (i + 1) / args.rate - time.monotonic()))
+    print(json.dumps({"published": steps}))
 
 
 def discovery(args, participant):
@@ -308,13 +341,20 @@ def main():
     p.add_argument("--count", type=int, default=10)
     p.add_argument("--rate", type=float, default=50.0)
     p.add_argument("--timeout", type=float, default=20.0)
+    p.add_argument("--malformed-first", type=int, default=0,
+                   help="first publish this many one-byte samples under the same type name")
+    c = sub.add_parser("clock")
+    c.add_argument("--start", type=float, default=1000.0)
+    c.add_argument("--step", type=float, default=0.05)
+    c.add_argument("--rate", type=float, default=100.0)
+    c.add_argument("--duration", type=float, default=10.0)
     d = sub.add_parser("discovery")
     d.add_argument("--expect-node", required=True)
     d.add_argument("--timeout", type=float, default=20.0)
     args = parser.parse_args()
     import os
     participant = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    {"receive": receive, "publish": publish, "discovery": discovery}[args.command](args, participant)
+    {"receive": receive, "publish": publish, "clock": clock, "discovery": discovery}[args.command](args, participant)
 
 
 if __name__ == "__main__":

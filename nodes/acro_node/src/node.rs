@@ -128,6 +128,13 @@ impl AcroNode {
         self.clock.now()
     }
 
+    /// With `use_sim_time`, waits for the first `/clock` message (until
+    /// then sim time is zero); with wall time returns at once.
+    pub async fn wait_for_clock(&self) {
+        let mut clock = self.clock.clone();
+        clock.wait_until(Time { sec: 0, nanosec: 1 }).await;
+    }
+
     pub fn fully_qualified_name(&self) -> String {
         self.ros().fully_qualified_name()
     }

@@ -61,7 +61,12 @@ impl Rate {
                 Tick { index: self.index, lateness: tokio::time::Instant::now().saturating_duration_since(deadline), skipped }
             }
             Clock::Sim(_) => {
-                let start = *self.sim_start.get_or_insert_with(|| self.clock.now());
+                if self.sim_start.is_none() {
+                    // Sim time is zero until the first /clock arrives; start from there.
+                    self.clock.wait_until(Time { sec: 0, nanosec: 1 }).await;
+                    self.sim_start = Some(self.clock.now());
+                }
+                let start = self.sim_start.expect("set above");
                 let period_ns = self.period.as_nanos() as i64;
                 let mut deadline = Time::from_nanos(start.to_nanos() + period_ns * self.index as i64);
                 let now = self.clock.now();

@@ -4,7 +4,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use std::time::Duration;
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct PubArgs {
     pub topic: String,
     /// Message type, e.g. sensor_msgs/msg/JointState.
@@ -18,7 +18,7 @@ pub struct PubArgs {
     /// Publish this many messages, then stop (default: until Ctrl-C).
     #[arg(short, long)]
     pub times: Option<u64>,
-    /// Set header.stamp to the current time on every message.
+    /// Set header.stamp (or a Header's own stamp) to the node's time on every message.
     #[arg(long)]
     pub stamp: bool,
     /// QoS: sensor, command, latched or default.
@@ -49,13 +49,16 @@ pub async fn run(node: &mut AcroNode, args: PubArgs) -> Result<()> {
                 while publisher.subscription_count(self.node) == 0 && tokio::time::Instant::now() < wait_until {
                     tokio::time::sleep(Duration::from_millis(20)).await;
                 }
+                self.node.wait_for_clock().await;
                 let mut rate = Rate::new(self.node.clock(), Duration::from_secs_f64(1.0 / self.args.rate));
                 let mut sent = 0u64;
                 while self.args.times.is_none_or(|n| sent < n) {
                     if self.args.stamp {
                         let stamp = registry::to_value(&self.node.now())?;
-                        if let Some(header) = template.get_mut("header").and_then(|h| h.as_mapping_mut()) {
-                            header.insert("stamp".into(), stamp);
+                        // header.stamp, or the stamp of a message that is itself a Header.
+                        let holder = if template.get("header").is_some() { template.get_mut("header") } else { Some(&mut template) };
+                        if let Some(map) = holder.and_then(|h| h.as_mapping_mut()).filter(|m| m.contains_key("stamp")) {
+                            map.insert("stamp".into(), stamp);
                         }
                     }
                     publisher.publish(registry::from_value::<M>(&template)?);

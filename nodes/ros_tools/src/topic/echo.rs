@@ -5,7 +5,7 @@ use clap::Args;
 use std::io::Write;
 use std::time::Duration;
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct EchoArgs {
     pub topic: String,
     /// Message type; discovered from the topic's publishers when left out.
@@ -54,8 +54,8 @@ pub async fn run(node: &mut AcroNode, args: EchoArgs) -> Result<()> {
                     }
                 }
                 let stats = sub.stats().snapshot();
-                if stats.malformed > 0 {
-                    eprintln!("{}: {} malformed samples dropped", self.topic, stats.malformed);
+                if stats.malformed > 0 || stats.lost > 0 {
+                    eprintln!("{}: {} malformed samples dropped, {} lost in transit", self.topic, stats.malformed, stats.lost);
                 }
                 Ok(())
             })

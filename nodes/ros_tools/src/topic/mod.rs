@@ -2,9 +2,9 @@
 //! ROS 2 install and for our own tests. Types are looked up by name in the
 //! message registry, so every registered type works in every command.
 
-mod echo;
-mod hz;
-mod publish;
+pub mod echo;
+pub mod hz;
+pub mod publish;
 
 use acro_msgs::{RosMessage, registry};
 use acro_node::AcroNode;
@@ -12,7 +12,7 @@ use anyhow::{Context as _, Result, bail};
 use clap::{Args, Subcommand};
 use std::time::Duration;
 
-#[derive(Debug, Subcommand)]
+#[derive(Debug, Clone, Subcommand)]
 pub enum TopicCommand {
     /// Topics seen on the DDS domain.
     List {
@@ -42,7 +42,7 @@ pub enum TopicCommand {
     Types,
 }
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct RelayArgs {
     pub input: String,
     pub output: String,

@@ -5,7 +5,7 @@ use clap::Args;
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-#[derive(Debug, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct HzArgs {
     pub topic: String,
     #[arg(long = "type")]
