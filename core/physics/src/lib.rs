@@ -1,0 +1,13 @@
+//! The physics core: one ANYmal C on a terrain, stepped at 200 Hz with
+//! explicit PD torques τ = Kp(q* − q) − Kd·q̇ clamped at the effort limit,
+//! so every torque is known exactly (the torque rewards and the Barkour
+//! torque metric need them). No DDS, no ROS: the sim driver and the trainer
+//! both use it.
+
+pub mod imu;
+pub mod sim;
+pub mod state;
+
+pub use imu::{ImuNoise, ImuReading};
+pub use sim::{JointBackend, SimConfig, SimError, Simulation};
+pub use state::RobotState;

@@ -1,0 +1,406 @@
+//! [`Simulation`]: one ANYmal C on a terrain in a rapier3d world.
+
+use crate::state::RobotState;
+use acro_robot::{FOOT_NAMES, RobotModel};
+use acro_terrain::{Shape, Terrain};
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
+
+/// How the legs are jointed in rapier.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JointBackend {
+    /// Impulse joints: constraints between free bodies; fast (the default).
+    Impulse,
+    /// Reduced-coordinate multibody: exact joints, slower (the reference).
+    Multibody,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    pub dt: f64,
+    pub kp: f64,
+    pub kd: f64,
+    pub backend: JointBackend,
+    /// Friction coefficient of the terrain and the feet.
+    pub friction: f64,
+    pub solver_iterations: usize,
+    /// Added to the base mass (domain randomisation) [kg].
+    pub added_base_mass: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        SimConfig {
+            dt: acro_robot::PHYSICS_DT,
+            kp: acro_robot::KP,
+            kd: acro_robot::KD,
+            backend: JointBackend::Impulse,
+            friction: 1.0,
+            solver_iterations: 4,
+            added_base_mass: 0.0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error("robot description: {0}")]
+    Urdf(String),
+    #[error("link {0} of the description did not become a body")]
+    MissingBody(String),
+    #[error("invalid start state: {0}")]
+    BadStart(String),
+}
+
+/// A revolute joint as the PD controller sees it.
+#[derive(Debug, Clone)]
+struct Joint {
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    /// The joint frame in the parent body (URDF origin); the child frame
+    /// equals it at q = 0.
+    frame_in_parent: Pose,
+    /// Joint axis in the joint frame (unit).
+    axis: Vector,
+    effort: f64,
+    /// Degree of freedom index in the multibody, if any.
+    multibody_dof: Option<usize>,
+}
+
+pub struct Simulation {
+    world: PhysicsWorld,
+    config: SimConfig,
+    base: RigidBodyHandle,
+    bodies: Vec<(String, RigidBodyHandle)>,
+    joints: Vec<Joint>,
+    feet: [ColliderHandle; 4],
+    /// Non-foot robot colliders with their names.
+    robot_colliders: Vec<(ColliderHandle, String)>,
+    terrain_colliders: Vec<ColliderHandle>,
+    multibody: Option<MultibodyJointHandle>,
+    targets: [f64; 12],
+    torques: [f64; 12],
+    time: f64,
+    previous_base_velocity: [f64; 3],
+    base_acceleration: [f64; 3],
+}
+
+fn v3(a: [f64; 3]) -> Vector {
+    Vector::new(a[0] as Real, a[1] as Real, a[2] as Real)
+}
+
+fn a3(v: Vector) -> [f64; 3] {
+    [v.x as f64, v.y as f64, v.z as f64]
+}
+
+fn rpy_rotation(rpy: [f64; 3]) -> Rotation {
+    Rotation::from_rotation_z(rpy[2] as Real) * Rotation::from_rotation_y(rpy[1] as Real) * Rotation::from_rotation_x(rpy[0] as Real)
+}
+
+fn urdf_pose(pose: &rapier3d_urdf::urdf_rs::Pose) -> Pose {
+    let xyz = pose.xyz.0;
+    let rpy = pose.rpy.0;
+    Pose::from_parts(v3(xyz), rpy_rotation(rpy))
+}
+
+impl Simulation {
+    /// A robot with its base at `base_position`, heading `yaw`, legs in
+    /// `joint_positions`, at rest, on `terrain`.
+    pub fn new(
+        model: &RobotModel,
+        terrain: &Terrain,
+        config: SimConfig,
+        base_position: [f64; 3],
+        yaw: f64,
+        joint_positions: [f64; 12],
+    ) -> Result<Simulation, SimError> {
+        if base_position.iter().chain(&joint_positions).chain([&yaw]).any(|v| !v.is_finite()) {
+            return Err(SimError::BadStart("non-finite base position, yaw or joint position".into()));
+        }
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -crate::imu::GRAVITY as Real);
+        world.integration_parameters.dt = config.dt as Real;
+        world.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
+
+        // Terrain: the ground plane (a thick slab whose top is z = 0) and the shapes.
+        let mut terrain_colliders = Vec::new();
+        let ground = ColliderBuilder::cuboid(500.0, 500.0, 1.0).translation(Vector::new(0.0, 0.0, -1.0)).friction(config.friction as Real);
+        terrain_colliders.push(world.colliders.insert(ground));
+        for shape in &terrain.shapes {
+            let collider = match shape {
+                Shape::Box { center, half_extents, rpy } => ColliderBuilder::cuboid(half_extents[0] as Real, half_extents[1] as Real, half_extents[2] as Real)
+                    .position(Pose::from_parts(v3(*center), rpy_rotation(*rpy))),
+                Shape::Cylinder { center, radius, half_height } => ColliderBuilder::cylinder(*half_height as Real, *radius as Real)
+                    // rapier's cylinder axis is Y; stand it up along Z.
+                    .position(Pose::from_parts(v3(*center), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))),
+            };
+            terrain_colliders.push(world.colliders.insert(collider.friction(config.friction as Real)));
+        }
+
+        // The robot, from the same URDF text the model was checked on.
+        let options = UrdfLoaderOptions {
+            rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
+            collider_blueprint: ColliderBuilder::default().density(0.0).friction(config.friction as Real),
+            ..Default::default()
+        };
+        let (robot, urdf) = UrdfRobot::from_str(&model.source, options, std::path::Path::new("."))
+            .map_err(|e| SimError::Urdf(e.to_string()))?;
+        let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
+        let collider_names: Vec<Vec<String>> = robot
+            .links
+            .iter()
+            .map(|l| urdf.links[l.urdf_link_index].collision.iter().map(|c| c.name.clone().unwrap_or_default()).collect())
+            .collect();
+        let (body_handles, collider_handles, multibody) = match config.backend {
+            JointBackend::Impulse => {
+                let handles = robot.insert_using_impulse_joints(&mut world.bodies, &mut world.colliders, &mut world.impulse_joints);
+                (handles.links.iter().map(|l| l.body).collect::<Vec<_>>(), handles.links.iter().map(|l| l.colliders.iter().map(|c| c.handle).collect::<Vec<_>>()).collect::<Vec<_>>(), None)
+            }
+            JointBackend::Multibody => {
+                let handles = robot.insert_using_multibody_joints(&mut world.bodies, &mut world.colliders, &mut world.multibody_joints, rapier3d_urdf::UrdfMultibodyOptions::DISABLE_SELF_CONTACTS);
+                let any_joint = handles.joints.iter().find_map(|j| j.joint);
+                (handles.links.iter().map(|l| l.body).collect::<Vec<_>>(), handles.links.iter().map(|l| l.colliders.iter().map(|c| c.handle).collect::<Vec<_>>()).collect::<Vec<_>>(), any_joint)
+            }
+        };
+        let bodies: Vec<(String, RigidBodyHandle)> = link_names.iter().cloned().zip(body_handles.iter().copied()).collect();
+        let body = |name: &str| bodies.iter().find(|(n, _)| n == name).map(|(_, h)| *h).ok_or_else(|| SimError::MissingBody(name.to_string()));
+        let base = body(model.base_link())?;
+
+        let mut feet = [ColliderHandle::invalid(); 4];
+        let mut robot_colliders = Vec::new();
+        for (names, handles) in collider_names.iter().zip(&collider_handles) {
+            for (name, handle) in names.iter().zip(handles) {
+                match FOOT_NAMES.iter().position(|f| f == name) {
+                    Some(i) => feet[i] = *handle,
+                    None => robot_colliders.push((*handle, name.clone())),
+                }
+            }
+        }
+
+        let mut joints = Vec::with_capacity(12);
+        for spec in &model.joints {
+            let urdf_joint = urdf.joints.iter().find(|j| j.name == spec.name).expect("validated model");
+            let axis = v3(urdf_joint.axis.xyz.0).normalize();
+            joints.push(Joint {
+                parent: body(&spec.parent)?,
+                child: body(&spec.child)?,
+                frame_in_parent: urdf_pose(&urdf_joint.origin),
+                axis,
+                effort: spec.effort,
+                multibody_dof: None,
+            });
+        }
+        if let Some(rb) = world.bodies.get_mut(base) {
+            if config.added_base_mass != 0.0 {
+                rb.set_additional_mass(config.added_base_mass as Real, true);
+            }
+        }
+
+        let mut sim = Simulation {
+            world,
+            config,
+            base,
+            bodies,
+            joints,
+            feet,
+            robot_colliders,
+            terrain_colliders,
+            multibody,
+            targets: joint_positions,
+            torques: [0.0; 12],
+            time: 0.0,
+            previous_base_velocity: [0.0; 3],
+            base_acceleration: [0.0; 3],
+        };
+        sim.place(base_position, yaw, joint_positions);
+        Ok(sim)
+    }
+
+    /// Puts the robot at rest in the given pose (forward kinematics from the base).
+    fn place(&mut self, base_position: [f64; 3], yaw: f64, q: [f64; 12]) {
+        let base_pose = Pose::from_parts(v3(base_position), Rotation::from_rotation_z(yaw as Real));
+        let mut poses: Vec<(RigidBodyHandle, Pose)> = vec![(self.base, base_pose)];
+        // JOINT_NAMES order has each leg's joints root to tip, so parents come first.
+        for (i, joint) in self.joints.iter().enumerate() {
+            let parent_pose = poses.iter().find(|(h, _)| *h == joint.parent).map(|(_, p)| *p).expect("parent placed first");
+            let rotation = Rotation::from_axis_angle(joint.axis, q[i] as Real);
+            poses.push((joint.child, parent_pose * joint.frame_in_parent * Pose::from_rotation(rotation)));
+        }
+        match self.multibody {
+            None => {
+                for (handle, pose) in poses {
+                    let rb = &mut self.world.bodies[handle];
+                    rb.set_position(pose, true);
+                    rb.set_linvel(Vector::ZERO, true);
+                    rb.set_angvel(Vector::ZERO, true);
+                }
+            }
+            Some(handle) => self.place_multibody(handle, base_pose, q),
+        }
+        self.time = 0.0;
+        self.previous_base_velocity = [0.0; 3];
+        self.base_acceleration = [0.0; 3];
+    }
+
+    fn place_multibody(&mut self, handle: MultibodyJointHandle, base_pose: Pose, q: [f64; 12]) {
+        let bodies = &mut self.world.bodies;
+        let Some((multibody, _)) = self.world.multibody_joints.get_mut(handle) else { return };
+        // Generalised coordinates: the free root, then one per revolute link.
+        let mut dof = 0;
+        let mut displacement = vec![0.0 as Real; multibody.ndofs()];
+        let links: Vec<(RigidBodyHandle, usize)> = multibody.links().map(|l| (l.rigid_body_handle(), l.joint().ndofs())).collect();
+        // The root is a free joint starting at the identity: displace it by
+        // the base pose (translation, then rotation vector).
+        if links.first().is_some_and(|(_, n)| *n == 6) {
+            let (axis, angle) = base_pose.rotation.to_axis_angle();
+            let rotation_vector = axis * angle;
+            displacement[..3].copy_from_slice(&[base_pose.translation.x, base_pose.translation.y, base_pose.translation.z]);
+            displacement[3..6].copy_from_slice(&[rotation_vector.x, rotation_vector.y, rotation_vector.z]);
+        }
+        for (body, ndofs) in links {
+            if let Some(j) = self.joints.iter_mut().position(|j| j.child == body) {
+                self.joints[j].multibody_dof = Some(dof);
+                displacement[dof] = q[j] as Real;
+            }
+            dof += ndofs;
+        }
+        multibody.apply_displacements(&displacement);
+        multibody.forward_kinematics(bodies, false);
+        multibody.update_rigid_bodies(bodies, false);
+        for v in multibody.generalized_velocity_mut().iter_mut() {
+            *v = 0.0;
+        }
+    }
+
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Joint position targets q* in `JOINT_NAMES` order (held until changed).
+    pub fn set_targets(&mut self, targets: [f64; 12]) {
+        if targets.iter().all(|t| t.is_finite()) {
+            self.targets = targets;
+        }
+    }
+
+    pub fn targets(&self) -> [f64; 12] {
+        self.targets
+    }
+
+    fn joint_frame_world(&self, joint: &Joint) -> Pose {
+        *self.world.bodies[joint.parent].position() * joint.frame_in_parent
+    }
+
+    /// (q, q̇) of every joint, from the bodies' poses and velocities.
+    fn joint_states(&self) -> ([f64; 12], [f64; 12]) {
+        let mut q = [0.0; 12];
+        let mut qd = [0.0; 12];
+        for (i, joint) in self.joints.iter().enumerate() {
+            let frame = self.joint_frame_world(joint);
+            let child = &self.world.bodies[joint.child];
+            let relative = frame.rotation.inverse() * child.position().rotation;
+            let (x, y, z, w) = (relative.x, relative.y, relative.z, relative.w);
+            let along = Vector::new(x, y, z).dot(joint.axis);
+            let mut angle = 2.0 * (along as f64).atan2(w as f64);
+            if angle > std::f64::consts::PI {
+                angle -= 2.0 * std::f64::consts::PI;
+            } else if angle < -std::f64::consts::PI {
+                angle += 2.0 * std::f64::consts::PI;
+            }
+            q[i] = angle;
+            let axis_world = frame.rotation * joint.axis;
+            let parent = &self.world.bodies[joint.parent];
+            qd[i] = (child.angvel() - parent.angvel()).dot(axis_world) as f64;
+        }
+        (q, qd)
+    }
+
+    /// One physics step: PD torques from the current targets, then rapier.
+    pub fn step(&mut self) {
+        let (q, qd) = self.joint_states();
+        for handle in self.bodies.iter().map(|(_, h)| *h) {
+            self.world.bodies[handle].reset_torques(false);
+        }
+        for (i, joint) in self.joints.iter().enumerate() {
+            let tau = (self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i]).clamp(-joint.effort, joint.effort);
+            self.torques[i] = tau;
+            let axis_world = self.joint_frame_world(joint).rotation * joint.axis;
+            let torque = axis_world * tau as Real;
+            self.world.bodies[joint.child].add_torque(torque, true);
+            self.world.bodies[joint.parent].add_torque(-torque, true);
+        }
+        self.world.step();
+        self.time += self.config.dt;
+        let velocity = a3(self.world.bodies[self.base].linvel());
+        for k in 0..3 {
+            self.base_acceleration[k] = (velocity[k] - self.previous_base_velocity[k]) / self.config.dt;
+        }
+        self.previous_base_velocity = velocity;
+    }
+
+    /// Pushes the base: adds `delta_v` [m/s] to its linear velocity (legged_gym's push).
+    pub fn push_base(&mut self, delta_v: [f64; 3]) {
+        let rb = &mut self.world.bodies[self.base];
+        let v = rb.linvel() + v3(delta_v);
+        rb.set_linvel(v, true);
+    }
+
+    fn contact_force(&self, collider: ColliderHandle) -> Option<f64> {
+        let mut touching = false;
+        let mut impulse = 0.0;
+        for pair in self.world.narrow_phase.contact_pairs_with(collider) {
+            let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
+            if self.terrain_colliders.contains(&other) && pair.has_any_active_contact() {
+                touching = true;
+                impulse += pair.total_impulse_magnitude() as f64;
+            }
+        }
+        touching.then_some(impulse / self.config.dt)
+    }
+
+    pub fn state(&self) -> RobotState {
+        let base = &self.world.bodies[self.base];
+        let pose = base.position();
+        let r = pose.rotation;
+        let orientation = [r.x as f64, r.y as f64, r.z as f64, r.w as f64];
+        let (q, qd) = self.joint_states();
+        let mut state = RobotState {
+            time: self.time,
+            base_position: a3(pose.translation),
+            base_orientation: orientation,
+            base_linear_velocity_world: a3(base.linvel()),
+            base_angular_velocity_world: a3(base.angvel()),
+            base_linear_acceleration_world: self.base_acceleration,
+            joint_positions: q,
+            joint_velocities: qd,
+            joint_torques: self.torques,
+            ..Default::default()
+        };
+        state.base_linear_velocity = state.world_to_base(state.base_linear_velocity_world);
+        state.base_angular_velocity = state.world_to_base(state.base_angular_velocity_world);
+        for (i, foot) in self.feet.iter().enumerate() {
+            if let Some(force) = self.contact_force(*foot) {
+                state.foot_contact[i] = true;
+                state.foot_normal_force[i] = force;
+            }
+        }
+        state.body_contacts = self.robot_colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();
+        state
+    }
+
+    /// World pose of every body by link name (for /tf and viewers).
+    pub fn body_poses(&self) -> Vec<(String, [f64; 3], [f64; 4])> {
+        self.bodies
+            .iter()
+            .map(|(name, h)| {
+                let p = self.world.bodies[*h].position();
+                let r = p.rotation;
+                (name.clone(), a3(p.translation), [r.x as f64, r.y as f64, r.z as f64, r.w as f64])
+            })
+            .collect()
+    }
+}

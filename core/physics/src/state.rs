@@ -1,0 +1,53 @@
+/// Everything the simulation knows about the robot after a step.
+/// Quaternions are (x, y, z, w); "base frame" quantities are expressed in
+/// the base link's frame, as legged_gym's `base_lin_vel` / `base_ang_vel`.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RobotState {
+    /// Simulated time since the last reset [s].
+    pub time: f64,
+    pub base_position: [f64; 3],
+    pub base_orientation: [f64; 4],
+    pub base_linear_velocity_world: [f64; 3],
+    pub base_angular_velocity_world: [f64; 3],
+    pub base_linear_velocity: [f64; 3],
+    pub base_angular_velocity: [f64; 3],
+    /// Base linear acceleration in the world frame (finite difference over the step).
+    pub base_linear_acceleration_world: [f64; 3],
+    /// In `acro_robot::JOINT_NAMES` order.
+    pub joint_positions: [f64; 12],
+    pub joint_velocities: [f64; 12],
+    /// The PD torques applied during the last step.
+    pub joint_torques: [f64; 12],
+    /// In `acro_robot::FOOT_NAMES` order.
+    pub foot_contact: [bool; 4],
+    pub foot_normal_force: [f64; 4],
+    /// Names of non-foot collision shapes touching the terrain (trips, collision reward).
+    pub body_contacts: Vec<String>,
+}
+
+impl RobotState {
+    /// Roll, pitch, yaw of the base (URDF convention).
+    pub fn roll_pitch_yaw(&self) -> [f64; 3] {
+        let [x, y, z, w] = self.base_orientation;
+        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+        [roll, pitch, yaw]
+    }
+
+    /// Rotates a world vector into the base frame.
+    pub fn world_to_base(&self, v: [f64; 3]) -> [f64; 3] {
+        let [x, y, z, w] = self.base_orientation;
+        rotate([-x, -y, -z, w], v)
+    }
+}
+
+/// q · v · q⁻¹ for a unit quaternion (x, y, z, w).
+pub fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
+    let [x, y, z, w] = q;
+    let u = [x, y, z];
+    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let t = cross(u, v).map(|c| 2.0 * c);
+    let ut = cross(u, t);
+    [v[0] + w * t[0] + ut[0], v[1] + w * t[1] + ut[1], v[2] + w * t[2] + ut[2]]
+}

@@ -1,0 +1,162 @@
+//! ANYmal C: the facts every part of the stack must agree on (SPEC section 3)
+//! and the robot description, loaded with `urdf-rs` and checked.
+
+use std::path::Path;
+
+/// Joint order wherever a fixed order is needed (the ANYbotics URDF's
+/// declaration order). On the wire joints are always matched by name.
+pub const JOINT_NAMES: [&str; 12] = [
+    "LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA", "RH_HFE", "RH_KFE",
+];
+
+/// Foot collision names, in leg order.
+pub const FOOT_NAMES: [&str; 4] = ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"];
+
+/// legged_gym's standing pose: HAA 0; HFE +0.4 front, -0.4 hind; KFE -0.8 front, +0.8 hind.
+pub const DEFAULT_JOINT_POSITIONS: [f64; 12] = [0.0, 0.4, -0.8, 0.0, 0.4, -0.8, 0.0, -0.4, 0.8, 0.0, -0.4, 0.8];
+
+pub const KP: f64 = 80.0;
+pub const KD: f64 = 2.0;
+pub const ACTION_SCALE: f64 = 0.5;
+pub const PHYSICS_DT: f64 = 0.005;
+pub const DECIMATION: u32 = 4;
+/// 50 Hz.
+pub const CONTROL_PERIOD: f64 = PHYSICS_DT * DECIMATION as f64;
+pub const SPAWN_HEIGHT: f64 = 0.6;
+
+/// The project's ANYmal C description (see robots/anymal_c/README.md).
+pub const ANYMAL_C_URDF: &str = include_str!("../../../robots/anymal_c/anymal_c.urdf");
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error("cannot read robot description {path}: {reason}")]
+    Read { path: String, reason: String },
+    #[error("robot description is not valid URDF: {0}")]
+    Parse(String),
+    #[error("robot description lacks joint {0} (needs all of {JOINT_NAMES:?})")]
+    MissingJoint(String),
+    #[error("joint {name} is {kind}, expected revolute")]
+    NotRevolute { name: String, kind: String },
+    #[error("joint {name} has no usable limits (lower {lower}, upper {upper}, effort {effort}, velocity {velocity})")]
+    BadLimits { name: String, lower: f64, upper: f64, effort: f64, velocity: f64 },
+    #[error("robot description lacks the foot collision named {0}")]
+    MissingFoot(String),
+    #[error("link {0} has no inertia (mass and inertia must be positive for every moving body)")]
+    MissingInertia(String),
+}
+
+/// One revolute joint as the description gives it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointSpec {
+    pub name: String,
+    pub parent: String,
+    pub child: String,
+    pub lower: f64,
+    pub upper: f64,
+    pub effort: f64,
+    pub velocity: f64,
+}
+
+/// A checked robot description: the 12 joints in [`JOINT_NAMES`] order,
+/// the 4 feet, and every body with mass.
+#[derive(Debug, Clone)]
+pub struct RobotModel {
+    pub urdf: urdf_rs::Robot,
+    pub joints: Vec<JointSpec>,
+    /// The URDF text it was read from (the physics loader parses it again).
+    pub source: String,
+}
+
+impl RobotModel {
+    /// The shipped ANYmal C description.
+    pub fn anymal_c() -> RobotModel {
+        RobotModel::from_urdf_str(ANYMAL_C_URDF).expect("the shipped ANYmal C URDF is valid")
+    }
+
+    pub fn from_file(path: &Path) -> Result<RobotModel, ModelError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ModelError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+        RobotModel::from_urdf_str(&text)
+    }
+
+    pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
+        let urdf = urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse(e.to_string()))?;
+        let mut joints = Vec::with_capacity(12);
+        for name in JOINT_NAMES {
+            let joint = urdf.joints.iter().find(|j| j.name == name).ok_or_else(|| ModelError::MissingJoint(name.into()))?;
+            if !matches!(joint.joint_type, urdf_rs::JointType::Revolute) {
+                return Err(ModelError::NotRevolute { name: name.into(), kind: format!("{:?}", joint.joint_type) });
+            }
+            let l = &joint.limit;
+            // urdf-rs reads a missing <limit> as 0..0, which would lock the joint.
+            if !(l.upper > l.lower && l.effort > 0.0 && l.velocity > 0.0) {
+                return Err(ModelError::BadLimits { name: name.into(), lower: l.lower, upper: l.upper, effort: l.effort, velocity: l.velocity });
+            }
+            joints.push(JointSpec {
+                name: name.into(),
+                parent: joint.parent.link.clone(),
+                child: joint.child.link.clone(),
+                lower: l.lower,
+                upper: l.upper,
+                effort: l.effort,
+                velocity: l.velocity,
+            });
+        }
+        for foot in FOOT_NAMES {
+            let found = urdf.links.iter().any(|l| l.collision.iter().any(|c| c.name.as_deref() == Some(foot)));
+            if !found {
+                return Err(ModelError::MissingFoot(foot.into()));
+            }
+        }
+        for link in &urdf.links {
+            let i = &link.inertial;
+            if !(i.mass.value > 0.0 && i.inertia.ixx > 0.0 && i.inertia.iyy > 0.0 && i.inertia.izz > 0.0) {
+                return Err(ModelError::MissingInertia(link.name.clone()));
+            }
+        }
+        Ok(RobotModel { urdf, joints, source: text.to_string() })
+    }
+
+    pub fn total_mass(&self) -> f64 {
+        self.urdf.links.iter().map(|l| l.inertial.mass.value).sum()
+    }
+
+    /// The root link (the one no joint has as child).
+    pub fn base_link(&self) -> &str {
+        let children: Vec<&str> = self.urdf.joints.iter().map(|j| j.child.link.as_str()).collect();
+        self.urdf.links.iter().map(|l| l.name.as_str()).find(|l| !children.contains(l)).unwrap_or("base")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_description_has_13_bodies_and_the_real_limits() {
+        let model = RobotModel::anymal_c();
+        assert_eq!(model.urdf.links.len(), 13);
+        assert!((model.total_mass() - 52.13).abs() < 0.01, "{}", model.total_mass());
+        assert_eq!(model.base_link(), "base");
+        let lf_haa = &model.joints[0];
+        assert_eq!((lf_haa.lower, lf_haa.upper, lf_haa.effort, lf_haa.velocity), (-0.72, 0.49, 80.0, 7.5));
+        let collisions: usize = model.urdf.links.iter().map(|l| l.collision.len()).sum();
+        assert_eq!(collisions, 13, "legged_gym's 13 primitive shapes");
+    }
+
+    #[test]
+    fn a_description_missing_a_joint_foot_or_inertia_is_refused_by_name() {
+        let missing_joint = ANYMAL_C_URDF.replace("name=\"RH_KFE\"", "name=\"RH_KNEE\"");
+        assert!(matches!(RobotModel::from_urdf_str(&missing_joint), Err(ModelError::MissingJoint(j)) if j == "RH_KFE"));
+        let missing_foot = ANYMAL_C_URDF.replace("collision name=\"LH_FOOT\"", "collision name=\"LH_TOE\"");
+        assert!(matches!(RobotModel::from_urdf_str(&missing_foot), Err(ModelError::MissingFoot(f)) if f == "LH_FOOT"));
+        let start = ANYMAL_C_URDF.find("<link name=\"RF_THIGH\">").unwrap();
+        let mass = start + ANYMAL_C_URDF[start..].find("<mass value=\"").unwrap();
+        let end = mass + ANYMAL_C_URDF[mass..].find("/>").unwrap();
+        let massless = format!("{}<mass value=\"0\" {}", &ANYMAL_C_URDF[..mass], &ANYMAL_C_URDF[end..]);
+        let err = RobotModel::from_urdf_str(&massless).unwrap_err();
+        assert!(err.to_string().contains("RF_THIGH"), "{err}");
+        let unlimited = ANYMAL_C_URDF.replacen("lower=\"-0.72\" upper=\"0.49\"", "", 1);
+        assert!(matches!(RobotModel::from_urdf_str(&unlimited), Err(ModelError::BadLimits { name, .. }) if name == "LF_HAA"));
+    }
+}

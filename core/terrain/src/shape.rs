@@ -1,0 +1,74 @@
+/// One static primitive. Angles in radians; boxes rotate by roll, pitch,
+/// yaw (URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)) about their centre.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Shape {
+    Box { center: [f64; 3], half_extents: [f64; 3], rpy: [f64; 3] },
+    /// A vertical cylinder (a weave pole).
+    Cylinder { center: [f64; 3], radius: f64, half_height: f64 },
+}
+
+fn rotation(rpy: [f64; 3]) -> [[f64; 3]; 3] {
+    let (sr, cr) = rpy[0].sin_cos();
+    let (sp, cp) = rpy[1].sin_cos();
+    let (sy, cy) = rpy[2].sin_cos();
+    [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+}
+
+impl Shape {
+    /// The highest point of this shape above (x, y), if the vertical line
+    /// through (x, y) meets it.
+    pub fn top_at(&self, x: f64, y: f64) -> Option<f64> {
+        match self {
+            Shape::Cylinder { center, radius, half_height } => {
+                let (dx, dy) = (x - center[0], y - center[1]);
+                (dx * dx + dy * dy <= radius * radius).then_some(center[2] + half_height)
+            }
+            Shape::Box { center, half_extents, rpy } => {
+                // Intersect the vertical line with the box in its own frame
+                // (slab method); the exit point is the top surface.
+                let r = rotation(*rpy);
+                // World direction (0,0,1) and origin (x,y,0) in box coordinates.
+                let origin = [x - center[0], y - center[1], -center[2]];
+                let local_origin: Vec<f64> = (0..3).map(|i| (0..3).map(|j| r[j][i] * origin[j]).sum()).collect();
+                let local_dir: Vec<f64> = (0..3).map(|i| r[2][i]).collect();
+                let (mut t_min, mut t_max) = (f64::NEG_INFINITY, f64::INFINITY);
+                for i in 0..3 {
+                    let (o, d, h) = (local_origin[i], local_dir[i], half_extents[i]);
+                    if d.abs() < 1e-12 {
+                        if o.abs() > h {
+                            return None;
+                        }
+                    } else {
+                        let (a, b) = ((-h - o) / d, (h - o) / d);
+                        t_min = t_min.max(a.min(b));
+                        t_max = t_max.min(a.max(b));
+                    }
+                }
+                (t_max >= t_min).then_some(t_max)
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_and_cylinder_tops() {
+        let step = Shape::Box { center: [1.0, 0.0, 0.1], half_extents: [0.5, 2.0, 0.1], rpy: [0.0; 3] };
+        assert_eq!(step.top_at(1.2, 0.3), Some(0.2));
+        assert_eq!(step.top_at(1.6, 0.3), None);
+        // A 45-degree tilted slab: the top rises with x.
+        let ramp = Shape::Box { center: [0.0, 0.0, 0.0], half_extents: [1.0, 1.0, 0.05], rpy: [0.0, -std::f64::consts::FRAC_PI_4, 0.0] };
+        let top = ramp.top_at(0.3, 0.0).unwrap();
+        assert!((top - (0.3 + 0.05 * 2f64.sqrt())).abs() < 1e-9, "{top}");
+        let pole = Shape::Cylinder { center: [2.0, 1.0, 0.5], radius: 0.05, half_height: 0.5 };
+        assert_eq!(pole.top_at(2.03, 1.0), Some(1.0));
+        assert_eq!(pole.top_at(2.1, 1.0), None);
+    }
+}
