@@ -213,6 +213,8 @@ impl Simulation {
             base_acceleration: [0.0; 3],
         };
         sim.place(base_position, yaw, joint_positions);
+        // Build the broad phase so that queries work before the first step.
+        sim.world.detect_collisions(&(), &());
         Ok(sim)
     }
 
@@ -390,6 +392,18 @@ impl Simulation {
         }
         state.body_contacts = self.robot_colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();
         state
+    }
+
+    /// Height of the terrain colliders at (x, y), by a vertical ray cast
+    /// (robot bodies excluded): the check that colliders and height
+    /// function agree.
+    pub fn collider_height_at(&self, x: f64, y: f64) -> f64 {
+        let top = 10.0;
+        let ray = Ray::new(Vector::new(x as Real, y as Real, top as Real), Vector::new(0.0, 0.0, -1.0));
+        match self.world.cast_ray(&ray, 20.0, true, QueryFilter::exclude_dynamic()) {
+            Some((_, toi)) => top - toi as f64,
+            None => f64::NEG_INFINITY,
+        }
     }
 
     /// World pose of every body by link name (for /tf and viewers).

@@ -2,6 +2,9 @@
 //! cylinders) on a ground plane at z = 0, with the height function computed
 //! from the same shapes, so colliders and height samples cannot disagree.
 
+pub mod grid_map;
+pub mod lanes;
+pub mod scan;
 pub mod shape;
 
 pub use shape::Shape;

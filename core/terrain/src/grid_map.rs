@@ -1,0 +1,71 @@
+//! Elevation maps in grid_map's layout, so a sim map and a real
+//! `elevation_mapping` map are read by the same code.
+//!
+//! grid_map conventions: the map is centred on `center`; cell (row 0,
+//! column 0) is the corner at +x, +y; rows run towards −x, columns towards
+//! −y; a layer is stored column-major (index = column · rows + row), with the
+//! `column_index` dimension first in the message layout. NaN means unknown.
+
+use crate::scan::HeightSource;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ElevationGrid {
+    pub center: [f64; 2],
+    pub resolution: f64,
+    pub rows: usize,
+    pub cols: usize,
+    /// Column-major, NaN = unknown.
+    pub data: Vec<f32>,
+}
+
+impl ElevationGrid {
+    /// Samples `source` on a square map of side `length` around `center`.
+    pub fn sample<S: HeightSource + ?Sized>(source: &S, center: [f64; 2], length: f64, resolution: f64) -> ElevationGrid {
+        let n = (length / resolution).round().max(1.0) as usize;
+        let mut grid = ElevationGrid { center, resolution, rows: n, cols: n, data: vec![f32::NAN; n * n] };
+        for col in 0..n {
+            for row in 0..n {
+                let [x, y] = grid.cell_position(row, col);
+                grid.data[col * n + row] = source.height(x, y).map(|h| h as f32).unwrap_or(f32::NAN);
+            }
+        }
+        grid
+    }
+
+    pub fn length_x(&self) -> f64 {
+        self.rows as f64 * self.resolution
+    }
+
+    pub fn length_y(&self) -> f64 {
+        self.cols as f64 * self.resolution
+    }
+
+    /// Centre of cell (row, col) in the map frame.
+    pub fn cell_position(&self, row: usize, col: usize) -> [f64; 2] {
+        [
+            self.center[0] + self.length_x() / 2.0 - self.resolution * (row as f64 + 0.5),
+            self.center[1] + self.length_y() / 2.0 - self.resolution * (col as f64 + 0.5),
+        ]
+    }
+
+    pub fn at(&self, row: usize, col: usize) -> f32 {
+        self.data[col * self.rows + row]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Shape, Terrain};
+
+    #[test]
+    fn corner_cell_is_plus_x_plus_y_and_storage_is_column_major() {
+        let terrain = Terrain { shapes: vec![Shape::Box { center: [1.0, 1.0, 0.25], half_extents: [0.5, 0.5, 0.25], rpy: [0.0; 3] }] };
+        let grid = ElevationGrid::sample(&terrain, [0.5, 0.5], 2.0, 0.1);
+        assert_eq!((grid.rows, grid.cols), (20, 20));
+        assert_eq!(grid.cell_position(0, 0), [1.45, 1.45]);
+        assert_eq!(grid.at(0, 0), 0.5); // on the box
+        assert_eq!(grid.at(19, 19), 0.0); // (-0.45, -0.45): ground
+        assert_eq!(grid.data[19], 0.0); // row 19 of column 0: x = -0.45, y = 1.45
+    }
+}

@@ -1,0 +1,247 @@
+//! The paper's eight training terrains (SPEC section 6): each an 18 m × 4 m
+//! lane along +x from x = 0, centred on y = 0, with waypoint goals along it,
+//! at any of 20 curriculum levels: D = α + l·(β − α)/20.
+
+use crate::{Shape, Terrain};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+pub const LANE_LENGTH: f64 = 18.0;
+pub const LANE_WIDTH: f64 = 4.0;
+pub const LEVELS: u32 = 20;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Category {
+    Flat,
+    Steps,
+    Boxes,
+    Stairs,
+    Gaps,
+    InclinedBoxes,
+    Slopes,
+    WeavePoles,
+}
+
+impl Category {
+    pub const ALL: [Category; 8] = [
+        Category::Flat,
+        Category::Steps,
+        Category::Boxes,
+        Category::Stairs,
+        Category::Gaps,
+        Category::InclinedBoxes,
+        Category::Slopes,
+        Category::WeavePoles,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Category::Flat => "flat",
+            Category::Steps => "steps",
+            Category::Boxes => "boxes",
+            Category::Stairs => "stairs",
+            Category::Gaps => "gaps",
+            Category::InclinedBoxes => "inclined_boxes",
+            Category::Slopes => "slopes",
+            Category::WeavePoles => "weave_poles",
+        }
+    }
+
+    pub fn parse(name: &str) -> Option<Category> {
+        Category::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// The difficulty range [α, β] (SPEC section 6), in metres or radians.
+    pub fn range(self) -> (f64, f64) {
+        match self {
+            Category::Flat => (0.0, 0.0),
+            Category::Steps => (0.1, 0.8),
+            Category::Boxes => (0.1, 1.0),
+            Category::Stairs => (0.05, 0.25), // riser; the tread shrinks from 0.5 to 0.3 m
+            Category::Gaps => (0.1, 1.0),
+            Category::InclinedBoxes => (0.0, 50f64.to_radians()), // tilt; stones shorten from 1.8 to 0.9 m
+            Category::Slopes => (10f64.to_radians(), 30f64.to_radians()),
+            Category::WeavePoles => (0.1, 0.7), // lateral spreading of the poles
+        }
+    }
+}
+
+/// D = α + l·(β − α)/20 for level l in 0..20.
+pub fn difficulty(category: Category, level: u32) -> f64 {
+    let (alpha, beta) = category.range();
+    alpha + level.min(LEVELS - 1) as f64 * (beta - alpha) / LEVELS as f64
+}
+
+/// Interpolates a secondary dimension over the levels the same way.
+fn by_level(level: u32, easy: f64, hard: f64) -> f64 {
+    easy + level.min(LEVELS - 1) as f64 * (hard - easy) / LEVELS as f64
+}
+
+/// One built lane: its shapes, where the robot starts and the goals it follows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lane {
+    pub category: Category,
+    pub level: u32,
+    pub difficulty: f64,
+    pub terrain: Terrain,
+    /// Start position of the base's ground projection (z = terrain height there).
+    pub start: [f64; 3],
+    /// Waypoint goals in order (x, y, z of the ground).
+    pub goals: Vec<[f64; 3]>,
+}
+
+/// Where obstacles may stand: after a 2 m run-up, before the last 1 m.
+const FIRST_OBSTACLE: f64 = 2.0;
+const LAST_OBSTACLE: f64 = LANE_LENGTH - 1.0;
+const HALF_WIDTH: f64 = LANE_WIDTH / 2.0;
+
+fn slab(x0: f64, x1: f64, top: f64, y_half: f64) -> Shape {
+    Shape::Box { center: [(x0 + x1) / 2.0, 0.0, top / 2.0], half_extents: [(x1 - x0) / 2.0, y_half, top / 2.0], rpy: [0.0; 3] }
+}
+
+/// Builds a lane, deterministic for (category, level, seed).
+pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
+    let d = difficulty(category, level);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((category as u64) << 32) ^ level as u64);
+    let mut shapes = Vec::new();
+    let mut goals: Vec<[f64; 2]> = (1..=8).map(|k| [k as f64 * 2.0 + 1.0, 0.0]).collect();
+    let mut start_height = 0.0;
+    match category {
+        Category::Flat => {}
+        Category::Steps => {
+            // Platforms of height D, 1.5 m long, with 1.5 m of ground between.
+            let mut x = FIRST_OBSTACLE;
+            while x + 1.5 <= LAST_OBSTACLE {
+                shapes.push(slab(x, x + 1.5, d, HALF_WIDTH));
+                x += 3.0;
+            }
+        }
+        Category::Boxes => {
+            // Boxes of height D with random footprints across the lane.
+            let mut x = FIRST_OBSTACLE;
+            while x + 1.0 <= LAST_OBSTACLE {
+                let length = rng.random_range(0.6..1.0);
+                let width = rng.random_range(1.0..2.0);
+                let y = rng.random_range(-(HALF_WIDTH - width / 2.0)..=(HALF_WIDTH - width / 2.0));
+                shapes.push(Shape::Box { center: [x + length / 2.0, y, d / 2.0], half_extents: [length / 2.0, width / 2.0, d / 2.0], rpy: [0.0; 3] });
+                x += length + rng.random_range(1.0..2.0);
+            }
+        }
+        Category::Stairs => {
+            // Up a flight, across a 1 m landing, down a flight; repeated.
+            let riser = d;
+            let tread = by_level(level, 0.5, 0.3);
+            let steps = 5usize;
+            let mut x = FIRST_OBSTACLE;
+            loop {
+                let flight = tread * steps as f64;
+                if x + 2.0 * flight + 1.0 > LAST_OBSTACLE {
+                    break;
+                }
+                for k in 0..steps {
+                    let top = riser * (k + 1) as f64;
+                    let x0 = x + tread * k as f64;
+                    // Each step a box from the ground up: a vertical riser, exact edges.
+                    shapes.push(slab(x0, x0 + tread, top, HALF_WIDTH));
+                }
+                let landing = x + flight;
+                shapes.push(slab(landing, landing + 1.0, riser * steps as f64, HALF_WIDTH));
+                for k in 0..steps {
+                    let top = riser * (steps - k) as f64;
+                    let x0 = landing + 1.0 + tread * k as f64;
+                    shapes.push(slab(x0, x0 + tread, top, HALF_WIDTH));
+                }
+                x = landing + 1.0 + flight + 1.0;
+            }
+        }
+        Category::Gaps => {
+            // A 0.5 m high walkway broken by gaps of width D.
+            let height = 0.5;
+            start_height = height;
+            let mut x = 0.0;
+            let mut first = true;
+            while x < LANE_LENGTH {
+                let length = if first { FIRST_OBSTACLE + 0.5 } else { rng.random_range(1.0..1.6) };
+                let end = (x + length).min(LANE_LENGTH);
+                shapes.push(slab(x, end, height, HALF_WIDTH));
+                x = end + d;
+                first = false;
+            }
+            for g in &mut goals {
+                g[1] = 0.0;
+            }
+        }
+        Category::InclinedBoxes => {
+            // Stepping stones tilted alternately left and right by D.
+            let length = by_level(level, 1.8, 0.9);
+            let height = 0.3;
+            start_height = height;
+            shapes.push(slab(0.0, FIRST_OBSTACLE, height, HALF_WIDTH));
+            let mut x = FIRST_OBSTACLE;
+            let mut sign = 1.0;
+            while x + length <= LAST_OBSTACLE {
+                shapes.push(Shape::Box { center: [x + length / 2.0, 0.0, height / 2.0], half_extents: [length / 2.0 - 0.02, 0.6, height / 2.0], rpy: [sign * d, 0.0, 0.0] });
+                sign = -sign;
+                x += length;
+            }
+            shapes.push(slab(x, LANE_LENGTH, height, HALF_WIDTH));
+        }
+        Category::Slopes => {
+            // A ramp up at angle D to a 2 m top, then down; repeated while it fits.
+            let rise = 0.6f64.min(3.0 * d.tan());
+            let run = rise / d.tan();
+            let mut x = FIRST_OBSTACLE;
+            while x + 2.0 * run + 2.0 <= LAST_OBSTACLE {
+                let thickness = 0.2;
+                let slope_length = (run * run + rise * rise).sqrt();
+                // A tilted slab whose top face runs from (x, 0) to (x + run, rise).
+                let mid = |x0: f64, up: f64| {
+                    let cx = x0 + run / 2.0 + up * thickness / 2.0 * d.sin();
+                    [cx, 0.0, rise / 2.0 - thickness / 2.0 * d.cos()]
+                };
+                shapes.push(Shape::Box { center: mid(x, 1.0), half_extents: [slope_length / 2.0, HALF_WIDTH, thickness / 2.0], rpy: [0.0, -d, 0.0] });
+                shapes.push(slab(x + run, x + run + 2.0, rise, HALF_WIDTH));
+                shapes.push(Shape::Box { center: mid(x + run + 2.0, -1.0), half_extents: [slope_length / 2.0, HALF_WIDTH, thickness / 2.0], rpy: [0.0, d, 0.0] });
+                x += 2.0 * run + 3.0;
+            }
+        }
+        Category::WeavePoles => {
+            // Poles every 1.5 m, alternately D left and right of the centre
+            // line; the goals pass each pole on the other side.
+            goals.clear();
+            let mut x = FIRST_OBSTACLE + 1.0;
+            let mut sign = 1.0;
+            while x <= LAST_OBSTACLE {
+                shapes.push(Shape::Cylinder { center: [x, sign * d, 0.6], radius: 0.05, half_height: 0.6 });
+                goals.push([x, -sign * (d + 0.45)]);
+                sign = -sign;
+                x += 1.5;
+            }
+            goals.push([LANE_LENGTH - 0.5, 0.0]);
+        }
+    }
+    let terrain = Terrain { shapes };
+    let goals = goals.into_iter().map(|[x, y]| [x, y, terrain.height_at(x, y)]).collect();
+    Lane { category, level, difficulty: d, start: [0.7, 0.0, start_height.max(terrain.height_at(0.7, 0.0))], terrain, goals }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn difficulty_follows_the_formula() {
+        assert_eq!(difficulty(Category::Steps, 0), 0.1);
+        assert!((difficulty(Category::Steps, 10) - 0.45).abs() < 1e-12);
+        assert!((difficulty(Category::Steps, 19) - (0.1 + 19.0 * 0.7 / 20.0)).abs() < 1e-12);
+        assert!((difficulty(Category::Slopes, 19).to_degrees() - 29.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn lanes_are_deterministic_for_a_seed() {
+        for category in Category::ALL {
+            assert_eq!(build_lane(category, 7, 3), build_lane(category, 7, 3));
+        }
+        assert_ne!(build_lane(Category::Boxes, 7, 3), build_lane(Category::Boxes, 7, 4));
+    }
+}
