@@ -32,9 +32,77 @@ enum Command {
     /// Inspect and publish topics (list, echo, hz, info, pub, relay, types).
     #[command(subcommand)]
     Topic(ros_tools::topic::TopicCommand),
+    /// The simulated ANYmal C driver node.
+    Sim(SimArgs),
     /// Read a node's parameters (list, get).
     #[command(subcommand)]
     Param(ros_tools::param::ParamCommand),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct SimArgs {
+    /// The sim section as a TOML file (see launch_configs/); flags override it.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// flat, steps, boxes, stairs, gaps, inclined_boxes, slopes, weave_poles.
+    #[arg(long)]
+    terrain: Option<String>,
+    #[arg(long)]
+    level: Option<u32>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// realtime, lockstep or fast.
+    #[arg(long)]
+    mode: Option<String>,
+    /// impulse or multibody.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Stop after this much sim time [s].
+    #[arg(long)]
+    duration: Option<f64>,
+    #[arg(long)]
+    real_time_factor: Option<f64>,
+}
+
+impl SimArgs {
+    fn config(&self) -> Result<sim_driver::SimDriverConfig> {
+        let mut config = match &self.config {
+            Some(path) => sim_driver::SimDriverConfig::from_file(path)?,
+            None => sim_driver::SimDriverConfig::default(),
+        };
+        if let Some(t) = &self.terrain {
+            config.terrain.category = t.clone();
+        }
+        if let Some(l) = self.level {
+            config.terrain.level = l;
+        }
+        if let Some(s) = self.seed {
+            config.seed = s;
+        }
+        if let Some(m) = &self.mode {
+            config.mode = m.clone();
+        }
+        if let Some(b) = &self.backend {
+            config.backend = b.clone();
+        }
+        if let Some(d) = self.duration {
+            config.duration = d;
+        }
+        if let Some(r) = self.real_time_factor {
+            config.real_time_factor = r;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+fn node_settings(cli: &Cli, default_name: &str) -> Result<acro_node::NodeSettings> {
+    let mut settings = acro_node::NodeSettings::new(cli.node_name.as_deref().unwrap_or(default_name));
+    settings.namespace = cli.namespace.clone();
+    settings.domain_id = cli.domain_id;
+    settings.use_sim_time = cli.use_sim_time;
+    settings.params = parse_params(&cli.params)?;
+    Ok(settings)
 }
 
 /// `name:=value` → a parameter; values parse as TOML, else as a string.
@@ -54,12 +122,7 @@ fn parse_params(args: &[String]) -> Result<acro_node::Params> {
 }
 
 fn tool_node(cli: &Cli) -> Result<acro_node::AcroNode> {
-    let name = cli.node_name.clone().unwrap_or_else(|| format!("acro_cli_{}", std::process::id()));
-    let mut settings = acro_node::NodeSettings::new(&name);
-    settings.namespace = cli.namespace.clone();
-    settings.domain_id = cli.domain_id;
-    settings.use_sim_time = cli.use_sim_time;
-    settings.params = parse_params(&cli.params)?;
+    let settings = node_settings(cli, &format!("acro_cli_{}", std::process::id()))?;
     Ok(acro_node::AcroNode::new(settings)?)
 }
 
@@ -78,6 +141,10 @@ async fn main() -> Result<()> {
             let result = ros_tools::topic::run(command.clone(), &mut node).await;
             node.close().await;
             result
+        }
+        Command::Sim(ref args) => {
+            let config = args.config()?;
+            sim_driver::run(config, node_settings(&cli, "sim_driver")?).await
         }
         Command::Param(ref command) => {
             let mut node = tool_node(&cli)?;

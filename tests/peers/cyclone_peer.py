@@ -151,7 +151,135 @@ class NotAJointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
     junk: uint8 = 0
 
 
-TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap}
+@dataclass
+class Imu(IdlStruct, typename="sensor_msgs::msg::dds_::Imu_"):
+    header: Header = None
+    orientation: Quaternion = None
+    orientation_covariance: array[float64, 9] = None
+    angular_velocity: Vector3 = None
+    angular_velocity_covariance: array[float64, 9] = None
+    linear_acceleration: Vector3 = None
+    linear_acceleration_covariance: array[float64, 9] = None
+
+
+@dataclass
+class PoseWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::PoseWithCovariance_"):
+    pose: Pose = None
+    covariance: array[float64, 36] = None
+
+
+@dataclass
+class TwistWithCovariance(IdlStruct, typename="geometry_msgs::msg::dds_::TwistWithCovariance_"):
+    twist: Twist = None
+    covariance: array[float64, 36] = None
+
+
+@dataclass
+class Odometry(IdlStruct, typename="nav_msgs::msg::dds_::Odometry_"):
+    header: Header = None
+    child_frame_id: str = ""
+    pose: PoseWithCovariance = None
+    twist: TwistWithCovariance = None
+
+
+@dataclass
+class FootContacts(IdlStruct, typename="acrobotics_msgs::msg::dds_::FootContacts_"):
+    header: Header = None
+    names: sequence[str] = None
+    in_contact: sequence[bool] = None
+    normal_force: sequence[float64] = None
+
+
+@dataclass
+class Transform(IdlStruct, typename="geometry_msgs::msg::dds_::Transform_"):
+    translation: Vector3 = None
+    rotation: Quaternion = None
+
+
+@dataclass
+class TransformStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TransformStamped_"):
+    header: Header = None
+    child_frame_id: str = ""
+    transform: Transform = None
+
+
+@dataclass
+class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
+    transforms: sequence[TransformStamped] = None
+
+
+TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap, "Imu": Imu, "Odometry": Odometry,
+         "FootContacts": FootContacts, "TFMessage": TFMessage, "Clock": Clock}
+
+
+def rates(args, participant):
+    """Counts messages per topic over --duration s (after the first message of
+    each) and keeps the last one: {topic: {rate, count, last}}."""
+    best_effort = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(50))
+    readers = {}
+    for spec in args.topics:
+        name, type_name = spec.split(":")
+        readers[name] = DataReader(participant, Topic(participant, "rt" + name, TYPES[type_name]), qos=best_effort)
+    first, count, last = {}, {n: 0 for n in readers}, {}
+    deadline = time.monotonic() + args.timeout
+    while time.monotonic() < deadline:
+        now = time.monotonic()
+        for name, reader in readers.items():
+            for sample in reader.take(N=256):
+                if not isinstance(sample, IdlStruct):
+                    continue
+                if name not in first:
+                    first[name] = now
+                elif now - first[name] <= args.duration:
+                    count[name] += 1
+                last[name] = sample
+        if first and all(n in first and time.monotonic() - first[n] > args.duration for n in readers):
+            break
+        time.sleep(0.001)
+    out = {}
+    for name in readers:
+        out[name] = {"rate": count[name] / args.duration if name in first else 0.0, "count": count[name],
+                     "last": to_plain(last[name]) if name in last else None}
+    print(json.dumps(out, default=float))
+
+
+def grid_check(args, participant):
+    """Decodes a GridMap by grid_map's own rules (cell (0,0) at the +x,+y
+    corner, rows along -x, columns along -y, column-major storage) and compares
+    the cells under the given points with the expected heights."""
+    reader = DataReader(participant, Topic(participant, "rt" + args.topic, GridMap),
+                        qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(1)))
+    deadline = time.monotonic() + args.timeout
+    message = None
+    while message is None and time.monotonic() < deadline:
+        for sample in reader.take(N=8):
+            if isinstance(sample, IdlStruct):
+                message = sample
+        time.sleep(0.01)
+    if message is None:
+        print(json.dumps({"error": "no GridMap received"}))
+        sys.exit(1)
+    info = message.info
+    layer = message.layers.index("elevation")
+    array = message.data[layer]
+    dims = {d.label: d.size for d in array.layout.dim}
+    rows, cols = dims["row_index"], dims["column_index"]
+    assert array.layout.dim[0].label == "column_index", array.layout.dim
+    with open(args.points_file, encoding="utf-8") as f:
+        points = yaml.safe_load(f)
+    cx, cy, r = info.pose.position.x, info.pose.position.y, info.resolution
+    compared, bad = 0, []
+    for x, y, expected in points:
+        row = int(math.floor((cx + info.length_x / 2 - x) / r))
+        col = int(math.floor((cy + info.length_y / 2 - y) / r))
+        if not (0 <= row < rows and 0 <= col < cols):
+            continue
+        value = array.data[col * rows + row]
+        compared += 1
+        if math.isnan(value) or abs(value - expected) > 0.01:
+            bad.append([x, y, expected, value])
+    print(json.dumps({"compared": compared, "bad": bad[:10], "bad_count": len(bad), "rows": rows, "cols": cols,
+                      "frame_id": message.header.frame_id}))
 
 
 def to_plain(value):
@@ -348,13 +476,22 @@ def main():
     c.add_argument("--step", type=float, default=0.05)
     c.add_argument("--rate", type=float, default=100.0)
     c.add_argument("--duration", type=float, default=10.0)
+    rt = sub.add_parser("rates")
+    rt.add_argument("topics", nargs="+", help="/topic:Type")
+    rt.add_argument("--duration", type=float, default=3.0)
+    rt.add_argument("--timeout", type=float, default=30.0)
+    g = sub.add_parser("grid-check")
+    g.add_argument("--topic", default="/elevation_map")
+    g.add_argument("--points-file", required=True)
+    g.add_argument("--timeout", type=float, default=30.0)
     d = sub.add_parser("discovery")
     d.add_argument("--expect-node", required=True)
     d.add_argument("--timeout", type=float, default=20.0)
     args = parser.parse_args()
     import os
     participant = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
-    {"receive": receive, "publish": publish, "clock": clock, "discovery": discovery}[args.command](args, participant)
+    {"receive": receive, "publish": publish, "clock": clock, "discovery": discovery, "rates": rates,
+     "grid-check": grid_check}[args.command](args, participant)
 
 
 if __name__ == "__main__":

@@ -49,3 +49,29 @@ impl Imu {
         reading
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn at_rest_the_accelerometer_reads_gravity_up() {
+        let state = RobotState { base_orientation: [0.0, 0.0, 0.0, 1.0], ..Default::default() };
+        let reading = Imu::new(ImuNoise::default(), 1).read(&state);
+        assert_eq!(reading.linear_acceleration, [0.0, 0.0, GRAVITY]);
+        // Rolled 90 degrees about x: the base y axis points up, so gravity reads on +y.
+        let h = std::f64::consts::FRAC_1_SQRT_2;
+        let rolled = RobotState { base_orientation: [h, 0.0, 0.0, h], ..Default::default() };
+        let a = Imu::new(ImuNoise::default(), 1).read(&rolled).linear_acceleration;
+        assert!(a[0].abs() < 1e-9 && (a[1] - GRAVITY).abs() < 1e-9 && a[2].abs() < 1e-9, "{a:?}");
+    }
+
+    #[test]
+    fn noise_is_deterministic_for_a_seed_and_differs_between_seeds() {
+        let noise = ImuNoise { gyro_std: 0.01, accel_std: 0.05, gyro_bias: [0.001, 0.0, 0.0], accel_bias: [0.0; 3] };
+        let state = RobotState { base_orientation: [0.0, 0.0, 0.0, 1.0], ..Default::default() };
+        let read = |seed| (0..10).map(|_| ()).scan(Imu::new(noise, seed), |imu, _| Some(imu.read(&state))).collect::<Vec<_>>();
+        assert_eq!(read(3), read(3));
+        assert_ne!(read(3), read(4));
+    }
+}

@@ -65,3 +65,45 @@ fn same_seed_same_trajectory_bit_for_bit() {
     };
     assert_eq!(run(), run());
 }
+
+#[test]
+fn standing_on_stairs_loads_all_four_feet_with_the_weight() {
+    use acro_terrain::lanes::{Category, build_lane};
+    let lane = build_lane(Category::Stairs, 5, 1);
+    let model = RobotModel::anymal_c();
+    // Base over the first treads: front feet a step higher than hind feet.
+    let x = 2.45;
+    let ground = lane.terrain.height_at(x, 0.0);
+    let mut sim = Simulation::new(&model, &lane.terrain, SimConfig::default(), [x, 0.0, ground + 0.62], 0.0, DEFAULT_JOINT_POSITIONS).unwrap();
+    for _ in 0..600 {
+        sim.step();
+    }
+    // Average the contact forces over the last 0.5 s: the solver's impulses
+    // jitter from step to step, the load they carry does not.
+    let mut total = 0.0;
+    let mut all_feet = true;
+    for _ in 0..100 {
+        sim.step();
+        let s = sim.state();
+        all_feet &= s.foot_contact.iter().all(|c| *c);
+        total += s.foot_normal_force.iter().sum::<f64>() / 100.0;
+    }
+    let weight = model.total_mass() * 9.81;
+    assert!(all_feet, "{:?}", sim.state().foot_contact);
+    assert!((total - weight).abs() < 0.05 * weight, "feet carry {total:.1} N of {weight:.1} N");
+    let s = sim.state();
+    assert!(s.body_contacts.is_empty(), "{:?}", s.body_contacts);
+}
+
+#[test]
+fn a_drop_from_0_6_m_settles() {
+    let model = RobotModel::anymal_c();
+    let mut sim = Simulation::new(&model, &Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.0, DEFAULT_JOINT_POSITIONS).unwrap();
+    for _ in 0..400 {
+        sim.step();
+    }
+    let s = sim.state();
+    let speed = s.base_linear_velocity_world.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(speed < 0.01, "still moving at {speed} m/s after 2 s");
+    assert!(s.joint_velocities.iter().all(|v| v.abs() < 0.05), "{:?}", s.joint_velocities);
+}

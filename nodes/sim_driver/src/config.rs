@@ -1,0 +1,224 @@
+//! The sim driver's section of a launch file (TOML). Unknown keys are
+//! errors, so a typo is caught at start.
+
+use acro_terrain::lanes::Category;
+use serde::Deserialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimDriverConfig {
+    /// URDF of the robot; the shipped ANYmal C when empty.
+    pub robot: Option<PathBuf>,
+    pub terrain: TerrainConfig,
+    pub seed: u64,
+    /// "impulse" (fast) or "multibody" (reference).
+    pub backend: String,
+    /// "realtime": physics paced by the wall clock; "lockstep": one control
+    /// period per /joint_targets message (reproducible); "fast": as fast as
+    /// possible, taking targets as they come.
+    pub mode: String,
+    pub real_time_factor: f64,
+    /// Publishing rates [Hz]; each must divide the 200 Hz physics rate.
+    pub rates: Rates,
+    pub imu_noise: ImuNoiseConfig,
+    pub elevation_map: ElevationMapConfig,
+    /// Targets older than this [s of sim time] are ignored: the robot holds its default pose.
+    pub target_timeout: f64,
+    /// Stop after this much sim time [s] (0: run until stopped).
+    pub duration: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainConfig {
+    /// flat, steps, boxes, stairs, gaps, inclined_boxes, slopes, weave_poles.
+    pub category: String,
+    pub level: u32,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rates {
+    pub joint_states: f64,
+    pub imu: f64,
+    pub odometry: f64,
+    pub foot_contacts: f64,
+    pub elevation_map: f64,
+    pub tf: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImuNoiseConfig {
+    pub gyro_std: f64,
+    pub accel_std: f64,
+    pub gyro_bias: [f64; 3],
+    pub accel_bias: [f64; 3],
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ElevationMapConfig {
+    /// Side of the robot-centred square map [m].
+    pub length: f64,
+    pub resolution: f64,
+}
+
+impl Default for SimDriverConfig {
+    fn default() -> Self {
+        SimDriverConfig {
+            robot: None,
+            terrain: TerrainConfig::default(),
+            seed: 1,
+            backend: "impulse".into(),
+            mode: "realtime".into(),
+            real_time_factor: 1.0,
+            rates: Rates::default(),
+            imu_noise: ImuNoiseConfig::default(),
+            elevation_map: ElevationMapConfig::default(),
+            target_timeout: 0.1,
+            duration: 0.0,
+        }
+    }
+}
+
+impl Default for TerrainConfig {
+    fn default() -> Self {
+        TerrainConfig { category: "flat".into(), level: 0 }
+    }
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Rates { joint_states: 200.0, imu: 200.0, odometry: 200.0, foot_contacts: 200.0, elevation_map: 20.0, tf: 50.0 }
+    }
+}
+
+impl Default for ElevationMapConfig {
+    fn default() -> Self {
+        ElevationMapConfig { length: 2.5, resolution: 0.04 }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Realtime,
+    Lockstep,
+    Fast,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read {path}: {reason}")]
+    Read { path: String, reason: String },
+    #[error("{path}: {reason}")]
+    Parse { path: String, reason: String },
+    #[error("{field}: {reason}")]
+    Invalid { field: &'static str, reason: String },
+}
+
+/// Physics steps between two messages of each stream.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Divisors {
+    pub joint_states: u64,
+    pub imu: u64,
+    pub odometry: u64,
+    pub foot_contacts: u64,
+    pub elevation_map: u64,
+    pub tf: u64,
+}
+
+impl SimDriverConfig {
+    pub fn from_file(path: &std::path::Path) -> Result<SimDriverConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+        let config: SimDriverConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse { path: path.display().to_string(), reason: e.to_string() })?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn mode(&self) -> Result<Mode, ConfigError> {
+        match self.mode.as_str() {
+            "realtime" => Ok(Mode::Realtime),
+            "lockstep" => Ok(Mode::Lockstep),
+            "fast" => Ok(Mode::Fast),
+            other => Err(ConfigError::Invalid { field: "mode", reason: format!("'{other}' is not realtime, lockstep or fast") }),
+        }
+    }
+
+    pub fn backend(&self) -> Result<acro_physics::JointBackend, ConfigError> {
+        match self.backend.as_str() {
+            "impulse" => Ok(acro_physics::JointBackend::Impulse),
+            "multibody" => Ok(acro_physics::JointBackend::Multibody),
+            other => Err(ConfigError::Invalid { field: "backend", reason: format!("'{other}' is not impulse or multibody") }),
+        }
+    }
+
+    pub fn category(&self) -> Result<Category, ConfigError> {
+        Category::parse(&self.terrain.category).ok_or_else(|| ConfigError::Invalid {
+            field: "terrain.category",
+            reason: format!("'{}' is not one of {:?}", self.terrain.category, Category::ALL.map(|c| c.name())),
+        })
+    }
+
+    pub fn divisors(&self) -> Result<Divisors, ConfigError> {
+        let physics_rate = 1.0 / acro_robot::PHYSICS_DT;
+        let divisor = |field: &'static str, rate: f64| {
+            let steps = physics_rate / rate;
+            if rate > 0.0 && (steps - steps.round()).abs() < 1e-9 && steps >= 1.0 {
+                Ok(steps.round() as u64)
+            } else {
+                Err(ConfigError::Invalid { field, reason: format!("{rate} Hz does not divide the {physics_rate} Hz physics rate") })
+            }
+        };
+        let r = &self.rates;
+        Ok(Divisors {
+            joint_states: divisor("rates.joint_states", r.joint_states)?,
+            imu: divisor("rates.imu", r.imu)?,
+            odometry: divisor("rates.odometry", r.odometry)?,
+            foot_contacts: divisor("rates.foot_contacts", r.foot_contacts)?,
+            elevation_map: divisor("rates.elevation_map", r.elevation_map)?,
+            tf: divisor("rates.tf", r.tf)?,
+        })
+    }
+
+    /// Every check a bad value would otherwise fail later on.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.mode()?;
+        self.backend()?;
+        self.category()?;
+        self.divisors()?;
+        if self.terrain.level >= acro_terrain::lanes::LEVELS {
+            return Err(ConfigError::Invalid { field: "terrain.level", reason: format!("{} is not in 0..20", self.terrain.level) });
+        }
+        if !(self.real_time_factor > 0.0 && self.real_time_factor.is_finite()) {
+            return Err(ConfigError::Invalid { field: "real_time_factor", reason: format!("{} must be positive", self.real_time_factor) });
+        }
+        let e = &self.elevation_map;
+        if !(e.resolution > 0.0 && e.length >= e.resolution) {
+            return Err(ConfigError::Invalid { field: "elevation_map", reason: format!("length {} / resolution {} make no map", e.length, e.resolution) });
+        }
+        if !(self.target_timeout > 0.0) {
+            return Err(ConfigError::Invalid { field: "target_timeout", reason: "must be positive".into() });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_typos_are_refused_by_name() {
+        SimDriverConfig::default().validate().unwrap();
+        let typo = toml::from_str::<SimDriverConfig>("sede = 3").unwrap_err().to_string();
+        assert!(typo.contains("sede"), "{typo}");
+        let nested = toml::from_str::<SimDriverConfig>("[terrain]\ncategry = 'stairs'").unwrap_err().to_string();
+        assert!(nested.contains("categry"), "{nested}");
+        let bad: SimDriverConfig = toml::from_str("[rates]\nimu = 150.0").unwrap();
+        assert!(bad.validate().unwrap_err().to_string().contains("rates.imu"));
+        let bad: SimDriverConfig = toml::from_str("[terrain]\ncategory = 'lava'").unwrap();
+        assert!(bad.validate().unwrap_err().to_string().contains("lava"));
+    }
+}

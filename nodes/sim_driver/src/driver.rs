@@ -1,0 +1,261 @@
+//! The node: physics steps paced by the wall clock (realtime), by target
+//! messages (lockstep) or not at all (fast); state out after each step at
+//! each stream's rate; targets in by name.
+
+use crate::config::{Divisors, Mode, SimDriverConfig};
+use crate::messages;
+use crate::targets::apply_targets;
+use acro_msgs::acrobotics_msgs::FootContacts;
+use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::rosgraph_msgs::Clock;
+use acro_msgs::sensor_msgs::{Imu as ImuMsg, JointState};
+use acro_msgs::std_msgs::StringMsg;
+use acro_msgs::tf2_msgs::TFMessage;
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
+use acro_physics::imu::Imu;
+use acro_physics::{ImuNoise, SimConfig, Simulation};
+use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
+use acro_terrain::grid_map::ElevationGrid;
+use acro_terrain::lanes::{Lane, build_lane};
+use anyhow::{Context, Result};
+use std::time::Duration;
+
+/// The simulated world: physics, IMU model, lane, and target bookkeeping.
+pub struct World {
+    config: SimDriverConfig,
+    model: RobotModel,
+    pub sim: Simulation,
+    imu: Imu,
+    pub lane: Lane,
+    pub seed: u64,
+    pub steps: u64,
+    targets: [f64; 12],
+    last_target_time: Option<f64>,
+}
+
+impl World {
+    pub fn new(config: &SimDriverConfig, seed: u64) -> Result<World> {
+        let model = match &config.robot {
+            Some(path) => RobotModel::from_file(path)?,
+            None => RobotModel::anymal_c(),
+        };
+        let lane = build_lane(config.category()?, config.terrain.level, seed);
+        let sim_config = SimConfig { backend: config.backend()?, ..Default::default() };
+        let start = [lane.start[0], lane.start[1], lane.start[2] + SPAWN_HEIGHT];
+        let sim = Simulation::new(&model, &lane.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let n = &config.imu_noise;
+        let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
+        Ok(World { config: config.clone(), model, sim, imu, lane, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
+    }
+
+    /// Back to the start pose on a lane rebuilt from `seed`.
+    pub fn reset(&mut self, seed: u64) -> Result<()> {
+        let lane = build_lane(self.config.category()?, self.config.terrain.level, seed);
+        let sim_config = self.sim.config().clone();
+        let start = [lane.start[0], lane.start[1], lane.start[2] + SPAWN_HEIGHT];
+        self.sim = Simulation::new(&self.model, &lane.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let n = &self.config.imu_noise;
+        self.imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
+        self.lane = lane;
+        self.seed = seed;
+        self.steps = 0;
+        self.targets = DEFAULT_JOINT_POSITIONS;
+        self.last_target_time = None;
+        Ok(())
+    }
+
+    pub fn time(&self) -> Time {
+        Time::from_nanos((self.steps as i64) * (PHYSICS_DT * 1e9).round() as i64)
+    }
+
+    pub fn set_targets_from(&mut self, message: &JointState) -> crate::targets::TargetReport {
+        let report = apply_targets(message, &mut self.targets);
+        if report.applied > 0 {
+            self.last_target_time = Some(self.sim.time());
+        }
+        report
+    }
+
+    /// One physics step; without a fresh target the robot holds its default pose.
+    pub fn step(&mut self) {
+        let fresh = self.last_target_time.is_some_and(|t| self.sim.time() - t <= self.config.target_timeout + 1e-9);
+        self.sim.set_targets(if fresh { self.targets } else { DEFAULT_JOINT_POSITIONS });
+        self.sim.step();
+        self.steps += 1;
+    }
+}
+
+struct Outputs {
+    clock: Pub<Clock>,
+    joint_states: Pub<JointState>,
+    imu: Pub<ImuMsg>,
+    odometry: Pub<Odometry>,
+    foot_contacts: Pub<FootContacts>,
+    elevation_map: Pub<GridMap>,
+    tf: Pub<TFMessage>,
+    divisors: Divisors,
+}
+
+impl Outputs {
+    fn new(node: &mut AcroNode, divisors: Divisors) -> Result<Outputs> {
+        Ok(Outputs {
+            clock: node.publisher("/clock", QosPreset::SensorData)?,
+            joint_states: node.publisher("joint_states", QosPreset::SensorData)?,
+            imu: node.publisher("imu", QosPreset::SensorData)?,
+            odometry: node.publisher("odometry", QosPreset::SensorData)?,
+            foot_contacts: node.publisher("foot_contacts", QosPreset::SensorData)?,
+            elevation_map: node.publisher("elevation_map", QosPreset::SensorData)?,
+            tf: node.publisher("/tf", QosPreset::Default)?,
+            divisors,
+        })
+    }
+
+    /// Everything due after the world's latest step (all of it at step 0).
+    fn publish(&self, world: &mut World, force_all: bool) {
+        let stamp = world.time();
+        let due = |divisor: u64| force_all || world.steps % divisor == 0;
+        self.clock.publish(Clock { clock: stamp });
+        let d = self.divisors;
+        let state = world.sim.state();
+        if due(d.joint_states) {
+            self.joint_states.publish(messages::joint_state(&state, stamp));
+        }
+        if due(d.imu) {
+            let reading = world.imu.read(&state);
+            self.imu.publish(messages::imu(&reading, stamp));
+        }
+        if due(d.odometry) {
+            self.odometry.publish(messages::odometry(&state, stamp));
+        }
+        if due(d.foot_contacts) {
+            self.foot_contacts.publish(messages::foot_contacts(&state, stamp));
+        }
+        if due(d.tf) {
+            self.tf.publish(messages::tf(&state, stamp));
+        }
+        if due(d.elevation_map) {
+            let e = &world.config.elevation_map;
+            let grid = ElevationGrid::sample(&world.lane.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution);
+            self.elevation_map.publish(messages::grid_map(&grid, stamp));
+        }
+    }
+}
+
+struct Inputs {
+    targets: Sub<JointState>,
+    reset: Sub<StringMsg>,
+}
+
+fn handle_target(world: &mut World, inputs: &Inputs, message: &JointState) {
+    let report = world.set_targets_from(message);
+    if !report.unknown_names.is_empty() || report.rejected_values > 0 {
+        inputs.targets.stats().note_dropped();
+        let dropped = inputs.targets.stats().snapshot().dropped;
+        if dropped.is_power_of_two() {
+            tracing::warn!(
+                "/joint_targets: ignored unknown joints {:?} and {} bad values ({dropped} such messages so far)",
+                report.unknown_names,
+                report.rejected_values
+            );
+        }
+    }
+}
+
+/// `/sim/reset` carries the new seed as text; empty means the next seed.
+fn handle_reset(world: &mut World, message: &StringMsg) -> Result<()> {
+    let seed = match message.data.trim() {
+        "" => world.seed + 1,
+        text => text.parse().with_context(|| format!("/sim/reset: '{text}' is not a seed"))?,
+    };
+    tracing::info!("reset with seed {seed}");
+    world.reset(seed)
+}
+
+pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> {
+    config.validate()?;
+    let mode = config.mode()?;
+    let mut world = World::new(&config, config.seed)?;
+    let mut node = AcroNode::new(settings)?;
+    let outputs = Outputs::new(&mut node, config.divisors()?)?;
+    let inputs = Inputs { targets: node.subscribe("joint_targets", QosPreset::Command)?, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    tracing::info!(
+        "sim: {} level {} (D = {:.3}), seed {}, {} joints, {:?} mode",
+        world.lane.category.name(),
+        world.lane.level,
+        world.lane.difficulty,
+        world.seed,
+        config.backend,
+        mode
+    );
+    outputs.publish(&mut world, true);
+    let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
+    let started = std::time::Instant::now();
+    let mut report = tokio::time::interval(Duration::from_secs(5));
+    report.tick().await;
+    let decimation = acro_robot::DECIMATION as u64;
+    let mut rate = Rate::new(acro_node::Clock::Wall, Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor));
+    loop {
+        if end_steps.is_some_and(|end| world.steps >= end) || acro_node::shutdown_requested() {
+            break;
+        }
+        match mode {
+            Mode::Realtime | Mode::Fast => {
+                while let Some((message, _)) = inputs.targets.try_recv() {
+                    handle_target(&mut world, &inputs, &message);
+                }
+                while let Some((message, _)) = inputs.reset.try_recv() {
+                    if let Err(e) = handle_reset(&mut world, &message) {
+                        tracing::warn!("{e:#}");
+                    }
+                    outputs.publish(&mut world, true);
+                }
+                world.step();
+                outputs.publish(&mut world, false);
+                if mode == Mode::Realtime {
+                    tokio::select! {
+                        _ = rate.tick() => {}
+                        _ = acro_node::shutdown_signal() => break,
+                    }
+                } else {
+                    tokio::task::yield_now().await;
+                }
+            }
+            Mode::Lockstep => {
+                tokio::select! {
+                    (message, _) = inputs.targets.recv() => {
+                        handle_target(&mut world, &inputs, &message);
+                        for _ in 0..decimation {
+                            world.step();
+                            outputs.publish(&mut world, false);
+                        }
+                    }
+                    (message, _) = inputs.reset.recv() => {
+                        if let Err(e) = handle_reset(&mut world, &message) {
+                            tracing::warn!("{e:#}");
+                        }
+                        outputs.publish(&mut world, true);
+                    }
+                    // Nobody is driving: say again where we are, for late joiners.
+                    _ = tokio::time::sleep(Duration::from_millis(500)) => outputs.publish(&mut world, true),
+                    _ = acro_node::shutdown_signal() => break,
+                }
+            }
+        }
+        if mode != Mode::Lockstep && world.steps % 200 == 0 && report_due(&mut report) {
+            let sim_time = world.time().as_secs_f64();
+            tracing::info!("sim time {sim_time:.1} s, real-time factor {:.2}", sim_time / started.elapsed().as_secs_f64());
+        }
+    }
+    let stats = node.subscription_stats();
+    tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
+    node.close().await;
+    Ok(())
+}
+
+fn report_due(interval: &mut tokio::time::Interval) -> bool {
+    use std::task::{Context as TaskContext, Poll};
+    let waker = std::task::Waker::noop();
+    matches!(interval.poll_tick(&mut TaskContext::from_waker(waker)), Poll::Ready(_))
+}
