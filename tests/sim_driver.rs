@@ -97,6 +97,18 @@ fn lockstep_advances_exactly_one_control_period_per_target() {
                 assert_eq!(state.header.stamp.to_nanos(), last_stamp, "sim advanced without a target");
             }
         }
+        // A reset puts the robot back at the start with sim time zero.
+        let reset = node.publisher::<acro_msgs::std_msgs::StringMsg>("/sim/reset", QosPreset::Command).unwrap();
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        reset.publish(acro_msgs::std_msgs::StringMsg { data: "7".into() });
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+        loop {
+            let (state, _) = tokio::time::timeout_at(deadline, states.recv()).await.expect("a state after the reset");
+            if state.header.stamp.to_nanos() == 0 {
+                break;
+            }
+        }
+        drop((states, targets, reset));
         node.close().await;
     });
 }

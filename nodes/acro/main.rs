@@ -49,6 +49,9 @@ struct SimArgs {
     terrain: Option<String>,
     #[arg(long)]
     level: Option<u32>,
+    /// A course file, e.g. launch_configs/courses/barkour_adapted.toml (replaces --terrain).
+    #[arg(long)]
+    course: Option<std::path::PathBuf>,
     #[arg(long)]
     seed: Option<u64>,
     /// realtime, lockstep or fast.
@@ -75,6 +78,9 @@ impl SimArgs {
         }
         if let Some(l) = self.level {
             config.terrain.level = l;
+        }
+        if let Some(c) = &self.course {
+            config.course = Some(c.clone());
         }
         if let Some(s) = self.seed {
             config.seed = s;

@@ -2,6 +2,7 @@
 //! cylinders) on a ground plane at z = 0, with the height function computed
 //! from the same shapes, so colliders and height samples cannot disagree.
 
+pub mod course;
 pub mod grid_map;
 pub mod lanes;
 pub mod scan;

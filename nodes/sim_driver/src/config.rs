@@ -11,6 +11,8 @@ pub struct SimDriverConfig {
     /// URDF of the robot; the shipped ANYmal C when empty.
     pub robot: Option<PathBuf>,
     pub terrain: TerrainConfig,
+    /// A course file (launch_configs/courses/); when set it replaces `terrain`.
+    pub course: Option<PathBuf>,
     pub seed: u64,
     /// "impulse" (fast) or "multibody" (reference).
     pub backend: String,
@@ -70,6 +72,7 @@ impl Default for SimDriverConfig {
         SimDriverConfig {
             robot: None,
             terrain: TerrainConfig::default(),
+            course: None,
             seed: 1,
             backend: "impulse".into(),
             mode: "realtime".into(),
@@ -184,6 +187,10 @@ impl SimDriverConfig {
 
     /// Every check a bad value would otherwise fail later on.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        if let Some(path) = &self.course {
+            let course = acro_terrain::course::CourseFile::from_file(path).map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
+            course.build().map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
+        }
         self.mode()?;
         self.backend()?;
         self.category()?;

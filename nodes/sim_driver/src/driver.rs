@@ -18,17 +18,45 @@ use acro_physics::imu::Imu;
 use acro_physics::{ImuNoise, SimConfig, Simulation};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
 use acro_terrain::grid_map::ElevationGrid;
-use acro_terrain::lanes::{Lane, build_lane};
+use acro_terrain::Terrain;
+use acro_terrain::course::CourseFile;
+use acro_terrain::lanes::build_lane;
 use anyhow::{Context, Result};
 use std::time::Duration;
 
-/// The simulated world: physics, IMU model, lane, and target bookkeeping.
+/// What the robot stands on: a training lane or a course.
+#[derive(Debug, Clone)]
+pub struct Arena {
+    pub description: String,
+    pub terrain: Terrain,
+    /// Ground point under the base at the start.
+    pub start: [f64; 3],
+    pub goals: Vec<[f64; 3]>,
+}
+
+impl Arena {
+    pub fn from_config(config: &SimDriverConfig, seed: u64) -> Result<Arena> {
+        if let Some(path) = &config.course {
+            let course = CourseFile::from_file(path)?.build()?;
+            return Ok(Arena { description: format!("course {} ({} m)", course.name, course.length), terrain: course.terrain, start: course.start, goals: course.goals });
+        }
+        let lane = build_lane(config.category()?, config.terrain.level, seed);
+        Ok(Arena {
+            description: format!("{} level {} (D = {:.3})", lane.category.name(), lane.level, lane.difficulty),
+            terrain: lane.terrain,
+            start: lane.start,
+            goals: lane.goals,
+        })
+    }
+}
+
+/// The simulated world: physics, IMU model, arena, and target bookkeeping.
 pub struct World {
     config: SimDriverConfig,
     model: RobotModel,
     pub sim: Simulation,
     imu: Imu,
-    pub lane: Lane,
+    pub arena: Arena,
     pub seed: u64,
     pub steps: u64,
     targets: [f64; 12],
@@ -41,24 +69,24 @@ impl World {
             Some(path) => RobotModel::from_file(path)?,
             None => RobotModel::anymal_c(),
         };
-        let lane = build_lane(config.category()?, config.terrain.level, seed);
+        let arena = Arena::from_config(config, seed)?;
         let sim_config = SimConfig { backend: config.backend()?, ..Default::default() };
-        let start = [lane.start[0], lane.start[1], lane.start[2] + SPAWN_HEIGHT];
-        let sim = Simulation::new(&model, &lane.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
+        let sim = Simulation::new(&model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
         let n = &config.imu_noise;
         let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        Ok(World { config: config.clone(), model, sim, imu, lane, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
+        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
     }
 
     /// Back to the start pose on a lane rebuilt from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<()> {
-        let lane = build_lane(self.config.category()?, self.config.terrain.level, seed);
+        let arena = Arena::from_config(&self.config, seed)?;
         let sim_config = self.sim.config().clone();
-        let start = [lane.start[0], lane.start[1], lane.start[2] + SPAWN_HEIGHT];
-        self.sim = Simulation::new(&self.model, &lane.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
+        self.sim = Simulation::new(&self.model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
         let n = &self.config.imu_noise;
         self.imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        self.lane = lane;
+        self.arena = arena;
         self.seed = seed;
         self.steps = 0;
         self.targets = DEFAULT_JOINT_POSITIONS;
@@ -137,7 +165,7 @@ impl Outputs {
         }
         if due(d.elevation_map) {
             let e = &world.config.elevation_map;
-            let grid = ElevationGrid::sample(&world.lane.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution);
+            let grid = ElevationGrid::sample(&world.arena.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution);
             self.elevation_map.publish(messages::grid_map(&grid, stamp));
         }
     }
@@ -181,10 +209,8 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     let outputs = Outputs::new(&mut node, config.divisors()?)?;
     let inputs = Inputs { targets: node.subscribe("joint_targets", QosPreset::Command)?, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
     tracing::info!(
-        "sim: {} level {} (D = {:.3}), seed {}, {} joints, {:?} mode",
-        world.lane.category.name(),
-        world.lane.level,
-        world.lane.difficulty,
+        "sim: {}, seed {}, {} joints, {:?} mode",
+        world.arena.description,
         world.seed,
         config.backend,
         mode
@@ -250,6 +276,9 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     }
     let stats = node.subscription_stats();
     tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
+    // Endpoints leave before the node and its participant.
+    drop(outputs);
+    drop(inputs);
     node.close().await;
     Ok(())
 }
