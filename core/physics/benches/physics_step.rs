@@ -1,0 +1,117 @@
+//! Physics benchmark (prints figures; not a timed test).
+//!
+//! µs per robot-step for 1 robot and for 64 robots (one world per robot),
+//! on one thread and on both cores, on flat ground and on stairs, for both
+//! joint backends; the same standing step on MuJoCo (PyPI `mujoco`, the
+//! Menagerie model) in the same run, as a ratio (the figure we track; the
+//! goal is <= 1.0); and the accuracy difference between the backends.
+//!
+//!   cargo bench -p acro_physics --bench physics_step
+
+use acro_physics::{JointBackend, SimConfig, Simulation};
+use acro_robot::{DEFAULT_JOINT_POSITIONS, RobotModel};
+use acro_terrain::Terrain;
+use acro_terrain::lanes::{Category, build_lane};
+use std::time::Instant;
+
+fn make(backend: JointBackend, terrain: &Terrain, x: f64) -> Simulation {
+    let z = terrain.height_at(x, 0.0) + 0.6;
+    let mut sim = Simulation::new(&RobotModel::anymal_c(), terrain, SimConfig { backend, ..Default::default() }, [x, 0.0, z], 0.0, DEFAULT_JOINT_POSITIONS).unwrap();
+    for _ in 0..200 {
+        sim.step(); // settle: measure standing, not falling
+    }
+    sim
+}
+
+/// Median and p99 of µs per robot-step over batches of `steps` steps.
+fn measure(sims: &mut [Simulation], threads: usize, batches: usize, steps: usize) -> (f64, f64) {
+    let mut samples = Vec::with_capacity(batches);
+    for _ in 0..batches {
+        let start = Instant::now();
+        let chunk = sims.len().div_ceil(threads);
+        std::thread::scope(|scope| {
+            for group in sims.chunks_mut(chunk) {
+                scope.spawn(move || {
+                    for _ in 0..steps {
+                        for sim in group.iter_mut() {
+                            sim.step();
+                        }
+                    }
+                });
+            }
+        });
+        samples.push(start.elapsed().as_secs_f64() * 1e6 / (steps * sims.len()) as f64);
+    }
+    samples.sort_by(f64::total_cmp);
+    (samples[samples.len() / 2], samples[(samples.len() - 1) * 99 / 100])
+}
+
+fn mujoco_baseline() -> Option<(f64, f64)> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let python = root.join(".venv/bin/python");
+    let scene = root.join("../shared/robots/anymal_c/mujoco/scene_nomesh.xml");
+    let out = std::process::Command::new(python).arg(root.join("tests/peers/mujoco_step.py")).arg(&scene).output().ok()?;
+    if !out.status.success() {
+        eprintln!("mujoco baseline failed: {}", String::from_utf8_lossy(&out.stderr));
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).ok()?;
+    Some((v["median_us"].as_f64()?, v["p99_us"].as_f64()?))
+}
+
+/// Same targets on both backends: how far apart do the trajectories drift?
+fn backend_difference() -> (f64, f64, f64) {
+    let terrain = Terrain::flat();
+    let mut impulse = make(JointBackend::Impulse, &terrain, 0.0);
+    let mut multibody = make(JointBackend::Multibody, &terrain, 0.0);
+    let (mut sum_sq, mut worst_q, mut worst_z) = (0.0, 0.0f64, 0.0f64);
+    let steps = 1000;
+    for k in 0..steps {
+        let mut targets = DEFAULT_JOINT_POSITIONS;
+        let phase = k as f64 * 0.005 * 2.0 * std::f64::consts::PI; // 1 Hz
+        for leg in 0..4 {
+            targets[leg * 3 + 1] += 0.2 * phase.sin();
+            targets[leg * 3 + 2] -= 0.3 * phase.sin();
+        }
+        impulse.set_targets(targets);
+        multibody.set_targets(targets);
+        impulse.step();
+        multibody.step();
+        let (a, b) = (impulse.state(), multibody.state());
+        for j in 0..12 {
+            let d = a.joint_positions[j] - b.joint_positions[j];
+            sum_sq += d * d;
+            worst_q = worst_q.max(d.abs());
+        }
+        worst_z = worst_z.max((a.base_position[2] - b.base_position[2]).abs());
+    }
+    ((sum_sq / (steps * 12) as f64).sqrt(), worst_q, worst_z)
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--test" || a == "--list") {
+        return;
+    }
+    let mujoco = mujoco_baseline();
+    match mujoco {
+        Some((median, p99)) => println!("MuJoCo {:<39} median {median:>7.1} us/step   p99 {p99:>7.1}", "standing, 1 thread (baseline)"),
+        None => println!("MuJoCo baseline unavailable (run ./scripts/setup.sh)"),
+    }
+    let stairs = build_lane(Category::Stairs, 10, 1).terrain;
+    let flat = Terrain::flat();
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    println!("{:<8} {:<10} {:>6} {:>7}   {:>14} {:>10}   ratio to MuJoCo", "terrain", "backend", "robots", "threads", "median us/step", "p99");
+    for (terrain_name, terrain, x) in [("flat", &flat, 0.0), ("stairs", &stairs, 2.9)] {
+        for backend in [JointBackend::Impulse, JointBackend::Multibody] {
+            for (robots, threads) in [(1, 1), (64, 1), (64, cores)] {
+                let mut sims: Vec<Simulation> = (0..robots).map(|_| make(backend, terrain, x)).collect();
+                let (batches, steps) = if robots == 1 { (50, 200) } else { (10, 20) };
+                let (median, p99) = measure(&mut sims, threads, batches, steps);
+                let ratio = mujoco.map(|(m, _)| format!("{:.2}", median / m)).unwrap_or_else(|| "-".into());
+                println!("{terrain_name:<8} {:<10} {robots:>6} {threads:>7}   {median:>14.1} {p99:>10.1}   {ratio}", format!("{backend:?}"));
+            }
+        }
+    }
+    let (rms, worst, z) = backend_difference();
+    println!("\nimpulse vs multibody, 5 s of 1 Hz leg swings standing: joint RMS difference {rms:.4} rad, worst {worst:.4} rad, worst base height difference {z:.4} m");
+}
