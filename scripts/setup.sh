@@ -15,3 +15,17 @@ if [ ! -f "$stamp" ] || [ "$requirements" -nt "$stamp" ]; then
   "$venv/bin/python" -m pip install --quiet -r "$requirements"
   touch "$stamp"
 fi
+
+# ONNX Runtime for the policy node (ort load-dynamic): the shared library
+# that ships inside the onnxruntime wheel, copied where the binary looks.
+ort_dir="$root/.cache/onnxruntime"
+if [ ! -e "$ort_dir/libonnxruntime.so" ]; then
+  lib=$(ls "$venv"/lib/python3*/site-packages/onnxruntime/capi/libonnxruntime.so.* 2>/dev/null | head -n 1)
+  if [ -z "$lib" ]; then
+    echo "setup: onnxruntime wheel has no libonnxruntime.so" >&2
+    exit 1
+  fi
+  mkdir -p "$ort_dir"
+  cp "$lib" "$ort_dir/"
+  ln -sf "$(basename "$lib")" "$ort_dir/libonnxruntime.so"
+fi

@@ -1,0 +1,98 @@
+//! The observation layout: the single definition of where each block sits,
+//! how it is scaled, and how heights are turned into inputs. The model file
+//! carries it (as JSON) and the policy node compares it with its own.
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Block {
+    pub name: String,
+    pub offset: usize,
+    pub size: usize,
+    pub scale: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Layout {
+    pub blocks: Vec<Block>,
+    pub size: usize,
+    /// Every value is clipped to ±clip after scaling.
+    pub clip: f64,
+    /// Height input = clip(base_z − height_offset − ground, ±height_clip) · scale.
+    pub height_offset: f64,
+    pub height_clip: f64,
+}
+
+impl Layout {
+    /// SPEC section 5 with legged_gym's scales: lin vel 2.0, ang vel 0.25,
+    /// joint pos 1.0, joint vel 0.05, heights 5.0, command 2.0; clip 100.
+    pub fn standard() -> Layout {
+        let spec: [(&str, usize, f64); 12] = [
+            ("base_lin_vel", 3, 2.0),
+            ("base_ang_vel", 3, 0.25),
+            ("roll_pitch", 2, 1.0),
+            ("heading", 2, 1.0),
+            ("velocity_command", 1, 2.0),
+            ("joint_pos", 12, 1.0),
+            ("joint_vel", 12, 0.05),
+            ("previous_action", 12, 1.0),
+            ("foot_contacts", 4, 1.0),
+            ("heights", acro_terrain::scan::SCAN_POINTS, 5.0),
+            ("history", crate::PROPRIO_SIZE * crate::HISTORY_LENGTH, 1.0),
+            ("", 0, 0.0),
+        ];
+        let mut blocks = Vec::new();
+        let mut offset = 0;
+        for (name, size, scale) in spec.into_iter().filter(|(n, _, _)| !n.is_empty()) {
+            blocks.push(Block { name: name.into(), offset, size, scale });
+            offset += size;
+        }
+        Layout { blocks, size: offset, clip: 100.0, height_offset: 0.5, height_clip: 1.0 }
+    }
+
+    pub fn block(&self, name: &str) -> Option<&Block> {
+        self.blocks.iter().find(|b| b.name == name)
+    }
+
+    /// The input for one height sample (`None`: unknown, read as nominal
+    /// ground, i.e. 0 — a hole in a real elevation map must not look like a cliff).
+    pub fn height_value(&self, relative_height: Option<f64>) -> f64 {
+        let scale = self.block("heights").map(|b| b.scale).unwrap_or(1.0);
+        match relative_height {
+            Some(h) => (-h - self.height_offset).clamp(-self.height_clip, self.height_clip) * scale,
+            None => 0.0,
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string(self).expect("layout serialises")
+    }
+
+    pub fn from_json(text: &str) -> Result<Layout, serde_json::Error> {
+        serde_json::from_str(text)
+    }
+
+    /// The first way `other` differs from this layout, in words.
+    pub fn first_difference(&self, other: &Layout) -> Option<String> {
+        if self.size != other.size {
+            return Some(format!("observation size {} (expected {})", other.size, self.size));
+        }
+        for (i, (mine, theirs)) in self.blocks.iter().zip(&other.blocks).enumerate() {
+            if mine != theirs {
+                return Some(format!(
+                    "block {i} is {} at {}+{} scale {} (expected {} at {}+{} scale {})",
+                    theirs.name, theirs.offset, theirs.size, theirs.scale, mine.name, mine.offset, mine.size, mine.scale
+                ));
+            }
+        }
+        if self.blocks.len() != other.blocks.len() {
+            return Some(format!("{} blocks (expected {})", other.blocks.len(), self.blocks.len()));
+        }
+        for (field, a, b) in [("clip", self.clip, other.clip), ("height_offset", self.height_offset, other.height_offset), ("height_clip", self.height_clip, other.height_clip)] {
+            if a != b {
+                return Some(format!("{field} {b} (expected {a})"));
+            }
+        }
+        None
+    }
+}
