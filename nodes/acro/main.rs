@@ -34,9 +34,119 @@ enum Command {
     Topic(ros_tools::topic::TopicCommand),
     /// The simulated ANYmal C driver node.
     Sim(SimArgs),
+    /// The policy node: the ONNX actor at 50 Hz.
+    Policy(PolicyArgs),
+    /// Write and inspect policy models (ONNX).
+    #[command(subcommand)]
+    Model(ModelCommand),
     /// Read a node's parameters (list, get).
     #[command(subcommand)]
     Param(ros_tools::param::ParamCommand),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct PolicyArgs {
+    /// The policy section as a TOML file; flags override it.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// The ONNX model.
+    #[arg(long)]
+    model: Option<std::path::PathBuf>,
+    /// periodic (50 Hz) or lockstep (once per sensor set).
+    #[arg(long)]
+    mode: Option<String>,
+    /// Inputs older than this [s] stop the targets.
+    #[arg(long)]
+    max_input_age: Option<f64>,
+}
+
+impl PolicyArgs {
+    fn config(&self) -> Result<policy_node::PolicyConfig> {
+        let mut config = match &self.config {
+            Some(path) => policy_node::PolicyConfig::from_file(path)?,
+            None => policy_node::PolicyConfig::default(),
+        };
+        if let Some(m) = &self.model {
+            config.model = m.clone();
+        }
+        if let Some(m) = &self.mode {
+            config.mode = m.clone();
+        }
+        if let Some(a) = self.max_input_age {
+            config.max_input_age = a;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+#[derive(Debug, Clone, Subcommand)]
+enum ModelCommand {
+    /// The network with a zero last layer: actions 0, the robot holds its default pose.
+    StandStill {
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// The network with random weights (for tests and benchmarks).
+    Random {
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// A model's metadata, and whether this build's policy node accepts it.
+    Info { model: std::path::PathBuf },
+    /// Run a model on observations (one per line, comma-separated) and print the actions.
+    Run {
+        model: std::path::PathBuf,
+        /// File of observations; `-` for standard input.
+        #[arg(long, default_value = "-")]
+        input: String,
+    },
+}
+
+fn model_command(command: &ModelCommand) -> Result<()> {
+    use acro_model::{ActorWeights, ModelInfo};
+    match command {
+        ModelCommand::StandStill { output, seed } | ModelCommand::Random { output, seed } => {
+            let weights = if matches!(command, ModelCommand::StandStill { .. }) { ActorWeights::stand_still(*seed) } else { ActorWeights::random(*seed) };
+            acro_model::writer::save(&weights, &ModelInfo::standard(), output)?;
+            println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
+            Ok(())
+        }
+        ModelCommand::Info { model } => {
+            let bytes = std::fs::read(model).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", model.display()))?;
+            for (key, value) in acro_model::writer::read_metadata(&bytes)? {
+                println!("{key}: {value}");
+            }
+            match policy_node::PolicyRuntime::load(model, &ModelInfo::standard()) {
+                Ok(_) => println!("accepted by this policy node"),
+                Err(e) => println!("refused: {e}"),
+            }
+            Ok(())
+        }
+        ModelCommand::Run { model, input } => {
+            use std::io::BufRead;
+            let mut runtime = policy_node::PolicyRuntime::load(model, &ModelInfo::standard())?;
+            let reader: Box<dyn BufRead> = if input == "-" {
+                Box::new(std::io::stdin().lock())
+            } else {
+                Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?))
+            };
+            for (n, line) in reader.lines().enumerate() {
+                let line = line?;
+                if line.trim().is_empty() {
+                    continue;
+                }
+                let obs: Vec<f32> = line.split(',').map(|v| v.trim().parse::<f32>()).collect::<Result<_, _>>().map_err(|e| anyhow::anyhow!("line {}: {e}", n + 1))?;
+                let actions = runtime.infer(&obs)?;
+                println!("{}", actions.iter().map(|a| format!("{a:.9e}")).collect::<Vec<_>>().join(","));
+            }
+            Ok(())
+        }
+    }
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -152,6 +262,11 @@ async fn main() -> Result<()> {
             let config = args.config()?;
             sim_driver::run(config, node_settings(&cli, "sim_driver")?).await
         }
+        Command::Policy(ref args) => {
+            let config = args.config()?;
+            policy_node::node::run(config, node_settings(&cli, "policy")?).await
+        }
+        Command::Model(ref command) => model_command(command),
         Command::Param(ref command) => {
             let mut node = tool_node(&cli)?;
             let result = ros_tools::param::run(command.clone(), &mut node).await;

@@ -1,0 +1,51 @@
+//! The policy node's section of a launch file.
+
+use serde::Deserialize;
+use std::path::PathBuf;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolicyConfig {
+    /// The ONNX model (policy_models/).
+    pub model: PathBuf,
+    /// "periodic": 50 Hz on absolute deadlines (wall time or /clock);
+    /// "lockstep": once per complete sensor set at each control period
+    /// (deterministic replays and lock-step sims).
+    pub mode: String,
+    /// A required input older than this [s] stops the targets.
+    pub max_input_age: f64,
+    /// Commanded speed until /cmd_vel says otherwise [m/s].
+    pub velocity_command: f64,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig { model: PathBuf::from("policy_models/stand_still.onnx"), mode: "periodic".into(), max_input_age: 0.1, velocity_command: 0.6 }
+    }
+}
+
+impl PolicyConfig {
+    pub fn from_file(path: &std::path::Path) -> anyhow::Result<PolicyConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let config: PolicyConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    pub fn lockstep(&self) -> bool {
+        self.mode == "lockstep"
+    }
+
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !matches!(self.mode.as_str(), "periodic" | "lockstep") {
+            anyhow::bail!("mode: '{}' is not periodic or lockstep", self.mode);
+        }
+        if !(self.max_input_age > 0.0) {
+            anyhow::bail!("max_input_age: {} must be positive", self.max_input_age);
+        }
+        if !(0.0..=3.0).contains(&self.velocity_command) {
+            anyhow::bail!("velocity_command: {} m/s is outside 0..3", self.velocity_command);
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,233 @@
+//! The policy node: inputs in, observation built by `acro_obs`, actions
+//! from the model, joint targets out; silent (and saying why) when an input
+//! is stale, so the bridge's watchdog can act.
+
+use crate::config::PolicyConfig;
+use crate::inputs::{Inputs, REQUIRED, Stamped, feet_by_name, grid_from_message, joints_by_name};
+use crate::runtime::PolicyRuntime;
+use acro_model::ModelInfo;
+use acro_msgs::acrobotics_msgs::{FootContacts, PolicyStatus};
+use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::geometry_msgs::{PoseArray, Twist};
+use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::sensor_msgs::{Imu, JointState};
+use acro_msgs::std_msgs::Header;
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
+use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
+use acro_robot::JOINT_NAMES;
+use anyhow::Result;
+use std::time::{Duration, Instant};
+
+struct Subscriptions {
+    joint_states: Sub<JointState>,
+    imu: Sub<Imu>,
+    odometry: Sub<Odometry>,
+    foot_contacts: Sub<FootContacts>,
+    elevation_map: Sub<GridMap>,
+    cmd_vel: Sub<Twist>,
+    goals: Sub<PoseArray>,
+}
+
+/// Counted reasons a message was refused.
+fn refuse<M: acro_msgs::RosMessage>(sub: &Sub<M>, reason: &str) {
+    sub.stats().note_dropped();
+    let n = sub.stats().snapshot().dropped;
+    if n.is_power_of_two() {
+        tracing::warn!("{}: refused a message that {reason} ({n} so far)", sub.topic());
+    }
+}
+
+pub struct PolicyState {
+    pub runtime: PolicyRuntime,
+    pub builder: ObservationBuilder,
+    pub goals: GoalTracker,
+    pub inputs: Inputs,
+    pub velocity_command: f64,
+    pub steps: u64,
+    pub skipped_stale: u64,
+    pub last_inference: Duration,
+    pub inactive_reason: String,
+}
+
+impl PolicyState {
+    /// One control step: observation → actions → targets.
+    pub fn act(&mut self) -> Result<[f64; 12]> {
+        let robot = self.inputs.robot(self.velocity_command).ok_or_else(|| anyhow::anyhow!("inputs incomplete"))?;
+        self.goals.update(robot.base_position);
+        let grid = self.inputs.elevation_map.as_ref().map(|s| GridHeights { grid: s.value.clone() }).ok_or_else(|| anyhow::anyhow!("no elevation map"))?;
+        let obs = self.builder.build(&robot, &self.goals, &grid);
+        let started = Instant::now();
+        let actions = self.runtime.infer(&obs)?;
+        self.last_inference = started.elapsed();
+        self.builder.set_previous_action(actions);
+        self.steps += 1;
+        Ok(self.runtime.targets(&actions))
+    }
+}
+
+fn drain(subs: &Subscriptions, state: &mut PolicyState, now: Time) {
+    while let Some((m, _)) = subs.joint_states.try_recv() {
+        match joints_by_name(&m) {
+            Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
+            Err(reason) => refuse(&subs.joint_states, &reason),
+        }
+    }
+    while let Some((m, _)) = subs.imu.try_recv() {
+        let o = m.orientation;
+        if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+            let stamp = m.header.stamp;
+            state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
+        } else {
+            refuse(&subs.imu, "has non-finite values");
+        }
+    }
+    while let Some((m, _)) = subs.odometry.try_recv() {
+        let stamp = m.header.stamp;
+        state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
+    }
+    while let Some((m, _)) = subs.foot_contacts.try_recv() {
+        match feet_by_name(&m) {
+            Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
+            Err(reason) => refuse(&subs.foot_contacts, &reason),
+        }
+    }
+    while let Some((m, _)) = subs.elevation_map.try_recv() {
+        match grid_from_message(&m) {
+            Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
+            Err(reason) => refuse(&subs.elevation_map, &reason),
+        }
+    }
+    while let Some((m, _)) = subs.cmd_vel.try_recv() {
+        if m.linear.x.is_finite() {
+            state.velocity_command = m.linear.x;
+        } else {
+            refuse(&subs.cmd_vel, "has a non-finite speed");
+        }
+    }
+    while let Some((m, _)) = subs.goals.try_recv() {
+        state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect());
+    }
+}
+
+fn targets_message(targets: &[f64; 12], stamp: Time) -> JointState {
+    JointState { header: Header::new(stamp, ""), name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: targets.to_vec(), ..Default::default() }
+}
+
+fn status(state: &PolicyState, now: Time, period_error: Duration, malformed: u64) -> PolicyStatus {
+    PolicyStatus {
+        header: Header::new(now, ""),
+        model: state.runtime.path.display().to_string(),
+        model_format_version: state.runtime.info.format_version,
+        active: state.inactive_reason.is_empty(),
+        inactive_reason: state.inactive_reason.clone(),
+        inference_time_us: state.last_inference.as_secs_f64() * 1e6,
+        period_error_us: period_error.as_secs_f64() * 1e6,
+        input_names: REQUIRED.iter().map(|s| s.to_string()).collect(),
+        input_ages: state.inputs.ages(now).iter().map(|a| if a.is_finite() { *a } else { -1.0 }).collect(),
+        steps: state.steps,
+        skipped_stale: state.skipped_stale,
+        malformed_messages: malformed,
+    }
+}
+
+pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
+    config.validate()?;
+    let runtime = PolicyRuntime::load(&config.model, &ModelInfo::standard())?;
+    tracing::info!("policy: {} ({} mode, inputs older than {} s stop the targets)", config.model.display(), config.mode, config.max_input_age);
+    let mut node = AcroNode::new(settings)?;
+    let subs = Subscriptions {
+        joint_states: node.subscribe("joint_states", QosPreset::SensorData)?,
+        imu: node.subscribe("imu", QosPreset::SensorData)?,
+        odometry: node.subscribe("odometry", QosPreset::SensorData)?,
+        foot_contacts: node.subscribe("foot_contacts", QosPreset::SensorData)?,
+        elevation_map: node.subscribe("elevation_map", QosPreset::SensorData)?,
+        cmd_vel: node.subscribe("cmd_vel", QosPreset::Command)?,
+        goals: node.subscribe("/course/goals", QosPreset::Latched)?,
+    };
+    let targets_pub: Pub<JointState> = node.publisher("joint_targets", QosPreset::Command)?;
+    let status_pub: Pub<PolicyStatus> = node.publisher("/policy/status", QosPreset::Latched)?;
+    let layout = runtime.info.layout.clone();
+    let mut state = PolicyState {
+        runtime,
+        builder: ObservationBuilder::new(layout),
+        goals: GoalTracker::default(),
+        inputs: Inputs::default(),
+        velocity_command: config.velocity_command,
+        steps: 0,
+        skipped_stale: 0,
+        last_inference: Duration::ZERO,
+        inactive_reason: "starting".into(),
+    };
+    let period = Duration::from_secs_f64(state.runtime.info.control_period);
+    let mut rate = Rate::new(node.clock(), period);
+    let mut last_status = Instant::now() - Duration::from_secs(10);
+    let mut last_trigger: Option<i64> = None;
+    let period_ns = (state.runtime.info.control_period * 1e9).round() as i64;
+    let malformed = |node: &AcroNode| node.subscription_stats().values().map(|s| s.malformed).sum::<u64>();
+    loop {
+        let mut lateness = Duration::ZERO;
+        if config.lockstep() {
+            // Wait for a complete sensor set at the next control period.
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_millis(2)) => {}
+                _ = acro_node::shutdown_signal() => break,
+            }
+        } else {
+            tokio::select! {
+                tick = rate.tick() => lateness = tick.lateness,
+                _ = acro_node::shutdown_signal() => break,
+            }
+        }
+        let now = node.now();
+        drain(&subs, &mut state, now);
+        let trigger = if config.lockstep() {
+            // All 200 Hz streams carry the same stamp; act once per control period.
+            let stamps = [
+                state.inputs.joint_states.as_ref().map(|s| s.stamp),
+                state.inputs.imu.as_ref().map(|s| s.stamp),
+                state.inputs.odometry.as_ref().map(|s| s.stamp),
+                state.inputs.foot_contacts.as_ref().map(|s| s.stamp),
+            ];
+            match stamps {
+                [Some(a), Some(b), Some(c), Some(d)] if a == b && b == c && c == d && a.to_nanos() % period_ns == 0 && last_trigger != Some(a.to_nanos()) && state.inputs.elevation_map.is_some() => Some(a),
+                _ => None,
+            }
+        } else {
+            Some(now)
+        };
+        let reason = if config.lockstep() { None } else { state.inputs.stale_reason(now, config.max_input_age) };
+        let was_active = state.inactive_reason.is_empty();
+        match (reason, trigger) {
+            (Some(reason), _) => {
+                if state.inactive_reason != reason && !state.inactive_reason.starts_with(reason.split(' ').next().unwrap_or("")) {
+                    tracing::warn!("not publishing targets: {reason}");
+                }
+                state.inactive_reason = reason;
+                state.skipped_stale += 1;
+            }
+            (None, Some(stamp)) => match state.act() {
+                Ok(targets) => {
+                    targets_pub.publish(targets_message(&targets, stamp));
+                    last_trigger = Some(stamp.to_nanos());
+                    if !was_active {
+                        tracing::info!("publishing targets");
+                    }
+                    state.inactive_reason.clear();
+                }
+                Err(e) => state.inactive_reason = format!("{e:#}"),
+            },
+            (None, None) => {}
+        }
+        if last_status.elapsed() >= Duration::from_secs(1) || was_active != state.inactive_reason.is_empty() {
+            status_pub.publish(status(&state, now, lateness, malformed(&node)));
+            last_status = Instant::now();
+        }
+    }
+    tracing::info!("policy stopped after {} steps ({} skipped on stale inputs); inputs {:?}", state.steps, state.skipped_stale, node.subscription_stats());
+    drop(subs);
+    drop(targets_pub);
+    drop(status_pub);
+    node.close().await;
+    Ok(())
+}

@@ -1,0 +1,108 @@
+//! ONNX Runtime, loaded at run time from the library the project's set-up
+//! takes from the PyPI onnxruntime wheel (no download at build time).
+
+use acro_model::ModelInfo;
+use ort::session::Session;
+use ort::session::builder::GraphOptimizationLevel;
+use ort::value::TensorRef;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("ONNX Runtime library not found (looked at {looked}); install it with ./scripts/setup.sh, or point ORT_DYLIB_PATH at libonnxruntime.so")]
+    LibraryMissing { looked: String },
+    #[error("cannot load ONNX Runtime from {path}: {reason}")]
+    LibraryLoad { path: String, reason: String },
+    #[error("cannot read model {path}: {reason}")]
+    Read { path: String, reason: String },
+    #[error("model {path} refused: {reason}")]
+    Refused { path: String, reason: String },
+    #[error("inference failed: {0}")]
+    Inference(String),
+}
+
+/// Where the set-up script puts the library, for builds from this checkout.
+fn default_library() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.cache/onnxruntime/libonnxruntime.so")
+}
+
+fn environment() -> Result<&'static ort::environment::Environment, RuntimeError> {
+    static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, RuntimeError>> = OnceLock::new();
+    ENVIRONMENT
+        .get_or_init(|| {
+            let candidates: Vec<PathBuf> = std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from).into_iter().chain([default_library()]).collect();
+            let Some(path) = candidates.iter().find(|p| p.exists()) else {
+                return Err(RuntimeError::LibraryMissing { looked: candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ") });
+            };
+            let load = |e: String| RuntimeError::LibraryLoad { path: path.display().to_string(), reason: e };
+            ort::init_from(path).map_err(|e| load(e.to_string()))?.with_name("acrobotics").build().map_err(|e| load(e.to_string()))
+        })
+        .as_ref()
+        .map_err(|e| match e {
+            RuntimeError::LibraryMissing { looked } => RuntimeError::LibraryMissing { looked: looked.clone() },
+            other => RuntimeError::LibraryLoad { path: String::new(), reason: other.to_string() },
+        })
+}
+
+/// A loaded, checked model ready to run one observation at a time.
+pub struct PolicyRuntime {
+    session: Session,
+    pub info: ModelInfo,
+    pub path: PathBuf,
+}
+
+impl PolicyRuntime {
+    /// Loads `path` and refuses it unless its metadata matches `expected`
+    /// (layout, joint names and order, default pose, scale, gains, period).
+    pub fn load(path: &Path, expected: &ModelInfo) -> Result<PolicyRuntime, RuntimeError> {
+        let shown = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|e| RuntimeError::Read { path: shown.clone(), reason: e.to_string() })?;
+        let refused = |reason: String| RuntimeError::Refused { path: shown.clone(), reason };
+        let props = acro_model::writer::read_metadata(&bytes).map_err(|e| refused(format!("not an ONNX model: {e}")))?;
+        let info = ModelInfo::from_props(&props).map_err(|e| refused(e.to_string()))?;
+        info.check_against(expected).map_err(|e| refused(e.to_string()))?;
+        let env = environment()?;
+        // One intra-op thread: a thread per core starves the control loop.
+        let session = (|| -> Result<Session, String> {
+            let builder = Session::builder(env).map_err(|e| e.to_string())?;
+            let builder = builder.with_optimization_level(GraphOptimizationLevel::All).map_err(|e| e.to_string())?;
+            let mut builder = builder.with_intra_threads(1).map_err(|e| e.to_string())?;
+            builder.commit_from_memory(&bytes).map_err(|e| e.to_string())
+        })()
+        .map_err(|e| refused(format!("ONNX Runtime cannot load it: {e}")))?;
+        let inputs: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
+        let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
+        if inputs != [acro_model::writer::INPUT] || outputs != [acro_model::writer::OUTPUT] {
+            return Err(refused(format!("inputs {inputs:?} / outputs {outputs:?}, expected [\"obs\"] / [\"actions\"]")));
+        }
+        Ok(PolicyRuntime { session, info, path: path.to_path_buf() })
+    }
+
+    /// Actions for one observation.
+    pub fn infer(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
+        if obs.len() != self.info.layout.size {
+            return Err(RuntimeError::Inference(format!("observation has {} values, the model takes {}", obs.len(), self.info.layout.size)));
+        }
+        let input = TensorRef::from_array_view(([1usize, obs.len()], obs)).map_err(|e| RuntimeError::Inference(e.to_string()))?;
+        let outputs = self.session.run(ort::inputs![input]).map_err(|e| RuntimeError::Inference(e.to_string()))?;
+        let (_, values) = outputs[0].try_extract_tensor::<f32>().map_err(|e| RuntimeError::Inference(e.to_string()))?;
+        if values.len() != 12 {
+            return Err(RuntimeError::Inference(format!("model produced {} actions", values.len())));
+        }
+        let mut actions = [0.0; 12];
+        for (a, v) in actions.iter_mut().zip(values) {
+            *a = *v as f64;
+        }
+        Ok(actions)
+    }
+
+    /// Joint position targets for actions: q_default + scale · a.
+    pub fn targets(&self, actions: &[f64; 12]) -> [f64; 12] {
+        let mut targets = [0.0; 12];
+        for i in 0..12 {
+            targets[i] = self.info.default_joint_positions[i] + self.info.action_scale * actions[i];
+        }
+        targets
+    }
+}

@@ -1,0 +1,119 @@
+//! The exported actor checked independently (onnx checker, Python
+//! onnxruntime, a numpy forward from the same weights) against our `ort`
+//! runtime; and models that do not fit refused with the difference named.
+
+mod support;
+
+use acro_model::{ActorWeights, ModelInfo};
+use policy_node::PolicyRuntime;
+use std::process::Command;
+use std::time::Duration;
+use support::*;
+
+fn observations(count: usize, seed: u64) -> Vec<Vec<f32>> {
+    // A small LCG: the test's own values, nothing to do with the model's seed.
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    (0..count)
+        .map(|_| {
+            (0..acro_obs::OBS_SIZE)
+                .map(|_| {
+                    state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((state >> 33) as f64 / (1u64 << 31) as f64 * 4.0 - 2.0) as f32
+                })
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn writer_output_passes_onnx_checker_and_three_runtimes_agree() {
+    let dir = scratch_dir("policy_model");
+    let model = dir.join("random.onnx");
+    let mut write = Command::new(acro());
+    write.args(["model", "random", "--seed", "5", "-o", model.to_str().unwrap()]);
+    run_ok("acro model random", write, Duration::from_secs(30));
+    let obs = observations(6, 11);
+    let csv: String = obs.iter().map(|o| o.iter().map(|v| format!("{v:.9e}")).collect::<Vec<_>>().join(",") + "\n").collect();
+    let obs_file = dir.join("obs.csv");
+    std::fs::write(&obs_file, &csv).unwrap();
+
+    let mut check = Command::new(python());
+    check.arg(peer_script("onnx_check.py")).arg(&model).arg(&obs_file);
+    let out = run_ok("onnx_check.py", check, Duration::from_secs(120));
+    let result: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(result["checker"], "ok");
+    assert_eq!(result["inputs"][0][0], "obs");
+    assert_eq!(result["inputs"][0][1][1], 1615);
+    assert_eq!(result["outputs"][0][0], "actions");
+    assert_eq!(result["outputs"][0][1][1], 12);
+    assert_eq!(result["metadata_keys"].as_array().unwrap().len(), acro_model::metadata::keys::ALL.len());
+
+    let mut run = Command::new(acro());
+    run.args(["model", "run", model.to_str().unwrap(), "--input", obs_file.to_str().unwrap()]);
+    let ours: Vec<Vec<f64>> = run_ok("acro model run", run, Duration::from_secs(60))
+        .lines()
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(ours.len(), obs.len());
+    let python_ort = &result["onnxruntime"];
+    let numpy = &result["numpy"];
+    let mut worst: f64 = 0.0;
+    for (i, row) in ours.iter().enumerate() {
+        for (j, ours) in row.iter().enumerate() {
+            let a = python_ort[i][j].as_f64().unwrap();
+            let b = numpy[i][j].as_f64().unwrap();
+            worst = worst.max((ours - a).abs()).max((ours - b).abs()).max((a - b).abs());
+        }
+    }
+    assert!(worst < 1e-5, "runtimes disagree by {worst}");
+    // Random weights give non-trivial actions (the comparison means something).
+    assert!(ours.iter().flatten().any(|a| a.abs() > 0.05), "{ours:?}");
+}
+
+#[test]
+fn shipped_stand_still_model_outputs_zero_actions() {
+    let path = repo_root().join("policy_models/stand_still.onnx");
+    let mut runtime = PolicyRuntime::load(&path, &ModelInfo::standard()).unwrap();
+    for obs in observations(3, 2) {
+        assert_eq!(runtime.infer(&obs).unwrap(), [0.0; 12]);
+    }
+    assert_eq!(runtime.targets(&[0.0; 12]), acro_robot::DEFAULT_JOINT_POSITIONS);
+}
+
+fn write_model(name: &str, info: &ModelInfo) -> std::path::PathBuf {
+    let path = scratch_dir(&format!("refused_{name}")).join("model.onnx");
+    acro_model::writer::save(&ActorWeights::stand_still(1), info, &path).unwrap();
+    path
+}
+
+#[test]
+fn models_that_do_not_fit_are_refused_naming_the_difference() {
+    let standard = ModelInfo::standard();
+    let mut permuted = standard.clone();
+    permuted.joint_names.swap(1, 2);
+    let err = PolicyRuntime::load(&write_model("permuted", &permuted), &standard).err().unwrap().to_string();
+    assert!(err.contains("joint 1 is LF_KFE (expected LF_HFE)"), "{err}");
+
+    let mut resized = standard.clone();
+    resized.layout.blocks[9].size = 1000;
+    let err = PolicyRuntime::load(&write_model("resized", &resized), &standard).err().unwrap().to_string();
+    assert!(err.contains("heights"), "{err}");
+
+    let mut slower = standard.clone();
+    slower.control_period = 0.04;
+    let err = PolicyRuntime::load(&write_model("slower", &slower), &standard).err().unwrap().to_string();
+    assert!(err.contains("control period 0.04"), "{err}");
+
+    // Metadata key removed from a good file.
+    let good = std::fs::read(write_model("good", &standard)).unwrap();
+    use prost::Message;
+    let mut model = acro_model::onnx::ModelProto::decode(&good[..]).unwrap();
+    model.metadata_props.retain(|p| p.key.as_deref() != Some(acro_model::metadata::keys::JOINT_NAMES));
+    let stripped = scratch_dir("refused_missing").join("model.onnx");
+    std::fs::write(&stripped, model.encode_to_vec()).unwrap();
+    let err = PolicyRuntime::load(&stripped, &standard).err().unwrap().to_string();
+    assert!(err.contains("acrobotics.joint_names"), "{err}");
+
+    let err = PolicyRuntime::load(&repo_root().join("README.md"), &standard).err().unwrap().to_string();
+    assert!(err.contains("not an ONNX model"), "{err}");
+}
