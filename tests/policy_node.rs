@@ -1,0 +1,87 @@
+//! Sim driver + policy node as real processes: the shipped stand-still
+//! model keeps the robot standing, and when the inputs stop the policy
+//! stops publishing targets within its bound and says why.
+
+mod support;
+
+use acro_msgs::acrobotics_msgs::PolicyStatus;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::sensor_msgs::JointState;
+use acro_node::{AcroNode, NodeSettings, QosPreset};
+use std::time::{Duration, Instant};
+use support::*;
+
+#[test]
+fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
+    let domain = 56;
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim"]);
+    let sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap(), "--max-input-age", "0.1"]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async move {
+        let mut settings = NodeSettings::new("policy_observer");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
+        let odometry = node.subscribe::<Odometry>("/odometry", QosPreset::SensorData).unwrap();
+        let status = node.subscribe::<PolicyStatus>("/policy/status", QosPreset::Latched).unwrap();
+
+        // Wait for the first target, then watch 10 s.
+        let (first, _) = tokio::time::timeout(Duration::from_secs(40), targets.recv()).await.expect("the policy publishes targets");
+        assert_eq!(first.name, acro_robot::JOINT_NAMES);
+        let start = Instant::now();
+        let mut count = 0u32;
+        let mut heights = Vec::new();
+        let mut worst_tilt: f64 = 0.0;
+        while start.elapsed() < Duration::from_secs(10) {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+            while let Some((t, _)) = targets.try_recv() {
+                for (q, q0) in t.position.iter().zip(acro_robot::DEFAULT_JOINT_POSITIONS) {
+                    assert!((q - q0).abs() < 1e-6, "stand-still targets are the default pose: {:?}", t.position);
+                }
+                count += 1;
+            }
+            while status.try_recv().is_some() {}
+            while let Some((o, _)) = odometry.try_recv() {
+                let q = o.pose.pose.orientation;
+                let [roll, pitch, _] = acro_obs::roll_pitch_yaw([q.x, q.y, q.z, q.w]);
+                worst_tilt = worst_tilt.max(roll.abs()).max(pitch.abs());
+                heights.push(o.pose.pose.position.z);
+            }
+        }
+        // 50 Hz for 10 s (the machine may be busy: at least 70 %).
+        assert!(count >= 350, "{count} targets in 10 s");
+        let last_height = *heights.last().expect("odometry");
+        assert!((0.50..=0.56).contains(&last_height), "base height {last_height}");
+        assert!(worst_tilt < 0.05, "tilt {worst_tilt}");
+
+        // Stop the inputs: kill the sim, then time how long targets keep coming.
+        drop(sim);
+        let killed = Instant::now();
+        let mut last_target = killed;
+        while killed.elapsed() < Duration::from_secs(2) {
+            tokio::time::sleep(Duration::from_millis(5)).await;
+            while targets.try_recv().is_some() {
+                last_target = Instant::now();
+            }
+        }
+        let silent_after = (last_target - killed).as_secs_f64();
+        assert!(silent_after < 0.3, "targets went on for {silent_after} s after the inputs stopped (bound 0.1 s)");
+        // And the status says why.
+        let deadline = Instant::now() + Duration::from_secs(5);
+        loop {
+            let (s, _) = tokio::time::timeout_at(deadline.into(), status.recv()).await.expect("status");
+            if !s.active {
+                assert!(s.inactive_reason.contains("s old"), "{}", s.inactive_reason);
+                assert!(s.steps > 350);
+                break;
+            }
+        }
+        drop((targets, odometry, status));
+        node.close().await;
+    });
+}
