@@ -85,3 +85,46 @@ fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
         node.close().await;
     });
 }
+
+/// Lock-step sim + lock-step policy with a random-weight actor: two runs
+/// with the same seed produce bit-identical targets, period by period.
+#[test]
+fn lockstep_sim_and_policy_runs_are_deterministic() {
+    let dir = scratch_dir("lockstep_determinism");
+    let model = dir.join("random.onnx");
+    acro_model::writer::save(&acro_model::ActorWeights::random(9), &acro_model::ModelInfo::standard(), &model).unwrap();
+    let run = |domain: u16| -> std::collections::BTreeMap<i64, Vec<u64>> {
+        let mut sim = command_in_domain(acro(), domain);
+        sim.args(["sim", "--mode", "lockstep", "--terrain", "stairs", "--level", "3", "--seed", "3"]);
+        let _sim = ChildGuard::spawn("acro sim", sim);
+        let mut policy = command_in_domain(acro(), domain);
+        policy.args(["policy", "--mode", "lockstep", "--model", model.to_str().unwrap()]);
+        let _policy = ChildGuard::spawn("acro policy", policy);
+        let runtime = tokio::runtime::Runtime::new().unwrap();
+        runtime.block_on(async move {
+            let mut settings = NodeSettings::new("determinism_observer");
+            settings.domain_id = Some(domain);
+            let mut node = AcroNode::new(settings).unwrap();
+            let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Default).unwrap();
+            let mut seen = std::collections::BTreeMap::new();
+            let deadline = Instant::now() + Duration::from_secs(60);
+            while seen.len() < 150 && Instant::now() < deadline {
+                if let Ok((t, _)) = tokio::time::timeout(Duration::from_secs(1), targets.recv()).await {
+                    seen.insert(t.header.stamp.to_nanos(), t.position.iter().map(|v| v.to_bits()).collect());
+                }
+            }
+            drop(targets);
+            node.close().await;
+            seen
+        })
+    };
+    let first = run(57);
+    let second = run(58);
+    let common: Vec<&i64> = first.keys().filter(|k| second.contains_key(k)).collect();
+    assert!(common.len() >= 100, "only {} periods seen in both runs", common.len());
+    // The actor is random, so the robot moves: targets are not all the default pose.
+    assert!(first.values().any(|t| t.iter().zip(acro_robot::DEFAULT_JOINT_POSITIONS).any(|(b, d)| (f64::from_bits(*b) - d).abs() > 1e-3)));
+    for stamp in common {
+        assert_eq!(first[stamp], second[stamp], "targets differ at {} ns", stamp);
+    }
+}

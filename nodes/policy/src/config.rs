@@ -9,8 +9,10 @@ pub struct PolicyConfig {
     /// The ONNX model (policy_models/).
     pub model: PathBuf,
     /// "periodic": 50 Hz on absolute deadlines (wall time or /clock);
-    /// "lockstep": once per complete sensor set at each control period
-    /// (deterministic replays and lock-step sims).
+    /// "lockstep": once per complete sensor set, i.e. when every input
+    /// (the elevation map included) carries the same stamp at a control
+    /// period boundary, as a lock-step sim or a bag of one sends them
+    /// (deterministic runs and replays).
     pub mode: String,
     /// A required input older than this [s] stops the targets.
     pub max_input_age: f64,

@@ -66,47 +66,90 @@ impl PolicyState {
     }
 }
 
-fn drain(subs: &Subscriptions, state: &mut PolicyState, now: Time) {
-    while let Some((m, _)) = subs.joint_states.try_recv() {
-        match joints_by_name(&m) {
+/// One message of any input, applied to the state.
+enum Arrival {
+    JointStates(JointState),
+    Imu(Imu),
+    Odometry(Odometry),
+    FootContacts(FootContacts),
+    ElevationMap(GridMap),
+    CmdVel(Twist),
+    Goals(PoseArray),
+}
+
+fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arrival) {
+    match arrival {
+        Arrival::JointStates(m) => match joints_by_name(&m) {
             Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
             Err(reason) => refuse(&subs.joint_states, &reason),
+        },
+        Arrival::Imu(m) => {
+            let o = m.orientation;
+            if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+                let stamp = m.header.stamp;
+                state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
+            } else {
+                refuse(&subs.imu, "has non-finite values");
+            }
         }
-    }
-    while let Some((m, _)) = subs.imu.try_recv() {
-        let o = m.orientation;
-        if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+        Arrival::Odometry(m) => {
             let stamp = m.header.stamp;
-            state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
-        } else {
-            refuse(&subs.imu, "has non-finite values");
+            state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
         }
-    }
-    while let Some((m, _)) = subs.odometry.try_recv() {
-        let stamp = m.header.stamp;
-        state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
-    }
-    while let Some((m, _)) = subs.foot_contacts.try_recv() {
-        match feet_by_name(&m) {
+        Arrival::FootContacts(m) => match feet_by_name(&m) {
             Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
             Err(reason) => refuse(&subs.foot_contacts, &reason),
-        }
-    }
-    while let Some((m, _)) = subs.elevation_map.try_recv() {
-        match grid_from_message(&m) {
+        },
+        Arrival::ElevationMap(m) => match grid_from_message(&m) {
             Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
             Err(reason) => refuse(&subs.elevation_map, &reason),
+        },
+        Arrival::CmdVel(m) => {
+            if m.linear.x.is_finite() {
+                state.velocity_command = m.linear.x;
+            } else {
+                refuse(&subs.cmd_vel, "has a non-finite speed");
+            }
         }
+        Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),
+    }
+}
+
+/// Everything waiting, without blocking.
+fn drain(subs: &Subscriptions, state: &mut PolicyState, now: Time) {
+    while let Some((m, _)) = subs.joint_states.try_recv() {
+        apply(subs, state, now, Arrival::JointStates(m));
+    }
+    while let Some((m, _)) = subs.imu.try_recv() {
+        apply(subs, state, now, Arrival::Imu(m));
+    }
+    while let Some((m, _)) = subs.odometry.try_recv() {
+        apply(subs, state, now, Arrival::Odometry(m));
+    }
+    while let Some((m, _)) = subs.foot_contacts.try_recv() {
+        apply(subs, state, now, Arrival::FootContacts(m));
+    }
+    while let Some((m, _)) = subs.elevation_map.try_recv() {
+        apply(subs, state, now, Arrival::ElevationMap(m));
     }
     while let Some((m, _)) = subs.cmd_vel.try_recv() {
-        if m.linear.x.is_finite() {
-            state.velocity_command = m.linear.x;
-        } else {
-            refuse(&subs.cmd_vel, "has a non-finite speed");
-        }
+        apply(subs, state, now, Arrival::CmdVel(m));
     }
     while let Some((m, _)) = subs.goals.try_recv() {
-        state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect());
+        apply(subs, state, now, Arrival::Goals(m));
+    }
+}
+
+/// Waits for the next message of any input (lock-step: act on arrival, not on a poll).
+async fn next_arrival(subs: &Subscriptions) -> Arrival {
+    tokio::select! {
+        (m, _) = subs.joint_states.recv() => Arrival::JointStates(m),
+        (m, _) = subs.imu.recv() => Arrival::Imu(m),
+        (m, _) = subs.odometry.recv() => Arrival::Odometry(m),
+        (m, _) = subs.foot_contacts.recv() => Arrival::FootContacts(m),
+        (m, _) = subs.elevation_map.recv() => Arrival::ElevationMap(m),
+        (m, _) = subs.cmd_vel.recv() => Arrival::CmdVel(m),
+        (m, _) = subs.goals.recv() => Arrival::Goals(m),
     }
 }
 
@@ -168,9 +211,13 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     loop {
         let mut lateness = Duration::ZERO;
         if config.lockstep() {
-            // Wait for a complete sensor set at the next control period.
+            // Act as soon as a complete sensor set for a control period is in.
             tokio::select! {
-                _ = tokio::time::sleep(Duration::from_millis(2)) => {}
+                arrival = next_arrival(&subs) => {
+                    let now = node.now();
+                    apply(&subs, &mut state, now, arrival);
+                }
+                _ = tokio::time::sleep(Duration::from_secs(1)) => {}
                 _ = acro_node::shutdown_signal() => break,
             }
         } else {
@@ -182,15 +229,21 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         let now = node.now();
         drain(&subs, &mut state, now);
         let trigger = if config.lockstep() {
-            // All 200 Hz streams carry the same stamp; act once per control period.
+            // A complete sensor set: every input stamped at the same control
+            // period boundary (a lock-step sim sends all of them each period).
             let stamps = [
                 state.inputs.joint_states.as_ref().map(|s| s.stamp),
                 state.inputs.imu.as_ref().map(|s| s.stamp),
                 state.inputs.odometry.as_ref().map(|s| s.stamp),
                 state.inputs.foot_contacts.as_ref().map(|s| s.stamp),
+                state.inputs.elevation_map.as_ref().map(|s| s.stamp),
             ];
             match stamps {
-                [Some(a), Some(b), Some(c), Some(d)] if a == b && b == c && c == d && a.to_nanos() % period_ns == 0 && last_trigger != Some(a.to_nanos()) && state.inputs.elevation_map.is_some() => Some(a),
+                [Some(a), Some(b), Some(c), Some(d), Some(e)]
+                    if [b, c, d, e].iter().all(|s| *s == a) && a.to_nanos() % period_ns == 0 && last_trigger != Some(a.to_nanos()) =>
+                {
+                    Some(a)
+                }
                 _ => None,
             }
         } else {

@@ -252,9 +252,12 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
                 tokio::select! {
                     (message, _) = inputs.targets.recv() => {
                         handle_target(&mut world, &inputs, &message);
-                        for _ in 0..decimation {
+                        // Every stream (the elevation map too) ends each period with a
+                        // message stamped at its end, so that a lock-step consumer has a
+                        // complete sensor set and acts on the same data every run.
+                        for i in 0..decimation {
                             world.step();
-                            outputs.publish(&mut world, false);
+                            outputs.publish(&mut world, i + 1 == decimation);
                         }
                     }
                     (message, _) = inputs.reset.recv() => {
