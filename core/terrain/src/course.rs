@@ -28,7 +28,8 @@ pub struct CourseFile {
 pub enum ObstacleSpec {
     /// A pause table to climb onto.
     Table { name: String, x: f64, length: f64, width: f64, height: f64 },
-    /// Poles to weave through, alternately `spread` left and right of the centre line.
+    /// Poles alternately `spread` left and right of the centre line, each
+    /// passed on its outer side (a slalom).
     WeavePoles { name: String, x: f64, count: u32, spacing: f64, spread: f64, radius: f64, height: f64 },
     /// Up a ramp at `angle_deg` to `height`, across a short top, down again.
     AFrame { name: String, x: f64, angle_deg: f64, height: f64, top_length: f64, width: f64 },
@@ -115,9 +116,10 @@ impl CourseFile {
                     for k in 0..*count {
                         let px = x + k as f64 * spacing;
                         shapes.push(Shape::Cylinder { center: [px, sign * spread, height / 2.0], radius: *radius, half_height: height / 2.0 });
-                        // Pass on the other side of the pole: between it and the course edge.
-                        let edge = -sign * self.width / 2.0;
-                        gates.push(Gate { obstacle: name.clone(), a: [px, sign * spread - sign * radius], b: [px, edge], min_base_height: 0.0 });
+                        // Pass outside the pole, between it and its side's edge: a
+                        // slalom whose width grows with the spread.
+                        let edge = sign * self.width / 2.0;
+                        gates.push(Gate { obstacle: name.clone(), a: [px, sign * (spread + radius)], b: [px, edge], min_base_height: 0.0 });
                         sign = -sign;
                     }
                     (name, *x, x + (*count as f64 - 1.0) * spacing)

@@ -207,13 +207,13 @@ pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
         }
         Category::WeavePoles => {
             // Poles every 1.5 m, alternately D left and right of the centre
-            // line; the goals pass each pole on the other side.
+            // line; the goals pass each pole on its outer side (a slalom).
             goals.clear();
             let mut x = FIRST_OBSTACLE + 1.0;
             let mut sign = 1.0;
             while x <= LAST_OBSTACLE {
                 shapes.push(Shape::Cylinder { center: [x, sign * d, 0.6], radius: 0.05, half_height: 0.6 });
-                goals.push([x, -sign * (d + 0.45)]);
+                goals.push([x, sign * (d + 0.45)]);
                 sign = -sign;
                 x += 1.5;
             }

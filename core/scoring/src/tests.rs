@@ -1,0 +1,136 @@
+use super::*;
+use acro_terrain::course::CourseFile;
+
+fn course() -> Course {
+    let text = include_str!("../../../launch_configs/courses/barkour_adapted.toml");
+    toml::from_str::<CourseFile>(text).unwrap().build().unwrap()
+}
+
+/// Samples at 200 Hz along straight lines through `waypoints` at `speed`.
+fn drive(waypoints: &[[f64; 3]], speed: f64) -> Vec<Sample> {
+    let mut samples = Vec::new();
+    let mut t = 0.0;
+    for w in waypoints.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let steps = ((length / speed) / 0.005).ceil().max(1.0) as usize;
+        for k in 0..steps {
+            let f = k as f64 / steps as f64;
+            samples.push(Sample {
+                time: t,
+                base_position: [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])],
+                joint_torques: vec![10.0; 12],
+                ..Default::default()
+            });
+            t += length / speed / steps as f64;
+        }
+    }
+    let last = *waypoints.last().unwrap();
+    samples.push(Sample { time: t, base_position: last, joint_torques: vec![10.0; 12], ..Default::default() });
+    samples
+}
+
+/// A path through every gate centre, high above everything (so table gates count).
+fn perfect_path(course: &Course) -> Vec<[f64; 3]> {
+    let mut points = vec![[course.start[0], course.start[1], 1.5]];
+    for gate in &course.gates {
+        let [x, y] = gate.center();
+        points.push([x, y, 1.5]);
+    }
+    let end = *points.last().unwrap();
+    points.push([end[0] + 0.3, end[1], 1.5]);
+    points
+}
+
+fn score(samples: Vec<Sample>, speed: f64) -> RunMetrics {
+    let mut scorer = RunScorer::new(course(), speed, ScoringConfig::default());
+    for s in samples {
+        scorer.update(s);
+    }
+    scorer.metrics()
+}
+
+#[test]
+fn a_clean_run_scores_by_its_time() {
+    let c = course();
+    let path = perfect_path(&c);
+    let samples = drive(&path, 0.6);
+    let m = score(samples, 0.6);
+    assert!(m.completed, "{m:?}");
+    assert_eq!((m.trips, m.obstacles_failed, m.obstacles_completed), (0, 0, 5));
+    assert_eq!(m.gates_passed, m.gates_total);
+    assert!((m.expected_time - 30.0).abs() < 1e-9);
+    let expected_score = 1.0 - 0.01 * (m.run_time - 30.0).abs();
+    assert!((m.score - expected_score).abs() < 1e-9, "{} vs {expected_score}", m.score);
+    assert!(m.score > 0.5);
+    assert!((m.mean_torque_squared - 1200.0).abs() < 1e-9);
+    assert!(m.obstacle_progress.iter().all(|(_, p)| *p == 1.0));
+}
+
+#[test]
+fn a_trip_costs_a_tenth_and_is_counted_once() {
+    let c = course();
+    let mut samples = drive(&perfect_path(&c), 0.6);
+    for s in samples.iter_mut().skip(400).take(50) {
+        s.body_contacts = vec!["LF_SHANK".into()];
+    }
+    let clean = score(drive(&perfect_path(&c), 0.6), 0.6);
+    let m = score(samples, 0.6);
+    assert_eq!(m.trips, 1);
+    assert!((clean.score - m.score - 0.1).abs() < 1e-9);
+}
+
+#[test]
+fn skipping_the_weave_fails_it() {
+    let c = course();
+    // Straight down the centre line: no weave gates, the rest passed.
+    let mut path = vec![[c.start[0], 0.0, 1.5]];
+    for gate in c.gates.iter().filter(|g| g.obstacle != "weave_poles") {
+        let [x, y] = gate.center();
+        path.push([x, y, 1.5]);
+    }
+    let end = *path.last().unwrap();
+    path.push([end[0] + 0.3, end[1], 1.5]);
+    let m = score(drive(&path, 0.6), 0.6);
+    assert!(m.completed);
+    assert_eq!(m.obstacles_failed, 1);
+    let weave = m.obstacle_progress.iter().find(|(n, _)| n == "weave_poles").unwrap();
+    assert_eq!(weave.1, 0.0);
+    assert!((m.score - (1.0 - 0.01 * (m.run_time - m.expected_time).abs() - 0.1)).abs() < 1e-9);
+}
+
+#[test]
+fn a_run_that_stops_scores_zero_and_times_out() {
+    let c = course();
+    let stand: Vec<Sample> = (0..(80.0 / 0.005) as usize).map(|k| Sample { time: k as f64 * 0.005, base_position: [c.start[0], 0.0, 0.55], ..Default::default() }).collect();
+    let m = score(stand, 0.6);
+    assert!(!m.completed);
+    assert_eq!(m.score, 0.0);
+    assert!(m.end_reason.starts_with("timeout"), "{}", m.end_reason);
+}
+
+#[test]
+fn a_table_gate_needs_the_base_on_top() {
+    let c = course();
+    // The same path, but at walking height: the table gates never count.
+    let low: Vec<[f64; 3]> = perfect_path(&c).into_iter().map(|[x, y, _]| [x, y, 0.5]).collect();
+    let m = score(drive(&low, 0.6), 0.6);
+    let table = m.obstacle_progress.iter().find(|(n, _)| n == "start_table").unwrap();
+    assert_eq!(table.1, 0.0);
+    assert!(!m.completed, "the finish is on the end table");
+}
+
+#[test]
+fn evaluation_table_has_the_paper_columns() {
+    let c = course();
+    let good = score(drive(&perfect_path(&c), 0.6), 0.6);
+    let bad = score(vec![Sample::default(), Sample { time: 100.0, ..Default::default() }], 0.6);
+    let summary = evaluation::summarize(&[good.clone(), good.clone(), bad]);
+    assert!((summary.completion_percent - 200.0 / 3.0).abs() < 1e-9);
+    assert!((summary.mean_score - 2.0 * good.score / 3.0).abs() < 1e-9);
+    assert!(summary.score_interval.0 < summary.mean_score && summary.score_interval.1 > summary.mean_score);
+    assert_eq!(summary.mean_torque_squared, Some(1200.0));
+    let text = evaluation::table(&summary, "stand_still");
+    assert!(text.contains("Completion (%)") && text.contains("66.67"), "{text}");
+    assert_eq!(evaluation::csv(&[good]).lines().count(), 2);
+}
