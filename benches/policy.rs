@@ -74,7 +74,7 @@ fn sensor_set(stamp: Time) -> (JointState, Imu, Odometry, FootContacts) {
     let imu = Imu { header: Header::new(stamp, "base"), ..Default::default() };
     let mut odom = Odometry { header: Header::new(stamp, "odom"), child_frame_id: "base".into(), ..Default::default() };
     odom.pose.pose.position.z = 0.55;
-    let feet = FootContacts { header: Header::new(stamp, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![130.0; 4] };
+    let feet = FootContacts { header: Header::new(stamp, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![130.0; 4], body_contacts: vec![] };
     (js, imu, odom, feet)
 }
 

@@ -36,6 +36,8 @@ enum Command {
     Sim(SimArgs),
     /// The policy node: the ONNX actor at 50 Hz.
     Policy(PolicyArgs),
+    /// The course node: runs and scores the Barkour course (--runs N: an evaluation).
+    Course(CourseArgs),
     /// Write and inspect policy models (ONNX).
     #[command(subcommand)]
     Model(ModelCommand),
@@ -74,6 +76,61 @@ impl PolicyArgs {
         }
         if let Some(a) = self.max_input_age {
             config.max_input_age = a;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct CourseArgs {
+    /// The course section as a TOML file; flags override it.
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
+    /// The course file (the sim must run the same one).
+    #[arg(long)]
+    course: Option<std::path::PathBuf>,
+    #[arg(long)]
+    runs: Option<u32>,
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Fixed commanded speed [m/s]; by default drawn from [0.4, 0.8] per run.
+    #[arg(long)]
+    speed: Option<f64>,
+    #[arg(long)]
+    timeout_factor: Option<f64>,
+    #[arg(long)]
+    output_dir: Option<std::path::PathBuf>,
+    #[arg(long)]
+    label: Option<String>,
+}
+
+impl CourseArgs {
+    fn config(&self) -> Result<course_node::CourseConfig> {
+        let mut config = match &self.config {
+            Some(path) => course_node::CourseConfig::from_file(path)?,
+            None => course_node::CourseConfig::default(),
+        };
+        if let Some(c) = &self.course {
+            config.course = c.clone();
+        }
+        if let Some(r) = self.runs {
+            config.runs = r;
+        }
+        if let Some(s) = self.seed {
+            config.seed = s;
+        }
+        if let Some(v) = self.speed {
+            config.commanded_speed = v;
+        }
+        if let Some(t) = self.timeout_factor {
+            config.timeout_factor = t;
+        }
+        if let Some(d) = &self.output_dir {
+            config.output_dir = d.clone();
+        }
+        if let Some(l) = &self.label {
+            config.label = l.clone();
         }
         config.validate()?;
         Ok(config)
@@ -267,6 +324,10 @@ async fn main() -> Result<()> {
             policy_node::node::run(config, node_settings(&cli, "policy")?).await
         }
         Command::Model(ref command) => model_command(command),
+        Command::Course(ref args) => {
+            let config = args.config()?;
+            course_node::node::run(config, node_settings(&cli, "course")?).await.map(|_| ())
+        }
         Command::Param(ref command) => {
             let mut node = tool_node(&cli)?;
             let result = ros_tools::param::run(command.clone(), &mut node).await;

@@ -188,6 +188,7 @@ class FootContacts(IdlStruct, typename="acrobotics_msgs::msg::dds_::FootContacts
     names: sequence[str] = None
     in_contact: sequence[bool] = None
     normal_force: sequence[float64] = None
+    body_contacts: sequence[str] = None
 
 
 @dataclass

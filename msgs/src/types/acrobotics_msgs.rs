@@ -11,6 +11,7 @@ pub struct FootContacts {
     pub names: Vec<String>,
     pub in_contact: Vec<bool>,
     pub normal_force: Vec<f64>,
+    pub body_contacts: Vec<String>,
 }
 ros_message!(FootContacts, FOOT_CONTACTS, "acrobotics_msgs", [HEADER]);
 
@@ -53,7 +54,7 @@ pub struct BarkourScore {
     pub obstacles_failed: u32,
     pub trips: u32,
     pub penalties: u32,
-    pub torque_squared_sum: f64,
+    pub mean_torque_squared: f64,
     pub trajectory_length: f64,
     pub obstacle_names: Vec<String>,
     pub obstacle_progress: Vec<f64>,

@@ -159,6 +159,9 @@ impl AcroNode {
     /// stop), waits for the spinner, and only then the DDS participant, so
     /// that peers hear of our departure and nothing is torn down twice.
     pub async fn close(mut self) {
+        // RustDDS sends from its event loop: give reliable writers a moment to
+        // put out what was just published before they are torn down.
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
         for task in self.tasks.iter().skip(1) {
             task.abort();
         }

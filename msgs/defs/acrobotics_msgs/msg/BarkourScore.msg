@@ -30,8 +30,9 @@ uint32 trips
 # Penalties counted in the score (trips + failed obstacles).
 uint32 penalties
 
-# Sum over the run of the squared joint torques [N^2 m^2].
-float64 torque_squared_sum
+# The paper's torque metric: mean over the run of the sum over joints of
+# the squared joint torques [N^2 m^2].
+float64 mean_torque_squared
 
 # Length of the base trajectory [m].
 float64 trajectory_length

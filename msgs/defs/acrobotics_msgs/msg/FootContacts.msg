@@ -11,3 +11,7 @@ bool[] in_contact
 
 # Contact force along the contact normal [N] (0 when not in contact).
 float64[] normal_force
+
+# Names of other bodies touching the ground (a trip for the course score);
+# the sim fills it, a real state estimator leaves it empty.
+string[] body_contacts

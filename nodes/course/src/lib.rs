@@ -1,0 +1,10 @@
+//! `acro course`: the course's goals and commanded speed out, the robot's
+//! state in, scored by `acro_scoring`; events and scores on the wire, a
+//! JSON report per run, and for evaluations the paper's table, CSV and a
+//! PNG of every trajectory.
+
+pub mod config;
+pub mod node;
+pub mod plot;
+
+pub use config::CourseConfig;

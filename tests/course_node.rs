@@ -1,0 +1,128 @@
+//! The course node as a real process: scoring a robot that drives the
+//! course (a scripted stand-in publishing /odometry through every gate),
+//! and an evaluation of the shipped stand-still policy on the real sim.
+
+mod support;
+
+use acro_msgs::acrobotics_msgs::{BarkourScore, CourseEvent};
+use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::std_msgs::{Header, StringMsg};
+use acro_node::{AcroNode, NodeSettings, QosPreset};
+use std::time::{Duration, Instant};
+use support::*;
+
+fn course_file() -> std::path::PathBuf {
+    repo_root().join("launch_configs/courses/barkour_adapted.toml")
+}
+
+#[test]
+fn a_robot_through_every_gate_completes_and_is_scored_by_its_time() {
+    let domain = 59;
+    let out = scratch_dir("course_scripted");
+    let mut course = command_in_domain(acro(), domain);
+    course.args(["course", "--course", course_file().to_str().unwrap(), "--runs", "1", "--speed", "0.6", "--output-dir", out.to_str().unwrap(), "--label", "scripted"]);
+    let course_node = ChildGuard::spawn("acro course", course);
+
+    let layout = acro_terrain::course::CourseFile::from_file(&course_file()).unwrap().build().unwrap();
+    let mut path = vec![[layout.start[0], layout.start[1], 1.5]];
+    path.extend(layout.gates.iter().map(|g| [g.center()[0], g.center()[1], 1.5]));
+    let end = *path.last().unwrap();
+    path.push([end[0] + 0.5, end[1], 1.5]);
+
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let (score, events) = runtime.block_on(async move {
+        let mut settings = NodeSettings::new("scripted_robot");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let odometry = node.publisher::<Odometry>("/odometry", QosPreset::SensorData).unwrap();
+        let reset = node.subscribe::<StringMsg>("/sim/reset", QosPreset::Command).unwrap();
+        let scores = node.subscribe::<BarkourScore>("/course/score", QosPreset::Latched).unwrap();
+        let events = node.subscribe::<CourseEvent>("/course/events", QosPreset::Default).unwrap();
+        tokio::time::timeout(Duration::from_secs(30), reset.recv()).await.expect("the course node resets the sim first");
+        // Drive the path at 0.6 m/s in sim time, 10x faster than real time.
+        let mut t = 0.0f64;
+        let publish = |t: f64, p: [f64; 3]| {
+            let mut o = Odometry { header: Header::new(Time::from_secs_f64(t), "odom"), child_frame_id: "base".into(), ..Default::default() };
+            o.pose.pose.position.x = p[0];
+            o.pose.pose.position.y = p[1];
+            o.pose.pose.position.z = p[2];
+            odometry.publish(o);
+        };
+        for _ in 0..20 {
+            publish(0.0, path[0]);
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        let mut seen = Vec::new();
+        for w in path.windows(2) {
+            let length = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
+            let steps = (length / 0.6 / 0.005).ceil() as usize;
+            for k in 1..=steps {
+                let f = k as f64 / steps as f64;
+                t += length / 0.6 / steps as f64;
+                publish(t, [w[0][0] + f * (w[1][0] - w[0][0]), w[0][1] + f * (w[1][1] - w[0][1]), 1.5]);
+                if k % 10 == 0 {
+                    tokio::time::sleep(Duration::from_millis(5)).await;
+                }
+                while let Some((e, _)) = events.try_recv() {
+                    seen.push(e);
+                }
+            }
+        }
+        let score = tokio::time::timeout(Duration::from_secs(20), scores.recv()).await.ok().map(|(s, _)| s);
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        while let Some((e, _)) = events.try_recv() {
+            seen.push(e);
+        }
+        drop((odometry, reset, scores, events));
+        node.close().await;
+        (score, seen)
+    });
+    let (ok, stdout, stderr) = course_node.finish(Duration::from_secs(30));
+    assert!(ok, "{stdout}\n{stderr}");
+    let score = score.unwrap_or_else(|| panic!("no /course/score\n{stdout}\n{stderr}"));
+    assert!(score.completed, "{score:?}");
+    assert_eq!(score.gates_passed, score.gates_total);
+    assert_eq!((score.trips, score.obstacles_failed, score.obstacles_completed), (0, 0, 5));
+    assert!((score.expected_time - 30.0).abs() < 1e-9);
+    let expected = 1.0 - 0.01 * (score.run_time - 30.0).abs();
+    assert!((score.score - expected).abs() < 1e-9, "{} vs {expected}", score.score);
+    let gates = events.iter().filter(|e| e.kind == CourseEvent::GATE_PASSED).count();
+    assert_eq!(gates as u32, score.gates_total, "one event per gate");
+    assert!(events.iter().any(|e| e.kind == CourseEvent::FINISH));
+    assert!(stdout.contains("Completion (%)") && stdout.contains("100.00"), "{stdout}");
+    for file in ["run_000.json", "summary.json", "runs.csv", "trajectories.png"] {
+        assert!(out.join(file).exists(), "{file} missing");
+    }
+}
+
+#[test]
+fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
+    let domain = 60;
+    let out = scratch_dir("course_eval");
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--mode", "lockstep", "--course", course_file().to_str().unwrap()]);
+    let _sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let mut course = command_in_domain(acro(), domain);
+    course.args(["course", "--course", course_file().to_str().unwrap(), "--runs", "3", "--timeout-factor", "0.1", "--output-dir", out.to_str().unwrap(), "--label", "stand_still"]);
+    let started = Instant::now();
+    let stdout = run_ok("acro course --runs 3", course, Duration::from_secs(120));
+    assert!(stdout.contains("stand_still") && stdout.contains("0.00"), "{stdout}");
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["runs"], 3);
+    assert_eq!(summary["completion_percent"], 0.0);
+    assert!(summary["mean_torque_squared"].is_null());
+    let csv = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4);
+    // Each run: a fresh seed, a speed from [0.4, 0.8], a timeout.
+    for (k, line) in csv.lines().skip(1).enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let speed: f64 = fields[5].parse().unwrap();
+        assert!((0.4..=0.8).contains(&speed), "run {k}: {line}");
+        assert!(line.contains("timeout"), "run {k}: {line}");
+    }
+    assert!(started.elapsed() < Duration::from_secs(120));
+}
