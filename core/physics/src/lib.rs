@@ -9,5 +9,5 @@ pub mod sim;
 pub mod state;
 
 pub use imu::{ImuNoise, ImuReading};
-pub use sim::{JointBackend, SimConfig, SimError, Simulation};
+pub use sim::{JointBackend, RobotStart, SimConfig, SimError, Simulation};
 pub use state::RobotState;

@@ -67,22 +67,45 @@ struct Joint {
     multibody_dof: Option<usize>,
 }
 
-pub struct Simulation {
-    world: PhysicsWorld,
-    config: SimConfig,
+/// Where a robot starts: base position, heading, leg pose; at rest.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotStart {
+    pub base_position: [f64; 3],
+    pub yaw: f64,
+    pub joint_positions: [f64; 12],
+}
+
+/// One robot's handles and controller state inside the shared world.
+struct Robot {
     base: RigidBodyHandle,
     bodies: Vec<(String, RigidBodyHandle)>,
     joints: Vec<Joint>,
     feet: [ColliderHandle; 4],
     /// Non-foot robot colliders with their names.
-    robot_colliders: Vec<(ColliderHandle, String)>,
-    terrain_colliders: Vec<ColliderHandle>,
+    colliders: Vec<(ColliderHandle, String)>,
     multibody: Option<MultibodyJointHandle>,
     targets: [f64; 12],
     torques: [f64; 12],
-    time: f64,
     previous_base_velocity: [f64; 3],
     base_acceleration: [f64; 3],
+}
+
+/// One world with one or more robots on a terrain. Several robots share
+/// the world (each in its own collision group, so they only touch the
+/// terrain and themselves): the physics benchmark measured that ~1.8×
+/// faster per robot-step than one world per robot.
+pub struct Simulation {
+    world: PhysicsWorld,
+    config: SimConfig,
+    robots: Vec<Robot>,
+    terrain_colliders: Vec<ColliderHandle>,
+    time: f64,
+}
+
+/// Collision groups: group 1 is the terrain; robot k is in group 2 + k mod 31.
+fn robot_groups(index: usize) -> InteractionGroups {
+    let own = Group::from_bits_truncate(1 << (1 + index % 31));
+    InteractionGroups::new(own, Group::GROUP_1 | own, InteractionTestMode::And)
 }
 
 fn v3(a: [f64; 3]) -> Vector {
@@ -104,7 +127,7 @@ fn urdf_pose(pose: &rapier3d_urdf::urdf_rs::Pose) -> Pose {
 }
 
 impl Simulation {
-    /// A robot with its base at `base_position`, heading `yaw`, legs in
+    /// One robot with its base at `base_position`, heading `yaw`, legs in
     /// `joint_positions`, at rest, on `terrain`.
     pub fn new(
         model: &RobotModel,
@@ -114,8 +137,18 @@ impl Simulation {
         yaw: f64,
         joint_positions: [f64; 12],
     ) -> Result<Simulation, SimError> {
-        if base_position.iter().chain(&joint_positions).chain([&yaw]).any(|v| !v.is_finite()) {
-            return Err(SimError::BadStart("non-finite base position, yaw or joint position".into()));
+        Simulation::new_many(model, terrain, config, &[RobotStart { base_position, yaw, joint_positions }])
+    }
+
+    /// Several robots in one world (trainers: one per environment, placed on their own lanes).
+    pub fn new_many(model: &RobotModel, terrain: &Terrain, config: SimConfig, starts: &[RobotStart]) -> Result<Simulation, SimError> {
+        if starts.is_empty() {
+            return Err(SimError::BadStart("no robots".into()));
+        }
+        for start in starts {
+            if start.base_position.iter().chain(&start.joint_positions).chain([&start.yaw]).any(|v| !v.is_finite()) {
+                return Err(SimError::BadStart("non-finite base position, yaw or joint position".into()));
+            }
         }
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -crate::imu::GRAVITY as Real);
@@ -123,9 +156,10 @@ impl Simulation {
         world.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
 
         // Terrain: the ground plane (a thick slab whose top is z = 0) and the shapes.
+        let terrain_groups = InteractionGroups::new(Group::GROUP_1, Group::ALL, InteractionTestMode::And);
         let mut terrain_colliders = Vec::new();
         let ground = ColliderBuilder::cuboid(500.0, 500.0, 1.0).translation(Vector::new(0.0, 0.0, -1.0)).friction(config.friction as Real);
-        terrain_colliders.push(world.colliders.insert(ground));
+        terrain_colliders.push(world.colliders.insert(ground.collision_groups(terrain_groups)));
         for shape in &terrain.shapes {
             let collider = match shape {
                 Shape::Box { center, half_extents, rpy } => ColliderBuilder::cuboid(half_extents[0] as Real, half_extents[1] as Real, half_extents[2] as Real)
@@ -134,13 +168,26 @@ impl Simulation {
                     // rapier's cylinder axis is Y; stand it up along Z.
                     .position(Pose::from_parts(v3(*center), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))),
             };
-            terrain_colliders.push(world.colliders.insert(collider.friction(config.friction as Real)));
+            terrain_colliders.push(world.colliders.insert(collider.friction(config.friction as Real).collision_groups(terrain_groups)));
         }
+        let mut sim = Simulation { world, config, robots: Vec::with_capacity(starts.len()), terrain_colliders, time: 0.0 };
+        for (index, start) in starts.iter().enumerate() {
+            let robot = sim.insert_robot(model, index)?;
+            sim.robots.push(robot);
+            sim.place(index, start.base_position, start.yaw, start.joint_positions);
+        }
+        // Build the broad phase so that queries work before the first step.
+        sim.world.detect_collisions(&(), &());
+        Ok(sim)
+    }
 
+    fn insert_robot(&mut self, model: &RobotModel, index: usize) -> Result<Robot, SimError> {
+        let config = &self.config;
+        let world = &mut self.world;
         // The robot, from the same URDF text the model was checked on.
         let options = UrdfLoaderOptions {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            collider_blueprint: ColliderBuilder::default().density(0.0).friction(config.friction as Real),
+            collider_blueprint: ColliderBuilder::default().density(0.0).friction(config.friction as Real).collision_groups(robot_groups(index)),
             ..Default::default()
         };
         let (robot, urdf) = UrdfRobot::from_str(&model.source, options, std::path::Path::new("."))
@@ -196,39 +243,33 @@ impl Simulation {
             }
         }
 
-        let mut sim = Simulation {
-            world,
-            config,
+        Ok(Robot {
             base,
             bodies,
             joints,
             feet,
-            robot_colliders,
-            terrain_colliders,
+            colliders: robot_colliders,
             multibody,
-            targets: joint_positions,
+            targets: [0.0; 12],
             torques: [0.0; 12],
-            time: 0.0,
             previous_base_velocity: [0.0; 3],
             base_acceleration: [0.0; 3],
-        };
-        sim.place(base_position, yaw, joint_positions);
-        // Build the broad phase so that queries work before the first step.
-        sim.world.detect_collisions(&(), &());
-        Ok(sim)
+        })
     }
 
-    /// Puts the robot at rest in the given pose (forward kinematics from the base).
-    fn place(&mut self, base_position: [f64; 3], yaw: f64, q: [f64; 12]) {
+    /// Puts robot `index` at rest in the given pose (forward kinematics from the base).
+    fn place(&mut self, index: usize, base_position: [f64; 3], yaw: f64, q: [f64; 12]) {
         let base_pose = Pose::from_parts(v3(base_position), Rotation::from_rotation_z(yaw as Real));
-        let mut poses: Vec<(RigidBodyHandle, Pose)> = vec![(self.base, base_pose)];
+        let robot = &mut self.robots[index];
+        robot.targets = q;
+        let mut poses: Vec<(RigidBodyHandle, Pose)> = vec![(robot.base, base_pose)];
         // JOINT_NAMES order has each leg's joints root to tip, so parents come first.
-        for (i, joint) in self.joints.iter().enumerate() {
+        for (i, joint) in robot.joints.iter().enumerate() {
             let parent_pose = poses.iter().find(|(h, _)| *h == joint.parent).map(|(_, p)| *p).expect("parent placed first");
             let rotation = Rotation::from_axis_angle(joint.axis, q[i] as Real);
             poses.push((joint.child, parent_pose * joint.frame_in_parent * Pose::from_rotation(rotation)));
         }
-        match self.multibody {
+        match robot.multibody {
             None => {
                 for (handle, pose) in poses {
                     let rb = &mut self.world.bodies[handle];
@@ -237,16 +278,15 @@ impl Simulation {
                     rb.set_angvel(Vector::ZERO, true);
                 }
             }
-            Some(handle) => self.place_multibody(handle, base_pose, q),
+            Some(handle) => Simulation::place_multibody(&mut self.world, robot, handle, base_pose, q),
         }
-        self.time = 0.0;
-        self.previous_base_velocity = [0.0; 3];
-        self.base_acceleration = [0.0; 3];
+        robot.previous_base_velocity = [0.0; 3];
+        robot.base_acceleration = [0.0; 3];
     }
 
-    fn place_multibody(&mut self, handle: MultibodyJointHandle, base_pose: Pose, q: [f64; 12]) {
-        let bodies = &mut self.world.bodies;
-        let Some((multibody, _)) = self.world.multibody_joints.get_mut(handle) else { return };
+    fn place_multibody(world: &mut PhysicsWorld, robot: &mut Robot, handle: MultibodyJointHandle, base_pose: Pose, q: [f64; 12]) {
+        let bodies = &mut world.bodies;
+        let Some((multibody, _)) = world.multibody_joints.get_mut(handle) else { return };
         // Generalised coordinates: the free root, then one per revolute link.
         let mut dof = 0;
         let mut displacement = vec![0.0 as Real; multibody.ndofs()];
@@ -260,8 +300,8 @@ impl Simulation {
             displacement[3..6].copy_from_slice(&[rotation_vector.x, rotation_vector.y, rotation_vector.z]);
         }
         for (body, ndofs) in links {
-            if let Some(j) = self.joints.iter_mut().position(|j| j.child == body) {
-                self.joints[j].multibody_dof = Some(dof);
+            if let Some(j) = robot.joints.iter_mut().position(|j| j.child == body) {
+                robot.joints[j].multibody_dof = Some(dof);
                 displacement[dof] = q[j] as Real;
             }
             dof += ndofs;
@@ -282,26 +322,34 @@ impl Simulation {
         self.time
     }
 
-    /// Joint position targets q* in `JOINT_NAMES` order (held until changed).
+    pub fn robot_count(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// Joint position targets q* of robot 0 in `JOINT_NAMES` order (held until changed).
     pub fn set_targets(&mut self, targets: [f64; 12]) {
+        self.set_robot_targets(0, targets);
+    }
+
+    pub fn set_robot_targets(&mut self, index: usize, targets: [f64; 12]) {
         if targets.iter().all(|t| t.is_finite()) {
-            self.targets = targets;
+            self.robots[index].targets = targets;
         }
     }
 
     pub fn targets(&self) -> [f64; 12] {
-        self.targets
+        self.robots[0].targets
     }
 
     fn joint_frame_world(&self, joint: &Joint) -> Pose {
         *self.world.bodies[joint.parent].position() * joint.frame_in_parent
     }
 
-    /// (q, q̇) of every joint, from the bodies' poses and velocities.
-    fn joint_states(&self) -> ([f64; 12], [f64; 12]) {
+    /// (q, q̇) of every joint of a robot, from its bodies' poses and velocities.
+    fn joint_states(&self, robot: &Robot) -> ([f64; 12], [f64; 12]) {
         let mut q = [0.0; 12];
         let mut qd = [0.0; 12];
-        for (i, joint) in self.joints.iter().enumerate() {
+        for (i, joint) in robot.joints.iter().enumerate() {
             let frame = self.joint_frame_world(joint);
             let child = &self.world.bodies[joint.child];
             let relative = frame.rotation.inverse() * child.position().rotation;
@@ -321,32 +369,46 @@ impl Simulation {
         (q, qd)
     }
 
-    /// One physics step: PD torques from the current targets, then rapier.
+    /// One physics step for every robot: PD torques from its targets, then rapier.
     pub fn step(&mut self) {
-        let (q, qd) = self.joint_states();
-        for handle in self.bodies.iter().map(|(_, h)| *h) {
-            self.world.bodies[handle].reset_torques(false);
-        }
-        for (i, joint) in self.joints.iter().enumerate() {
-            let tau = (self.config.kp * (self.targets[i] - q[i]) - self.config.kd * qd[i]).clamp(-joint.effort, joint.effort);
-            self.torques[i] = tau;
-            let axis_world = self.joint_frame_world(joint).rotation * joint.axis;
-            let torque = axis_world * tau as Real;
-            self.world.bodies[joint.child].add_torque(torque, true);
-            self.world.bodies[joint.parent].add_torque(-torque, true);
+        for index in 0..self.robots.len() {
+            let (q, qd) = self.joint_states(&self.robots[index]);
+            let robot = &self.robots[index];
+            let mut torques = [0.0; 12];
+            let mut applied = Vec::with_capacity(12);
+            for (i, joint) in robot.joints.iter().enumerate() {
+                let tau = (self.config.kp * (robot.targets[i] - q[i]) - self.config.kd * qd[i]).clamp(-joint.effort, joint.effort);
+                torques[i] = tau;
+                let axis_world = self.joint_frame_world(joint).rotation * joint.axis;
+                applied.push((joint.child, joint.parent, axis_world * tau as Real));
+            }
+            for (_, handle) in &robot.bodies {
+                self.world.bodies[*handle].reset_torques(false);
+            }
+            for (child, parent, torque) in applied {
+                self.world.bodies[child].add_torque(torque, true);
+                self.world.bodies[parent].add_torque(-torque, true);
+            }
+            self.robots[index].torques = torques;
         }
         self.world.step();
         self.time += self.config.dt;
-        let velocity = a3(self.world.bodies[self.base].linvel());
-        for k in 0..3 {
-            self.base_acceleration[k] = (velocity[k] - self.previous_base_velocity[k]) / self.config.dt;
+        for robot in &mut self.robots {
+            let velocity = a3(self.world.bodies[robot.base].linvel());
+            for k in 0..3 {
+                robot.base_acceleration[k] = (velocity[k] - robot.previous_base_velocity[k]) / self.config.dt;
+            }
+            robot.previous_base_velocity = velocity;
         }
-        self.previous_base_velocity = velocity;
     }
 
-    /// Pushes the base: adds `delta_v` [m/s] to its linear velocity (legged_gym's push).
+    /// Pushes robot 0's base: adds `delta_v` [m/s] to its linear velocity (legged_gym's push).
     pub fn push_base(&mut self, delta_v: [f64; 3]) {
-        let rb = &mut self.world.bodies[self.base];
+        self.push_robot_base(0, delta_v);
+    }
+
+    pub fn push_robot_base(&mut self, index: usize, delta_v: [f64; 3]) {
+        let rb = &mut self.world.bodies[self.robots[index].base];
         let v = rb.linvel() + v3(delta_v);
         rb.set_linvel(v, true);
     }
@@ -364,33 +426,39 @@ impl Simulation {
         touching.then_some(impulse / self.config.dt)
     }
 
+    /// Robot 0's state.
     pub fn state(&self) -> RobotState {
-        let base = &self.world.bodies[self.base];
+        self.robot_state(0)
+    }
+
+    pub fn robot_state(&self, index: usize) -> RobotState {
+        let robot = &self.robots[index];
+        let base = &self.world.bodies[robot.base];
         let pose = base.position();
         let r = pose.rotation;
         let orientation = [r.x as f64, r.y as f64, r.z as f64, r.w as f64];
-        let (q, qd) = self.joint_states();
+        let (q, qd) = self.joint_states(robot);
         let mut state = RobotState {
             time: self.time,
             base_position: a3(pose.translation),
             base_orientation: orientation,
             base_linear_velocity_world: a3(base.linvel()),
             base_angular_velocity_world: a3(base.angvel()),
-            base_linear_acceleration_world: self.base_acceleration,
+            base_linear_acceleration_world: robot.base_acceleration,
             joint_positions: q,
             joint_velocities: qd,
-            joint_torques: self.torques,
+            joint_torques: robot.torques,
             ..Default::default()
         };
         state.base_linear_velocity = state.world_to_base(state.base_linear_velocity_world);
         state.base_angular_velocity = state.world_to_base(state.base_angular_velocity_world);
-        for (i, foot) in self.feet.iter().enumerate() {
+        for (i, foot) in robot.feet.iter().enumerate() {
             if let Some(force) = self.contact_force(*foot) {
                 state.foot_contact[i] = true;
                 state.foot_normal_force[i] = force;
             }
         }
-        state.body_contacts = self.robot_colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();
+        state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();
         state
     }
 
@@ -406,9 +474,10 @@ impl Simulation {
         }
     }
 
-    /// World pose of every body by link name (for /tf and viewers).
+    /// World pose of every body of robot 0 by link name (for /tf and viewers).
     pub fn body_poses(&self) -> Vec<(String, [f64; 3], [f64; 4])> {
-        self.bodies
+        self.robots[0]
+            .bodies
             .iter()
             .map(|(name, h)| {
                 let p = self.world.bodies[*h].position();

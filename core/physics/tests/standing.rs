@@ -107,3 +107,36 @@ fn a_drop_from_0_6_m_settles() {
     assert!(speed < 0.01, "still moving at {speed} m/s after 2 s");
     assert!(s.joint_velocities.iter().all(|v| v.abs() < 0.05), "{:?}", s.joint_velocities);
 }
+
+#[test]
+fn several_robots_share_a_world_without_touching_each_other() {
+    use acro_physics::sim::RobotStart;
+    let model = RobotModel::anymal_c();
+    // Two robots overlapping in space: their own collision groups keep them apart.
+    let starts: Vec<RobotStart> = [[0.0, 0.0], [0.2, 0.0], [3.0, 0.0], [3.0, 3.0]]
+        .iter()
+        .map(|[x, y]| RobotStart { base_position: [*x, *y, 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS })
+        .collect();
+    let mut sim = Simulation::new_many(&model, &Terrain::flat(), SimConfig::default(), &starts).unwrap();
+    assert_eq!(sim.robot_count(), 4);
+    sim.set_robot_targets(3, [0.0, 0.8, -1.4, 0.0, 0.8, -1.4, 0.0, -0.8, 1.4, 0.0, -0.8, 1.4]); // crouch
+    for _ in 0..600 {
+        sim.step();
+    }
+    for i in 0..3 {
+        let s = sim.robot_state(i);
+        assert!((0.50..=0.55).contains(&s.base_position[2]), "robot {i} at {:?}", s.base_position);
+        assert!(s.body_contacts.is_empty(), "robot {i}: {:?}", s.body_contacts);
+        assert!(s.foot_contact.iter().all(|c| *c));
+    }
+    // Robots 0 and 1 overlap yet stand exactly like a lone robot.
+    let lone = {
+        let mut alone = Simulation::new(&model, &Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.0, DEFAULT_JOINT_POSITIONS).unwrap();
+        for _ in 0..600 {
+            alone.step();
+        }
+        alone.state().base_position[2]
+    };
+    assert!((sim.robot_state(1).base_position[2] - lone).abs() < 1e-3);
+    assert!(sim.robot_state(3).base_position[2] < 0.48, "the crouching robot is lower: {:?}", sim.robot_state(3).base_position);
+}
