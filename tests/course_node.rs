@@ -9,6 +9,7 @@ use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::std_msgs::{Header, StringMsg};
 use acro_node::{AcroNode, NodeSettings, QosPreset};
+use std::process::Command;
 use std::time::{Duration, Instant};
 use support::*;
 
@@ -125,4 +126,29 @@ fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
         assert!(line.contains("timeout"), "run {k}: {line}");
     }
     assert!(started.elapsed() < Duration::from_secs(120));
+
+    // acro eval (no DDS) gives the same metrics for the same seed.
+    let eval_out = scratch_dir("course_eval_inprocess");
+    let mut eval = Command::new(acro());
+    eval.args(["eval", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap(), "--course", course_file().to_str().unwrap()]);
+    eval.args(["--runs", "3", "--timeout-factor", "0.1", "--output-dir", eval_out.to_str().unwrap(), "--label", "stand_still"]);
+    run_ok("acro eval", eval, Duration::from_secs(120));
+    let rows = |dir: &std::path::Path| -> Vec<Vec<String>> {
+        std::fs::read_to_string(dir.join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+    };
+    let (dds, direct) = (rows(&out), rows(&eval_out));
+    assert_eq!(dds.len(), direct.len());
+    for (a, b) in dds.iter().zip(&direct) {
+        // run, completed, score, (run_time), expected_time, commanded_speed, gates, gates_total, obstacles, failed, trips
+        for column in [0, 1, 2, 4, 5, 6, 7, 8, 9, 10] {
+            assert_eq!(a[column], b[column], "column {column}: DDS {a:?} vs eval {b:?}");
+        }
+        let close = |column: usize, tolerance: f64| {
+            let (x, y): (f64, f64) = (a[column].parse().unwrap(), b[column].parse().unwrap());
+            assert!((x - y).abs() <= tolerance * x.abs().max(1.0), "column {column}: DDS {x} vs eval {y}");
+        };
+        close(3, 0.002); // run time (one 5 ms step)
+        close(11, 0.01); // mean torque squared
+        close(12, 0.05); // trajectory length (best-effort samples may be missed)
+    }
 }

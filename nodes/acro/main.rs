@@ -38,6 +38,8 @@ enum Command {
     Policy(PolicyArgs),
     /// The course node: runs and scores the Barkour course (--runs N: an evaluation).
     Course(CourseArgs),
+    /// The course evaluation in one process, without DDS (fast; same metrics as acro course).
+    Eval(EvalArgs),
     /// Write and inspect policy models (ONNX).
     #[command(subcommand)]
     Model(ModelCommand),
@@ -135,6 +137,15 @@ impl CourseArgs {
         config.validate()?;
         Ok(config)
     }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct EvalArgs {
+    /// The ONNX model to evaluate.
+    #[arg(long)]
+    model: std::path::PathBuf,
+    #[command(flatten)]
+    course: CourseArgs,
 }
 
 #[derive(Debug, Clone, Subcommand)]
@@ -324,6 +335,10 @@ async fn main() -> Result<()> {
             policy_node::node::run(config, node_settings(&cli, "policy")?).await
         }
         Command::Model(ref command) => model_command(command),
+        Command::Eval(ref args) => {
+            let config = args.course.config()?;
+            course_node::eval::evaluate(&config, &args.model).map(|_| ())
+        }
         Command::Course(ref args) => {
             let config = args.config()?;
             course_node::node::run(config, node_settings(&cli, "course")?).await.map(|_| ())

@@ -139,6 +139,16 @@ impl RunScorer {
         }
     }
 
+    /// A run whose clock starts at `start_time` (e.g. sim time 0 after a
+    /// reset), whatever the first sample's time; earlier or repeated samples
+    /// are ignored.
+    pub fn starting_at(course: Course, commanded_speed: f64, config: ScoringConfig, start_time: f64) -> RunScorer {
+        let mut scorer = RunScorer::new(course, commanded_speed, config);
+        scorer.start_time = Some(start_time);
+        scorer.events.push(Event::Start { time: 0.0 });
+        scorer
+    }
+
     pub fn course(&self) -> &Course {
         &self.course
     }
@@ -166,6 +176,9 @@ impl RunScorer {
             return events;
         }
         let t = sample.time;
+        if self.last.as_ref().is_some_and(|last| t <= last.time) || self.start_time.is_some_and(|start| t < start) {
+            return events; // a repeat (a lock-step sim re-announcing) or from before the start
+        }
         if self.start_time.is_none() {
             self.start_time = Some(t);
             events.push(Event::Start { time: 0.0 });

@@ -134,3 +134,74 @@ fn evaluation_table_has_the_paper_columns() {
     assert!(text.contains("Completion (%)") && text.contains("66.67"), "{text}");
     assert_eq!(evaluation::csv(&[good]).lines().count(), 2);
 }
+
+/// Length of the path up to the finish gate (the last gate).
+fn length_to_finish(path: &[[f64; 3]]) -> f64 {
+    // perfect_path ends with the last gate centre, then 0.3 m beyond it.
+    path[..path.len() - 1].windows(2).map(|w| ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt()).sum()
+}
+
+#[test]
+fn hand_computed_scores_of_synthetic_runs() {
+    let c = course();
+    let path = perfect_path(&c);
+    let v_cmd = 0.6;
+    let expected = 18.0 / v_cmd;
+    let to_finish = length_to_finish(&path);
+    // Perfect: reaches the finish exactly at E(t_command): R = 1.0.
+    let perfect = score(drive(&path, to_finish / expected), v_cmd);
+    assert!(perfect.completed);
+    assert!((perfect.score - 1.0).abs() < 1e-3, "{}", perfect.score);
+    // 10 s slow: R = 0.9.
+    let slow = score(drive(&path, to_finish / (expected + 10.0)), v_cmd);
+    assert!((slow.score - 0.9).abs() < 1e-3, "{}", slow.score);
+    // One trip: 0.9 − 0.1 on the slow run.
+    let mut tripped = drive(&path, to_finish / (expected + 10.0));
+    for s in tripped.iter_mut().skip(2000).take(20) {
+        s.pitch = 1.0;
+    }
+    let tripped = score(tripped, v_cmd);
+    assert_eq!(tripped.trips, 1);
+    assert!((tripped.score - 0.8).abs() < 1e-3, "{}", tripped.score);
+    // A fall before the end table: the run ends there and scores 0.
+    let mut fall = drive(&path, 0.6);
+    let at = fall.iter().position(|s| s.base_position[0] > 15.5).unwrap();
+    fall[at].roll = 1.5;
+    let fall = score(fall, v_cmd);
+    assert!(!fall.completed && fall.score == 0.0 && fall.end_reason.starts_with("fell"), "{fall:?}");
+    assert!(fall.obstacles_completed == 4, "{fall:?}");
+    // A run that never starts: no samples at all.
+    let never = RunScorer::new(course(), v_cmd, ScoringConfig::default()).metrics();
+    assert!(!never.completed && never.score == 0.0 && never.gates_passed == 0);
+}
+
+#[test]
+fn course_gates_sit_over_the_obstacles_they_belong_to() {
+    let c = course();
+    let file: CourseFile = toml::from_str(include_str!("../../../launch_configs/courses/barkour_adapted.toml")).unwrap();
+    for gate in &c.gates {
+        let [x, y] = gate.center();
+        let h = c.terrain.height_at(x, y);
+        let spec = file.obstacles.iter().find(|o| match o {
+            acro_terrain::course::ObstacleSpec::Table { name, .. }
+            | acro_terrain::course::ObstacleSpec::WeavePoles { name, .. }
+            | acro_terrain::course::ObstacleSpec::AFrame { name, .. }
+            | acro_terrain::course::ObstacleSpec::BroadJump { name, .. } => *name == gate.obstacle,
+        });
+        match spec.expect("gate of a known obstacle") {
+            acro_terrain::course::ObstacleSpec::Table { height, .. } => assert_eq!(h, *height, "{gate:?} over its table"),
+            acro_terrain::course::ObstacleSpec::BroadJump { height, .. } => assert_eq!(h, *height, "{gate:?} over the landing board"),
+            acro_terrain::course::ObstacleSpec::AFrame { height, .. } => {
+                // The apex gate is on top, the exit gate past the frame on the ground.
+                assert!(h == *height || h == 0.0, "{gate:?} at height {h}");
+            }
+            acro_terrain::course::ObstacleSpec::WeavePoles { spread, radius, .. } => {
+                // Each weave gate starts at its pole's outer edge.
+                let pole_top = c.terrain.height_at(gate.a[0], gate.a[1] - gate.a[1].signum() * (radius + 0.001));
+                assert!(pole_top > 1.0, "{gate:?}: no pole next to it");
+                assert!((gate.a[1].abs() - (spread + radius)).abs() < 1e-9);
+                assert_eq!(h, 0.0, "the weave is walked on the ground");
+            }
+        }
+    }
+}

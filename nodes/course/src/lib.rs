@@ -4,6 +4,7 @@
 //! PNG of every trajectory.
 
 pub mod config;
+pub mod eval;
 pub mod node;
 pub mod plot;
 

@@ -115,7 +115,9 @@ async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<()> {
 async fn one_run(io: &Io, course: &Course, config: &CourseConfig, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
     reset_sim(io, seed, config.input_timeout).await?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
-    let mut scorer = RunScorer::new(course.clone(), speed, scoring);
+    // The sim restarts its clock at the reset: the run starts at sim time 0.
+    let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
+    io.events.publish(event_message(run, &Event::Start { time: 0.0 }, Time::ZERO, course.start));
     let mut body_contacts: Vec<String> = Vec::new();
     let mut torques: Vec<f64> = Vec::new();
     let mut last_command = Instant::now() - Duration::from_secs(10);
@@ -179,7 +181,6 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
         feet: node.subscribe("foot_contacts", QosPreset::SensorData)?,
         joints: node.subscribe("joint_states", QosPreset::SensorData)?,
     };
-    std::fs::create_dir_all(&config.output_dir).with_context(|| format!("cannot create {}", config.output_dir.display()))?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
     let progress = indicatif::ProgressBar::new(config.runs as u64);
     progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
@@ -191,22 +192,8 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
         let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
         match one_run(&io, &course, &config, run, seed, speed).await {
             Ok(record) => {
-                let m = &record.metrics;
-                let line = format!(
-                    "run {run}: {} score {:.3}, t_run {:.1} s (E {:.1} s at {speed:.2} m/s), gates {}/{}, trips {}, {}",
-                    if m.completed { "completed" } else { "not completed" },
-                    m.score,
-                    m.run_time,
-                    m.expected_time,
-                    m.gates_passed,
-                    m.gates_total,
-                    m.trips,
-                    m.end_reason
-                );
                 // Shown above the bar, or plainly when there is no terminal.
-                progress.suspend(|| println!("{line}"));
-                let path = config.output_dir.join(format!("run_{run:03}.json"));
-                std::fs::write(&path, serde_json::to_string_pretty(&record)?).with_context(|| format!("cannot write {}", path.display()))?;
+                progress.suspend(|| println!("{}", run_line(&record)));
                 records.push(record);
             }
             Err(e) => {
@@ -225,16 +212,45 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
     if let Some(e) = failure {
         return Err(e);
     }
+    let summary = report(&course, &records, &config.label, &config.output_dir)?;
+    Ok((records, summary))
+}
+
+/// The run line printed after each run.
+pub fn run_line(record: &RunRecord) -> String {
+    let m = &record.metrics;
+    format!(
+        "run {}: {} score {:.3}, t_run {:.1} s (E {:.1} s at {:.2} m/s), gates {}/{}, trips {}, {}",
+        record.run,
+        if m.completed { "completed" } else { "not completed" },
+        m.score,
+        m.run_time,
+        m.expected_time,
+        m.commanded_speed,
+        m.gates_passed,
+        m.gates_total,
+        m.trips,
+        m.end_reason
+    )
+}
+
+/// The table on stdout; summary.json, runs.csv, run_NNN.json and
+/// trajectories.png in `dir` (shared by `acro course` and `acro eval`).
+pub fn report(course: &Course, records: &[RunRecord], label: &str, dir: &std::path::Path) -> Result<EvaluationSummary> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    for record in records {
+        let path = dir.join(format!("run_{:03}.json", record.run));
+        std::fs::write(&path, serde_json::to_string_pretty(record)?).with_context(|| format!("cannot write {}", path.display()))?;
+    }
     let metrics: Vec<RunMetrics> = records.iter().map(|r| r.metrics.clone()).collect();
     let summary = evaluation::summarize(&metrics);
-    println!("{}", evaluation::table(&summary, &config.label));
-    let dir = &config.output_dir;
+    println!("{}", evaluation::table(&summary, label));
     std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     std::fs::write(dir.join("runs.csv"), evaluation::csv(&metrics))?;
     let png = dir.join("trajectories.png");
-    match crate::plot::trajectories(&course, &records, &png) {
+    match crate::plot::trajectories(course, records, &png) {
         Ok(()) => println!("wrote {}, summary.json, runs.csv and run_*.json in {}", png.display(), dir.display()),
         Err(e) => tracing::warn!("no plot: {e}"),
     }
-    Ok((records, summary))
+    Ok(summary)
 }

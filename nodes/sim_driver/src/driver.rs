@@ -154,11 +154,13 @@ impl Outputs {
             let reading = world.imu.read(&state);
             self.imu.publish(messages::imu(&reading, stamp));
         }
-        if due(d.odometry) {
-            self.odometry.publish(messages::odometry(&state, stamp));
-        }
+        // Odometry last of the 200 Hz streams: a consumer that acts on it
+        // (the course node) has the same step's contacts and torques already.
         if due(d.foot_contacts) {
             self.foot_contacts.publish(messages::foot_contacts(&state, stamp));
+        }
+        if due(d.odometry) {
+            self.odometry.publish(messages::odometry(&state, stamp));
         }
         if due(d.tf) {
             self.tf.publish(messages::tf(&state, stamp));

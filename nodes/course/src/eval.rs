@@ -1,0 +1,97 @@
+//! `acro eval`: the evaluation in one process, without DDS — physics core,
+//! observation builder, ONNX policy and scoring core, as fast as the machine
+//! allows. It feeds the policy exactly what the lock-step DDS path feeds it
+//! (the sim's state, the elevation map sampled into a 2.5 m / 4 cm grid),
+//! and scores every physics step as the course node scores every /odometry,
+//! so for one seed both give the same metrics (tested).
+
+use crate::config::CourseConfig;
+use crate::node::{RunRecord, report, run_line};
+use acro_model::ModelInfo;
+use acro_obs::{GoalTracker, GridHeights, ObservationBuilder, RobotInput};
+use acro_physics::{SimConfig, Simulation};
+use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
+use acro_scoring::evaluation::EvaluationSummary;
+use acro_scoring::{RunScorer, Sample, ScoringConfig};
+use acro_terrain::course::{Course, CourseFile};
+use acro_terrain::grid_map::ElevationGrid;
+use anyhow::Result;
+use policy_node::PolicyRuntime;
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+
+/// The sim driver's default elevation map (SPEC: robot-centred, 2.5 m, 4 cm).
+const MAP_LENGTH: f64 = 2.5;
+const MAP_RESOLUTION: f64 = 0.04;
+
+/// One run, in process.
+pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
+    let start = [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT];
+    let mut sim = Simulation::new(&RobotModel::anymal_c(), &course.terrain, SimConfig::default(), start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+    let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
+    let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
+    let mut builder = ObservationBuilder::new(runtime.info.layout.clone());
+    let mut goals = GoalTracker::new(course.goals.clone());
+    let mut steps: u64 = 0;
+    while !scorer.finished() {
+        let state = sim.state();
+        let robot = RobotInput {
+            base_orientation: state.base_orientation,
+            base_position: state.base_position,
+            base_linear_velocity: state.base_linear_velocity,
+            base_angular_velocity: state.base_angular_velocity,
+            joint_positions: state.joint_positions,
+            joint_velocities: state.joint_velocities,
+            foot_contacts: state.foot_contact,
+            velocity_command: speed,
+        };
+        goals.update(robot.base_position);
+        let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], MAP_LENGTH, MAP_RESOLUTION) };
+        let obs = builder.build(&robot, &goals, &grid);
+        let actions = runtime.infer(&obs)?;
+        builder.set_previous_action(actions);
+        sim.set_targets(runtime.targets(&actions));
+        for _ in 0..DECIMATION {
+            sim.step();
+            steps += 1;
+            let s = sim.state();
+            let [roll, pitch, _] = acro_obs::roll_pitch_yaw(s.base_orientation);
+            scorer.update(Sample {
+                time: steps as f64 * acro_robot::PHYSICS_DT,
+                base_position: s.base_position,
+                roll,
+                pitch,
+                body_contacts: s.body_contacts,
+                joint_torques: s.joint_torques.to_vec(),
+            });
+            if scorer.finished() {
+                break;
+            }
+        }
+    }
+    Ok(RunRecord { run, seed, metrics: scorer.metrics(), events: scorer.events.clone(), trajectory: scorer.trajectory.clone() })
+}
+
+/// Every configured run of `model`; reports as `acro course` writes them.
+pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+    config.validate()?;
+    let course = CourseFile::from_file(&config.course)?.build()?;
+    let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
+    let progress = indicatif::ProgressBar::new(config.runs as u64);
+    progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
+    progress.set_message("eval");
+    let mut records = Vec::new();
+    for run in 0..config.runs {
+        let seed = config.seed + run as u64;
+        // Same draw as the course node, so the same seed gives the same speeds.
+        let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
+        let record = run_once(&course, &mut runtime, config, run, seed, speed)?;
+        progress.suspend(|| println!("{}", run_line(&record)));
+        records.push(record);
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    let summary = report(&course, &records, &config.label, &config.output_dir)?;
+    Ok((records, summary))
+}
