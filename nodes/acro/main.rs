@@ -23,6 +23,9 @@ struct Cli {
     /// Follow /clock instead of the wall clock.
     #[arg(long, global = true)]
     use_sim_time: bool,
+    /// Remap a topic, FROM:=TO (as ROS 2's `-r`).
+    #[arg(short = 'r', long = "remap", global = true, value_name = "FROM:=TO")]
+    remaps: Vec<String>,
     #[command(subcommand)]
     command: Command,
 }
@@ -32,6 +35,8 @@ enum Command {
     /// Inspect and publish topics (list, echo, hz, info, pub, relay, types).
     #[command(subcommand)]
     Topic(ros_tools::topic::TopicCommand),
+    /// Start the nodes of a launch file (launch_configs/*.toml).
+    Launch { file: std::path::PathBuf },
     /// The simulated ANYmal C driver node.
     Sim(SimArgs),
     /// The policy node: the ONNX actor at 50 Hz.
@@ -286,6 +291,10 @@ fn node_settings(cli: &Cli, default_name: &str) -> Result<acro_node::NodeSetting
     settings.domain_id = cli.domain_id;
     settings.use_sim_time = cli.use_sim_time;
     settings.params = parse_params(&cli.params)?;
+    for remap in &cli.remaps {
+        let (from, to) = remap.split_once(":=").ok_or_else(|| anyhow::anyhow!("remap '{remap}' is not FROM:=TO"))?;
+        settings.remaps.push((from.to_string(), to.to_string()));
+    }
     Ok(settings)
 }
 
@@ -325,6 +334,18 @@ async fn main() -> Result<()> {
             let result = ros_tools::topic::run(command.clone(), &mut node).await;
             node.close().await;
             result
+        }
+        Command::Launch { ref file } => {
+            let launch = launcher::LaunchFile::from_file(file)?;
+            let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+            let flag = interrupted.clone();
+            tokio::spawn(async move {
+                acro_node::shutdown_signal().await;
+                flag.store(true, std::sync::atomic::Ordering::SeqCst);
+            });
+            let acro = std::env::current_exe()?;
+            let code = tokio::task::spawn_blocking(move || launcher::launch(&launch, &acro, interrupted)).await??;
+            std::process::exit(code);
         }
         Command::Sim(ref args) => {
             let config = args.config()?;

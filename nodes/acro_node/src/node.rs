@@ -33,11 +33,13 @@ pub struct NodeSettings {
     /// Follow `/clock` instead of the wall clock.
     pub use_sim_time: bool,
     pub params: Params,
+    /// Topic remaps (absolute names after resolution): from → to.
+    pub remaps: Vec<(String, String)>,
 }
 
 impl NodeSettings {
     pub fn new(name: &str) -> NodeSettings {
-        NodeSettings { name: name.to_string(), namespace: "/".to_string(), domain_id: None, use_sim_time: false, params: Params::default() }
+        NodeSettings { name: name.to_string(), namespace: "/".to_string(), domain_id: None, use_sim_time: false, params: Params::default(), remaps: Vec::new() }
     }
 }
 
@@ -181,14 +183,22 @@ impl AcroNode {
     }
 
     /// The absolute name of `topic` under this node's namespace.
+    /// The absolute name of `topic` under this node's namespace, after remaps.
     pub fn resolve(&self, topic: &str) -> Result<String, NodeError> {
         let full = absolute_topic(topic, &self.settings.namespace);
+        let full = self
+            .settings
+            .remaps
+            .iter()
+            .find(|(from, _)| absolute_topic(from, &self.settings.namespace) == full)
+            .map(|(_, to)| absolute_topic(to, &self.settings.namespace))
+            .unwrap_or(full);
         parse_topic(&full, "/")?;
         Ok(full)
     }
 
     fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
-        let name = parse_topic(topic, &self.settings.namespace)?;
+        let name = parse_topic(&self.resolve(topic)?, "/")?;
         let def = M::definition();
         self.ros_node()
             .create_topic(&name, MessageTypeName::new(def.package, def.name), qos)
