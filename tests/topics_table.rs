@@ -1,0 +1,60 @@
+//! The README's table of topics and types agrees with what the running
+//! sim, policy and course nodes announce over DDS.
+
+mod support;
+
+use acro_node::{AcroNode, NodeSettings};
+use std::collections::BTreeSet;
+use std::time::Duration;
+use support::*;
+
+fn readme_table() -> BTreeSet<(String, String)> {
+    let readme = std::fs::read_to_string(repo_root().join("README.md")).unwrap();
+    let start = readme.find("## Nodes and topics").expect("README has the table section");
+    readme[start..]
+        .lines()
+        .skip_while(|l| !l.starts_with("| topic"))
+        .skip(2)
+        .take_while(|l| l.starts_with('|'))
+        .map(|l| {
+            let cells: Vec<&str> = l.split('|').map(|c| c.trim().trim_matches('`')).collect();
+            (cells[1].to_string(), cells[2].to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn readme_topic_table_matches_the_running_nodes() {
+    let domain = 69;
+    let table = readme_table();
+    assert!(table.len() >= 10, "{table:?}");
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--mode", "lockstep"]);
+    let _sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let mut course = command_in_domain(acro(), domain);
+    course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--output-dir", scratch_dir("topics_table").to_str().unwrap()]);
+    course.current_dir(repo_root());
+    let _course = ChildGuard::spawn("acro course", course);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let seen = runtime.block_on(async {
+        let mut settings = NodeSettings::new("table_check");
+        settings.domain_id = Some(domain);
+        let node = AcroNode::new(settings).unwrap();
+        let mut seen = BTreeSet::new();
+        // Discovery converges within seconds; collect until the set is stable.
+        for _ in 0..40 {
+            tokio::time::sleep(Duration::from_millis(250)).await;
+            seen.extend(node.discovered_topics().into_iter().map(|t| (t.name, t.type_name)));
+        }
+        node.close().await;
+        seen
+    });
+    // ROS 2's own topics are not ours to document.
+    let ours: BTreeSet<(String, String)> = seen.into_iter().filter(|(t, _)| t != "/rosout" && t != "/parameter_events").collect();
+    let missing: Vec<_> = ours.difference(&table).collect();
+    let stale: Vec<_> = table.difference(&ours).collect();
+    assert!(missing.is_empty() && stale.is_empty(), "announced but not in the README: {missing:?}\nin the README but not announced: {stale:?}");
+}
