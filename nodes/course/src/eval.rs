@@ -6,7 +6,7 @@
 //! so for one seed both give the same metrics (tested).
 
 use crate::config::CourseConfig;
-use crate::node::{RunRecord, report, run_line};
+use crate::node::{RunRecord, progress_bar, report, run_line};
 use acro_model::ModelInfo;
 use acro_obs::{GoalTracker, GridHeights, ObservationBuilder, RobotInput};
 use acro_physics::{SimConfig, Simulation};
@@ -78,9 +78,7 @@ pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, 
     let course = CourseFile::from_file(&config.course)?.build()?;
     let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
-    let progress = indicatif::ProgressBar::new(config.runs as u64);
-    progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
-    progress.set_message("eval");
+    let progress = progress_bar(config.runs, "eval");
     let mut records = Vec::new();
     for run in 0..config.runs {
         let seed = config.seed + run as u64;

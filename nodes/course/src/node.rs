@@ -182,9 +182,7 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
         joints: node.subscribe("joint_states", QosPreset::SensorData)?,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
-    let progress = indicatif::ProgressBar::new(config.runs as u64);
-    progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
-    progress.set_message(course.name.clone());
+    let progress = progress_bar(config.runs, &course.name);
     let mut records = Vec::new();
     let mut failure = None;
     for run in 0..config.runs {
@@ -214,6 +212,14 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
     }
     let summary = report(&course, &records, &config.label, &config.output_dir)?;
     Ok((records, summary))
+}
+
+/// The progress bar over an evaluation's runs (hidden without a terminal).
+pub fn progress_bar(runs: u32, label: &str) -> indicatif::ProgressBar {
+    let progress = indicatif::ProgressBar::new(runs as u64);
+    progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
+    progress.set_message(label.to_string());
+    progress
 }
 
 /// The run line printed after each run.
