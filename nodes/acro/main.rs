@@ -24,7 +24,7 @@ struct Cli {
     #[arg(long, global = true)]
     use_sim_time: bool,
     /// Remap a topic, FROM:=TO (as ROS 2's `-r`).
-    #[arg(short = 'r', long = "remap", global = true, value_name = "FROM:=TO")]
+    #[arg(long = "remap", global = true, value_name = "FROM:=TO")]
     remaps: Vec<String>,
     #[command(subcommand)]
     command: Command,
@@ -370,5 +370,18 @@ async fn main() -> Result<()> {
             node.close().await;
             result
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cli;
+    use clap::CommandFactory;
+
+    /// Clap's own consistency checks over every subcommand (e.g. a global
+    /// short flag clashing with a subcommand's).
+    #[test]
+    fn command_line_is_consistent() {
+        Cli::command().debug_assert();
     }
 }

@@ -78,7 +78,7 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
             command.args(["-p", &format!("{key}:={value}")]);
         }
         for (from, to) in &entry.remaps {
-            command.args(["-r", &format!("{from}:={to}")]);
+            command.args(["--remap", &format!("{from}:={to}")]);
         }
         command.arg(&entry.node).arg("--config").arg(&section);
         if let Some(domain) = file.domain_id {
