@@ -220,8 +220,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     outputs.publish(&mut world, true);
     let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
     let started = std::time::Instant::now();
-    let mut report = tokio::time::interval(Duration::from_secs(5));
-    report.tick().await;
+    let mut last_report = std::time::Instant::now();
     let decimation = acro_robot::DECIMATION as u64;
     let mut rate = Rate::new(acro_node::Clock::Wall, Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor));
     loop {
@@ -274,7 +273,8 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
                 }
             }
         }
-        if mode != Mode::Lockstep && world.steps % 200 == 0 && report_due(&mut report) {
+        if mode != Mode::Lockstep && last_report.elapsed() >= Duration::from_secs(5) {
+            last_report = std::time::Instant::now();
             let sim_time = world.time().as_secs_f64();
             tracing::info!("sim time {sim_time:.1} s, real-time factor {:.2}", sim_time / started.elapsed().as_secs_f64());
         }
@@ -286,10 +286,4 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     drop(inputs);
     node.close().await;
     Ok(())
-}
-
-fn report_due(interval: &mut tokio::time::Interval) -> bool {
-    use std::task::{Context as TaskContext, Poll};
-    let waker = std::task::Waker::noop();
-    matches!(interval.poll_tick(&mut TaskContext::from_waker(waker)), Poll::Ready(_))
 }
