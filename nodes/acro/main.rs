@@ -35,6 +35,9 @@ enum Command {
     /// Inspect and publish topics (list, echo, hz, info, pub, relay, types).
     #[command(subcommand)]
     Topic(ros_tools::topic::TopicCommand),
+    /// Record and inspect MCAP bags (record, info).
+    #[command(subcommand)]
+    Bag(bag_tools::BagCommand),
     /// Start the nodes of a launch file (launch_configs/*.toml).
     Launch { file: std::path::PathBuf },
     /// The simulated ANYmal C driver node.
@@ -363,6 +366,12 @@ async fn main() -> Result<()> {
         Command::Course(ref args) => {
             let config = args.config()?;
             course_node::node::run(config, node_settings(&cli, "course")?).await.map(|_| ())
+        }
+        Command::Bag(ref command) => {
+            let mut node = tool_node(&cli)?;
+            let result = bag_tools::run(command.clone(), &mut node).await;
+            node.close().await;
+            result
         }
         Command::Param(ref command) => {
             let mut node = tool_node(&cli)?;

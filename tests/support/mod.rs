@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::io::Read;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -54,6 +55,21 @@ impl ChildGuard {
     /// (success, stdout, stderr).
     pub fn finish(mut self, timeout: Duration) -> (bool, String, String) {
         let mut child = self.child.take().expect("child");
+        // Drain the pipes while waiting: a child with more output than a pipe
+        // holds would otherwise block forever.
+        let drain = |stream: Option<Box<dyn std::io::Read + Send>>| {
+            std::thread::spawn(move || {
+                let mut text = String::new();
+                if let Some(mut s) = stream {
+                    let mut bytes = Vec::new();
+                    let _ = s.read_to_end(&mut bytes);
+                    text = String::from_utf8_lossy(&bytes).into_owned();
+                }
+                text
+            })
+        };
+        let out_reader = drain(child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>));
+        let err_reader = drain(child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>));
         let deadline = Instant::now() + timeout;
         let status = loop {
             if let Some(status) = child.try_wait().expect("wait") {
@@ -66,9 +82,8 @@ impl ChildGuard {
             }
             std::thread::sleep(Duration::from_millis(20));
         };
-        let output = child.wait_with_output().expect("output");
-        let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
-        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        let stdout = out_reader.join().unwrap_or_default();
+        let stderr = err_reader.join().unwrap_or_default();
         if status.is_none() {
             return (false, stdout, format!("{stderr}\n[{} killed after {:?}]", self.name, timeout));
         }

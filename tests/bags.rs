@@ -1,0 +1,66 @@
+//! acro bag record / info: a bag of a live sim run and of known messages,
+//! read back by independent readers (mcap-ros2-support from the bag's own
+//! schemas, rosbags from its own ROS 2 definitions).
+
+mod support;
+
+use std::process::Command;
+use std::time::Duration;
+use support::*;
+
+#[test]
+fn recorded_bag_reads_back_in_mcap_and_rosbags_with_the_published_values() {
+    let domain = 71;
+    let dir = scratch_dir("bag_record");
+    let bag = dir.join("run.mcap");
+    let mut record = command_in_domain(acro(), domain);
+    record.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
+    let recorder = ChildGuard::spawn("acro bag record", record);
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--duration", "3"]);
+    let sim = ChildGuard::spawn("acro sim", sim);
+    std::thread::sleep(Duration::from_secs(2));
+    let mut probe = command_in_domain(acro(), domain);
+    probe.args(["topic", "pub", "/probe", "sensor_msgs/msg/JointState", "{header: {frame_id: 'höhe'}, name: [LF_HAA, RH_KFE], position: [0.25, -1.5], effort: [.inf]}"]);
+    probe.args(["--rate", "20", "--times", "20", "--qos", "default", "--wait-for-subscriber", "10"]);
+    run_ok("acro topic pub", probe, Duration::from_secs(30));
+    let _ = sim.finish(Duration::from_secs(20));
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.interrupt(); // Ctrl-C finishes the file
+    let (ok, stdout, stderr) = recorder.finish(Duration::from_secs(20));
+    assert!(ok, "recorder: {stdout}\n{stderr}");
+
+    let mut info = Command::new(acro());
+    info.arg("bag").arg("info").arg(&bag);
+    let info = run_ok("acro bag info", info, Duration::from_secs(20));
+    assert!(info.contains("Topic: /probe | Type: sensor_msgs/msg/JointState | Count: 20"), "{info}");
+    assert!(info.contains("Compression:       zstd"), "{info}");
+
+    let mut read = Command::new(python());
+    read.arg(peer_script("bag_read.py")).arg(&bag).args(["--dump", "/probe"]);
+    let out: serde_json::Value = serde_json::from_str(run_ok("bag_read.py", read, Duration::from_secs(120)).trim()).unwrap();
+    assert_eq!(out["profile"], "ros2");
+    for topic in ["/clock", "/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map", "/tf", "/probe"] {
+        let channel = &out["channels"][topic];
+        assert_eq!(channel["encoding"], "cdr", "{topic}: {channel}");
+        assert_eq!(channel["schema_encoding"], "ros2msg", "{topic}");
+        assert!(channel["metadata"]["offered_qos_profiles"].as_str().unwrap().contains("reliability"), "{topic}");
+    }
+    let probes = out["dumped"]["/probe"].as_array().unwrap();
+    assert_eq!(probes.len(), 20);
+    for m in probes {
+        for decoded in [&m["mcap_ros2"], &m["rosbags"]] {
+            assert_eq!(decoded["header"]["frame_id"], "höhe");
+            assert_eq!(decoded["name"], serde_json::json!(["LF_HAA", "RH_KFE"]));
+            assert_eq!(decoded["position"], serde_json::json!([0.25, -1.5]));
+            assert_eq!(decoded["effort"], serde_json::json!(["inf"]));
+        }
+    }
+    // Both readers agree on every message of a standard type, sim topics included.
+    assert_eq!(out["mismatches"], serde_json::json!([]), "mcap-ros2-support and rosbags disagree");
+    let compared: u64 = out["compared"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum();
+    assert!(compared > 500, "{compared}");
+    let states = out["counts"]["/joint_states"].as_u64().unwrap();
+    assert!(states > 200, "{states} joint states in ~3 s at 200 Hz");
+    assert!(out["counts"]["/elevation_map"].as_u64().unwrap() > 20);
+}
