@@ -11,7 +11,7 @@ struct Cli {
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long, global = true)]
     domain_id: Option<u16>,
-    /// Node name of the tool (default: acro_topic_<pid>).
+    /// Node name (default: the node's own, e.g. sim_driver; acro_cli_<pid> for tools).
     #[arg(long, global = true)]
     node_name: Option<String>,
     /// Namespace of the node and of relative topic names.
@@ -50,7 +50,7 @@ enum Command {
     Eval(EvalArgs),
     /// Write and inspect policy models (ONNX).
     #[command(subcommand)]
-    Model(ModelCommand),
+    Model(policy_node::tools::ModelCommand),
     /// Read a node's parameters (list, get).
     #[command(subcommand)]
     Param(ros_tools::param::ParamCommand),
@@ -154,75 +154,6 @@ struct EvalArgs {
     model: std::path::PathBuf,
     #[command(flatten)]
     course: CourseArgs,
-}
-
-#[derive(Debug, Clone, Subcommand)]
-enum ModelCommand {
-    /// The network with a zero last layer: actions 0, the robot holds its default pose.
-    StandStill {
-        #[arg(short, long)]
-        output: std::path::PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
-    /// The network with random weights (for tests and benchmarks).
-    Random {
-        #[arg(short, long)]
-        output: std::path::PathBuf,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-    },
-    /// A model's metadata, and whether this build's policy node accepts it.
-    Info { model: std::path::PathBuf },
-    /// Run a model on observations (one per line, comma-separated) and print the actions.
-    Run {
-        model: std::path::PathBuf,
-        /// File of observations; `-` for standard input.
-        #[arg(long, default_value = "-")]
-        input: String,
-    },
-}
-
-fn model_command(command: &ModelCommand) -> Result<()> {
-    use acro_model::{ActorWeights, ModelInfo};
-    match command {
-        ModelCommand::StandStill { output, seed } | ModelCommand::Random { output, seed } => {
-            let weights = if matches!(command, ModelCommand::StandStill { .. }) { ActorWeights::stand_still(*seed) } else { ActorWeights::random(*seed) };
-            acro_model::writer::save(&weights, &ModelInfo::standard(), output)?;
-            println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
-            Ok(())
-        }
-        ModelCommand::Info { model } => {
-            let bytes = std::fs::read(model).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", model.display()))?;
-            for (key, value) in acro_model::writer::read_metadata(&bytes)? {
-                println!("{key}: {value}");
-            }
-            match policy_node::PolicyRuntime::load(model, &ModelInfo::standard()) {
-                Ok(_) => println!("accepted by this policy node"),
-                Err(e) => println!("refused: {e}"),
-            }
-            Ok(())
-        }
-        ModelCommand::Run { model, input } => {
-            use std::io::BufRead;
-            let mut runtime = policy_node::PolicyRuntime::load(model, &ModelInfo::standard())?;
-            let reader: Box<dyn BufRead> = if input == "-" {
-                Box::new(std::io::stdin().lock())
-            } else {
-                Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?))
-            };
-            for (n, line) in reader.lines().enumerate() {
-                let line = line?;
-                if line.trim().is_empty() {
-                    continue;
-                }
-                let obs: Vec<f32> = line.split(',').map(|v| v.trim().parse::<f32>()).collect::<Result<_, _>>().map_err(|e| anyhow::anyhow!("line {}: {e}", n + 1))?;
-                let actions = runtime.infer(&obs)?;
-                println!("{}", actions.iter().map(|a| format!("{a:.9e}")).collect::<Vec<_>>().join(","));
-            }
-            Ok(())
-        }
-    }
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -358,7 +289,7 @@ async fn main() -> Result<()> {
             let config = args.config()?;
             policy_node::node::run(config, node_settings(&cli, "policy")?).await
         }
-        Command::Model(ref command) => model_command(command),
+        Command::Model(ref command) => policy_node::tools::model_command(command),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
             course_node::eval::evaluate(&config, &args.model).map(|_| ())

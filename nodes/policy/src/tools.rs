@@ -1,0 +1,74 @@
+//! `acro model`: write, inspect and run policy models without ROS.
+
+use anyhow::Result;
+use clap::Subcommand;
+
+#[derive(Debug, Clone, Subcommand)]
+pub enum ModelCommand {
+    /// The network with a zero last layer: actions 0, the robot holds its default pose.
+    StandStill {
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// The network with random weights (for tests and benchmarks).
+    Random {
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+    /// A model's metadata, and whether this build's policy node accepts it.
+    Info { model: std::path::PathBuf },
+    /// Run a model on observations (one per line, comma-separated) and print the actions.
+    Run {
+        model: std::path::PathBuf,
+        /// File of observations; `-` for standard input.
+        #[arg(long, default_value = "-")]
+        input: String,
+    },
+}
+
+pub fn model_command(command: &ModelCommand) -> Result<()> {
+    use acro_model::{ActorWeights, ModelInfo};
+    match command {
+        ModelCommand::StandStill { output, seed } | ModelCommand::Random { output, seed } => {
+            let weights = if matches!(command, ModelCommand::StandStill { .. }) { ActorWeights::stand_still(*seed) } else { ActorWeights::random(*seed) };
+            acro_model::writer::save(&weights, &ModelInfo::standard(), output)?;
+            println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
+            Ok(())
+        }
+        ModelCommand::Info { model } => {
+            let bytes = std::fs::read(model).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", model.display()))?;
+            for (key, value) in acro_model::writer::read_metadata(&bytes)? {
+                println!("{key}: {value}");
+            }
+            match crate::PolicyRuntime::load(model, &ModelInfo::standard()) {
+                Ok(_) => println!("accepted by this policy node"),
+                Err(e) => println!("refused: {e}"),
+            }
+            Ok(())
+        }
+        ModelCommand::Run { model, input } => {
+            use std::io::BufRead;
+            let mut runtime = crate::PolicyRuntime::load(model, &ModelInfo::standard())?;
+            let reader: Box<dyn BufRead> = if input == "-" {
+                Box::new(std::io::stdin().lock())
+            } else {
+                Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?))
+            };
+            for (n, line) in reader.lines().enumerate() {
+                let line = line?;
+                if line.trim().is_empty() {
+                    continue;
+                }
+                let obs: Vec<f32> = line.split(',').map(|v| v.trim().parse::<f32>()).collect::<Result<_, _>>().map_err(|e| anyhow::anyhow!("line {}: {e}", n + 1))?;
+                let actions = runtime.infer(&obs)?;
+                println!("{}", actions.iter().map(|a| format!("{a:.9e}")).collect::<Vec<_>>().join(","));
+            }
+            Ok(())
+        }
+    }
+}
+
