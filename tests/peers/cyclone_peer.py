@@ -244,6 +244,19 @@ def rates(args, participant):
     print(json.dumps(out, default=float))
 
 
+def arrivals(args, participant):
+    """Records when each message arrives (monotonic seconds) and its plain value."""
+    reader = DataReader(participant, Topic(participant, "rt" + args.topic, TYPES[args.type]), qos=reliable_qos())
+    deadline = time.monotonic() + args.timeout
+    seen = []
+    while len(seen) < args.count and time.monotonic() < deadline:
+        for sample in reader.take(N=64):
+            if isinstance(sample, IdlStruct):
+                seen.append({"t": time.monotonic(), "value": to_plain(sample)})
+        time.sleep(0.0002)
+    print(json.dumps(seen))
+
+
 def grid_check(args, participant):
     """Decodes a GridMap by grid_map's own rules (cell (0,0) at the +x,+y
     corner, rows along -x, columns along -y, column-major storage) and compares
@@ -481,6 +494,11 @@ def main():
     rt.add_argument("topics", nargs="+", help="/topic:Type")
     rt.add_argument("--duration", type=float, default=3.0)
     rt.add_argument("--timeout", type=float, default=30.0)
+    a = sub.add_parser("arrivals")
+    a.add_argument("--topic", required=True)
+    a.add_argument("--type", required=True, choices=TYPES)
+    a.add_argument("--count", type=int, required=True)
+    a.add_argument("--timeout", type=float, default=30.0)
     g = sub.add_parser("grid-check")
     g.add_argument("--topic", default="/elevation_map")
     g.add_argument("--points-file", required=True)
@@ -492,7 +510,7 @@ def main():
     import os
     participant = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
     {"receive": receive, "publish": publish, "clock": clock, "discovery": discovery, "rates": rates,
-     "grid-check": grid_check}[args.command](args, participant)
+     "grid-check": grid_check, "arrivals": arrivals}[args.command](args, participant)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,148 @@
+//! `acro bag play`: every message at its recorded time scaled by the rate,
+//! on absolute deadlines from the start of playback, with the QoS the bag
+//! recorded; optionally `/clock` from the bag's time. Plays any ros2-profile
+//! MCAP (ours or rosbag2's) whose types are registered.
+
+use acro_msgs::registry::{self, MessageVisitor};
+use acro_msgs::{RosMessage, rosgraph_msgs::Clock};
+use acro_node::{AcroNode, Pub, QosPreset};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+#[derive(Debug, Clone, Args)]
+pub struct PlayArgs {
+    pub file: std::path::PathBuf,
+    /// Playback speed (2.0: twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    pub rate: f64,
+    /// Start again from the beginning at the end.
+    #[arg(long = "loop")]
+    pub repeat: bool,
+    /// Skip the first S seconds of the bag.
+    #[arg(long, default_value_t = 0.0)]
+    pub start_offset: f64,
+    /// Only these topics (default: all).
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Publish /clock from the bag's time, for nodes with use_sim_time.
+    #[arg(long)]
+    pub clock: bool,
+    /// Wait up to this long for a subscriber on every topic before the first message [s].
+    #[arg(long, default_value_t = 2.0)]
+    pub wait: f64,
+}
+
+/// Publishes CDR bytes of one channel's type (decoded to the registered
+/// type and published through a typed writer with the recorded QoS).
+type Sender = Box<dyn Fn(&[u8]) -> Result<()>>;
+
+fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::QosProfile {
+    // rosbag2's offered_qos_profiles YAML: reliability 1 = reliable, durability 1 = transient local.
+    let yaml = metadata.get("offered_qos_profiles").map(String::as_str).unwrap_or("");
+    let field = |name: &str| yaml.lines().find_map(|l| l.trim().trim_start_matches("- ").strip_prefix(name)).map(|v| v.trim().to_string());
+    let preset = match (field("reliability:").as_deref(), field("durability:").as_deref()) {
+        (Some("2"), _) => QosPreset::SensorData,
+        (_, Some("1")) => QosPreset::Latched,
+        _ => QosPreset::Default,
+    };
+    preset.profile()
+}
+
+fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
+    struct Make<'a> {
+        node: &'a mut AcroNode,
+        topic: &'a str,
+        qos: ros2_client::QosProfile,
+    }
+    impl MessageVisitor for Make<'_> {
+        type Output = Result<Sender>;
+        fn visit<M: RosMessage>(self) -> Result<Sender> {
+            let publisher: Pub<M> = self.node.publisher_with_profile(self.topic, self.qos)?;
+            Ok(Box::new(move |bytes: &[u8]| {
+                publisher.publish(acro_msgs::decode::<M>(bytes)?);
+                Ok(())
+            }))
+        }
+    }
+    registry::dispatch(type_name, Make { node, topic, qos })?
+}
+
+pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
+    if !(args.rate > 0.0 && args.rate.is_finite()) {
+        bail!("--rate must be positive, got {}", args.rate);
+    }
+    let bytes = std::fs::read(&args.file).with_context(|| format!("cannot read {}", args.file.display()))?;
+    let mut messages = Vec::new();
+    for message in mcap::MessageStream::new(&bytes)? {
+        let message = message.with_context(|| format!("{} is damaged", args.file.display()))?;
+        if args.topics.is_empty() || args.topics.contains(&message.channel.topic) {
+            messages.push(message);
+        }
+    }
+    if messages.is_empty() {
+        bail!("{} has no messages to play", args.file.display());
+    }
+    messages.sort_by_key(|m| m.log_time);
+    let first = messages[0].log_time + (args.start_offset * 1e9) as u64;
+    let mut senders: BTreeMap<u16, Option<Sender>> = BTreeMap::new();
+    for m in &messages {
+        if senders.contains_key(&m.channel.id) {
+            continue;
+        }
+        let type_name = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let made = if m.channel.message_encoding != "cdr" {
+            tracing::warn!("{}: encoding {} is not cdr; skipped", m.channel.topic, m.channel.message_encoding);
+            None
+        } else {
+            match sender(node, &type_name, &m.channel.topic, recorded_qos(&m.channel.metadata)) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    tracing::warn!("{}: {e}; skipped", m.channel.topic);
+                    None
+                }
+            }
+        };
+        senders.insert(m.channel.id, made);
+    }
+    let clock: Option<Pub<Clock>> = if args.clock { Some(node.publisher("/clock", QosPreset::SensorData)?) } else { None };
+    // Wait (bounded) until every played topic has a subscriber, so that the
+    // first messages are not sent into the void; then let matching settle.
+    let topics: std::collections::BTreeSet<String> = messages.iter().filter(|m| matches!(senders.get(&m.channel.id), Some(Some(_)))).map(|m| m.channel.topic.clone()).collect();
+    let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.wait.max(0.0));
+    while tokio::time::Instant::now() < give_up
+        && !topics.iter().all(|t| node.endpoints(t).iter().any(|e| e.kind == acro_node::graph::EndpointKind::Subscription))
+    {
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut malformed = 0u64;
+    loop {
+        let start = tokio::time::Instant::now();
+        for m in messages.iter().filter(|m| m.log_time >= first) {
+            let due = start + Duration::from_nanos(((m.log_time - first) as f64 / args.rate) as u64);
+            tokio::select! {
+                _ = tokio::time::sleep_until(due) => {}
+                _ = acro_node::shutdown_signal() => return Ok(()),
+            }
+            if let Some(clock) = &clock {
+                clock.publish(Clock { clock: acro_msgs::builtin_interfaces::Time::from_nanos(m.log_time as i64) });
+            }
+            if let Some(Some(send)) = senders.get(&m.channel.id) {
+                if let Err(e) = send(&m.data) {
+                    malformed += 1;
+                    if malformed.is_power_of_two() {
+                        tracing::warn!("{}: message does not decode ({malformed} so far): {e}", m.channel.topic);
+                    }
+                }
+            }
+        }
+        if !args.repeat {
+            break;
+        }
+    }
+    // Let reliable writers deliver the tail before leaving.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    Ok(())
+}
