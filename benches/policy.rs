@@ -90,23 +90,8 @@ async fn dds_latency(domain: u16, model: &std::path::Path) {
     let map = node.publisher::<GridMap>("/elevation_map", QosPreset::SensorData).unwrap();
     let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
     let grid = ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04);
-    let grid_msg = {
-        let mut m = GridMap { layers: vec!["elevation".into()], ..Default::default() };
-        m.info.resolution = grid.resolution;
-        m.info.length_x = grid.length_x();
-        m.info.length_y = grid.length_y();
-        m.data.push(acro_msgs::std_msgs::Float32MultiArray {
-            layout: acro_msgs::std_msgs::MultiArrayLayout {
-                dim: vec![
-                    acro_msgs::std_msgs::MultiArrayDimension { label: "column_index".into(), size: grid.cols as u32, stride: (grid.rows * grid.cols) as u32 },
-                    acro_msgs::std_msgs::MultiArrayDimension { label: "row_index".into(), size: grid.rows as u32, stride: grid.rows as u32 },
-                ],
-                data_offset: 0,
-            },
-            data: grid.data.clone(),
-        });
-        m
-    };
+    // The same message the sim driver publishes.
+    let grid_msg = sim_driver::messages::grid_map(&grid, Time::ZERO);
     let mut latencies = Vec::new();
     let mut k = 0i64;
     let warmup_until = Instant::now() + Duration::from_secs(20);
