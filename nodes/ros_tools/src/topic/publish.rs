@@ -49,6 +49,12 @@ pub async fn run(node: &mut AcroNode, args: PubArgs) -> Result<()> {
                 while publisher.subscription_count(self.node) == 0 && tokio::time::Instant::now() < wait_until {
                     tokio::time::sleep(Duration::from_millis(20)).await;
                 }
+                if self.args.wait_for_subscriber > 0.0 && publisher.subscription_count(self.node) > 0 {
+                    // Discovered is not yet matched on both sides: without this
+                    // grace the first sample can reach a reader that does not
+                    // know the writer yet, which drops it.
+                    tokio::time::sleep(Duration::from_millis(500)).await;
+                }
                 self.node.wait_for_clock().await;
                 let mut rate = Rate::new(self.node.clock(), Duration::from_secs_f64(1.0 / self.args.rate));
                 let mut sent = 0u64;
