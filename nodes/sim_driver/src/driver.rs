@@ -69,24 +69,25 @@ impl World {
             Some(path) => RobotModel::from_file(path)?,
             None => RobotModel::anymal_c(),
         };
+        let (arena, sim, imu) = World::build(config, &model, seed)?;
+        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
+    }
+
+    /// The arena, the robot at its start pose, and the IMU model for `seed`.
+    fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Simulation, Imu)> {
         let arena = Arena::from_config(config, seed)?;
         let sim_config = SimConfig { backend: config.backend()?, ..Default::default() };
         let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
-        let sim = Simulation::new(&model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let sim = Simulation::new(model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
         let n = &config.imu_noise;
         let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
+        Ok((arena, sim, imu))
     }
 
     /// Back to the start pose on a lane rebuilt from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<()> {
-        let arena = Arena::from_config(&self.config, seed)?;
-        let sim_config = self.sim.config().clone();
-        let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
-        self.sim = Simulation::new(&self.model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
-        let n = &self.config.imu_noise;
-        self.imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        self.arena = arena;
+        let (arena, sim, imu) = World::build(&self.config, &self.model, seed)?;
+        (self.arena, self.sim, self.imu) = (arena, sim, imu);
         self.seed = seed;
         self.steps = 0;
         self.targets = DEFAULT_JOINT_POSITIONS;
