@@ -35,7 +35,7 @@ enum Command {
     /// Inspect and publish topics (list, echo, hz, info, pub, relay, types).
     #[command(subcommand)]
     Topic(ros_tools::topic::TopicCommand),
-    /// Record and inspect MCAP bags (record, info).
+    /// MCAP bags: record, play, info, recover, check-replay.
     #[command(subcommand)]
     Bag(bag_tools::BagCommand),
     /// Start the nodes of a launch file (launch_configs/*.toml).
@@ -299,6 +299,9 @@ async fn main() -> Result<()> {
             course_node::node::run(config, node_settings(&cli, "course")?).await.map(|_| ())
         }
         Command::Bag(ref command) => {
+            if let Some(result) = bag_tools::run_offline(command) {
+                return result;
+            }
             let mut node = tool_node(&cli)?;
             let result = bag_tools::run(command.clone(), &mut node).await;
             node.close().await;

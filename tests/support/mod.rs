@@ -92,8 +92,13 @@ impl ChildGuard {
 
     /// Sends SIGINT (as Ctrl-C would).
     pub fn interrupt(&self) {
+        self.signal(2);
+    }
+
+    /// Sends a signal (9: kill -9, no chance to clean up).
+    pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
-            unsafe { libc_kill(child.id() as i32, 2) };
+            unsafe { libc_kill(child.id() as i32, signal) };
         }
     }
 }

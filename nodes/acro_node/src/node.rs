@@ -215,7 +215,7 @@ impl AcroNode {
             .ros_node()
             .create_publisher(&dds_topic, Some(qos))
             .map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
-        Ok(Pub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, failures: Default::default() })
+        Ok(Pub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, failures: Default::default(), published: Default::default() })
     }
 
     pub fn subscribe<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Sub<M>, NodeError> {
@@ -267,16 +267,28 @@ pub struct Pub<M: RosMessage> {
     topic: String,
     resolved: String,
     failures: std::sync::atomic::AtomicU64,
+    published: std::sync::atomic::AtomicU64,
 }
 
 impl<M: RosMessage> Pub<M> {
     pub fn publish(&self, message: M) {
+        self.published.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         if let Err(e) = self.inner.publish(message) {
             let n = self.failures.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             if n.is_power_of_two() {
                 tracing::warn!("publish on {} failed ({n} so far): {e:?}", self.topic);
             }
         }
+    }
+
+    /// The topic's full name (namespace and remaps applied).
+    pub fn resolved(&self) -> &str {
+        &self.resolved
+    }
+
+    /// Messages handed to DDS so far (failed ones included).
+    pub fn published(&self) -> u64 {
+        self.published.load(std::sync::atomic::Ordering::Relaxed)
     }
 
     pub fn topic(&self) -> &str {

@@ -4,10 +4,13 @@
 //! index), written with the `mcap` crate. Messages are stored as the CDR
 //! bytes that arrived, never decoded and re-encoded.
 
+pub mod bag_file;
+pub mod check;
 pub mod info;
 pub mod play;
 pub mod raw;
 pub mod record;
+pub mod writer;
 
 use clap::Subcommand;
 
@@ -17,17 +20,35 @@ pub enum BagCommand {
     Record(record::RecordArgs),
     /// Play a bag: recorded timing scaled by --rate, recorded QoS.
     Play(play::PlayArgs),
-    /// What a bag holds, as `ros2 bag info` shows it.
+    /// What a bag holds, as `ros2 bag info` shows it (damage included).
     Info { file: std::path::PathBuf },
+    /// Drive a lock-step policy node with a lock-step recording and compare its targets with the recorded ones.
+    CheckReplay(check::CheckReplayArgs),
+    /// Copy what can be read from a damaged bag (a crashed recording) into a complete file.
+    Recover {
+        file: std::path::PathBuf,
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+    },
+}
+
+/// The subcommands that need no DDS node, run here; None for the others.
+pub fn run_offline(command: &BagCommand) -> Option<anyhow::Result<()>> {
+    match command {
+        BagCommand::Info { file } => Some(info::describe(file).map(|text| print!("{text}"))),
+        BagCommand::Recover { file, output } => Some(info::recover(file, output).map(|text| print!("{text}"))),
+        _ => None,
+    }
 }
 
 pub async fn run(command: BagCommand, node: &mut acro_node::AcroNode) -> anyhow::Result<()> {
+    if let Some(result) = run_offline(&command) {
+        return result;
+    }
     match command {
         BagCommand::Record(args) => record::record(node, args).await,
         BagCommand::Play(args) => play::play(node, args).await,
-        BagCommand::Info { file } => {
-            print!("{}", info::describe(&file)?);
-            Ok(())
-        }
+        BagCommand::CheckReplay(args) => check::check_replay(node, args).await,
+        BagCommand::Info { .. } | BagCommand::Recover { .. } => unreachable!("handled by run_offline"),
     }
 }

@@ -6,7 +6,8 @@
 use acro_msgs::registry::{self, MessageVisitor};
 use acro_msgs::{RosMessage, rosgraph_msgs::Clock};
 use acro_node::{AcroNode, Pub, QosPreset};
-use anyhow::{Context, Result, bail};
+use crate::bag_file::{BagContents, ChannelInfo};
+use anyhow::{Result, bail};
 use clap::Args;
 use std::collections::BTreeMap;
 use std::time::Duration;
@@ -36,9 +37,16 @@ pub struct PlayArgs {
 
 /// Publishes CDR bytes of one channel's type (decoded to the registered
 /// type and published through a typed writer with the recorded QoS).
-type Sender = Box<dyn Fn(&[u8]) -> Result<()>>;
+pub(crate) type Sender = Box<dyn Fn(&[u8]) -> Result<()>>;
 
-fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::QosProfile {
+/// One message to play, with its channel.
+struct Played<'a> {
+    channel: &'a ChannelInfo,
+    log_time: u64,
+    data: &'a [u8],
+}
+
+pub(crate) fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::QosProfile {
     // rosbag2's offered_qos_profiles YAML: reliability 1 = reliable, durability 1 = transient local.
     let yaml = metadata.get("offered_qos_profiles").map(String::as_str).unwrap_or("");
     let field = |name: &str| yaml.lines().find_map(|l| l.trim().trim_start_matches("- ").strip_prefix(name)).map(|v| v.trim().to_string());
@@ -50,7 +58,7 @@ fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::QosProfile 
     preset.profile()
 }
 
-fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
+pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
     struct Make<'a> {
         node: &'a mut AcroNode,
         topic: &'a str,
@@ -73,12 +81,15 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
     if !(args.rate > 0.0 && args.rate.is_finite()) {
         bail!("--rate must be positive, got {}", args.rate);
     }
-    let bytes = std::fs::read(&args.file).with_context(|| format!("cannot read {}", args.file.display()))?;
-    let mut messages = Vec::new();
-    for message in mcap::MessageStream::new(&bytes)? {
-        let message = message.with_context(|| format!("{} is damaged", args.file.display()))?;
-        if args.topics.is_empty() || args.topics.contains(&message.channel.topic) {
-            messages.push(message);
+    let contents = BagContents::read(&args.file)?;
+    for d in &contents.damage {
+        tracing::warn!("{} is damaged {d}; playing what can be read", args.file.display());
+    }
+    let mut messages: Vec<Played> = Vec::new();
+    for m in &contents.messages {
+        let channel = &contents.channels[&m.channel];
+        if args.topics.is_empty() || args.topics.contains(&channel.topic) {
+            messages.push(Played { channel, log_time: m.log_time, data: &m.data });
         }
     }
     if messages.is_empty() {
@@ -91,7 +102,7 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
         if senders.contains_key(&m.channel.id) {
             continue;
         }
-        let type_name = m.channel.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+        let type_name = m.channel.schema_name.clone();
         let made = if m.channel.message_encoding != "cdr" {
             tracing::warn!("{}: encoding {} is not cdr; skipped", m.channel.topic, m.channel.message_encoding);
             None
@@ -130,7 +141,7 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
                 clock.publish(Clock { clock: acro_msgs::builtin_interfaces::Time::from_nanos(m.log_time as i64) });
             }
             if let Some(Some(send)) = senders.get(&m.channel.id) {
-                if let Err(e) = send(&m.data) {
+                if let Err(e) = send(m.data) {
                     malformed += 1;
                     if malformed.is_power_of_two() {
                         tracing::warn!("{}: message does not decode ({malformed} so far): {e}", m.channel.topic);

@@ -3,10 +3,11 @@
 //! layout, finished properly on Ctrl-C.
 
 use crate::raw::{RawAdapter, RawCdr};
+use crate::writer::{BagWriter, ChannelSpec, SplitPolicy};
 use acro_msgs::registry;
 use acro_node::AcroNode;
 use acro_node::graph::EndpointKind;
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use ros2_client::dds::rustdds::no_key::SimpleDataReader;
 use ros2_client::dds::rustdds::policy::{Durability, History, Reliability};
@@ -30,13 +31,29 @@ pub struct RecordArgs {
     /// zstd chunk size [bytes].
     #[arg(long, default_value_t = 1 << 20)]
     pub chunk_size: u64,
+    /// Put the open chunk on disk at least this often [s]: after a crash
+    /// (kill -9) at most this much is lost.
+    #[arg(long, default_value_t = 1.0)]
+    pub flush_interval: f64,
+    /// Split into files of at most this many bytes (as rosbag2's -b); files are <stem>_N.mcap.
+    #[arg(long, default_value_t = 0)]
+    pub max_bag_size: u64,
+    /// Split into files of at most this many seconds (as rosbag2's -d).
+    #[arg(long, default_value_t = 0.0)]
+    pub max_bag_duration: f64,
 }
 
 struct Channel {
-    id: u16,
+    index: usize,
     reader: SimpleDataReader<RawCdr, RawAdapter>,
     count: u64,
+    bytes: u64,
     sequence: u32,
+    /// Samples the writers sent that never arrived (gaps in each writer's sequence numbers).
+    lost: u64,
+    /// The first writer sequence number recorded (1: nothing was missed before recording started).
+    first_sequence: Option<i64>,
+    last_sequence: BTreeMap<ros2_client::dds::rustdds::GUID, i64>,
 }
 
 /// rosbag2's `offered_qos_profiles` YAML for one compatible profile.
@@ -62,26 +79,22 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
         let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_secs();
         std::path::PathBuf::from(format!("bags/acro_{now}.mcap"))
     });
-    if let Some(dir) = output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    if !(args.flush_interval > 0.0 && args.max_bag_duration >= 0.0) {
+        bail!("--flush-interval must be positive and --max-bag-duration not negative");
     }
-    let file = std::fs::File::create(&output).with_context(|| format!("cannot create {}", output.display()))?;
-    let mut writer = mcap::WriteOptions::new()
-        .profile("ros2")
-        .library(concat!("acrobotics ", env!("CARGO_PKG_VERSION")))
-        .compression(Some(mcap::Compression::Zstd))
-        .chunk_size(Some(args.chunk_size))
-        .create(std::io::BufWriter::new(file))?;
+    let split = SplitPolicy { max_bytes: args.max_bag_size, max_duration_ns: (args.max_bag_duration * 1e9) as u64 };
+    let mut writer = BagWriter::new(&output, split, args.chunk_size)?;
     let participant = node.context().domain_participant();
     let subscriber = participant.create_subscriber(&QosPolicyBuilder::new().build()).map_err(|e| anyhow::anyhow!("DDS subscriber: {e:?}"))?;
-    let mut schemas: BTreeMap<String, u16> = BTreeMap::new();
     let mut channels: BTreeMap<String, Channel> = BTreeMap::new();
     let wanted: BTreeSet<String> = args.topics.iter().map(|t| node.resolve(t)).collect::<Result<_, _>>()?;
     let started = Instant::now();
     let stop_at = args.duration.map(|d| started + Duration::from_secs_f64(d));
     let mut last_discovery = Instant::now() - Duration::from_secs(10);
     let mut last_status = Instant::now();
-    tracing::info!("recording to {}", output.display());
+    let mut last_flush = Instant::now();
+    let live = live_line();
+    tracing::info!("recording to {}", writer.current_path().unwrap_or(&output).display());
     loop {
         if acro_node::shutdown_requested() || stop_at.is_some_and(|t| Instant::now() >= t) {
             break;
@@ -117,18 +130,17 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
                     .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos))
                     .map_err(|e| anyhow::anyhow!("reader {}: {e:?}", topic.name))?;
                 let ros_name = def.ros_name();
-                let schema_id = match schemas.get(&ros_name) {
-                    Some(id) => *id,
-                    None => {
-                        let id = writer.add_schema(&ros_name, "ros2msg", def.ros2msg_schema().as_bytes())?;
-                        schemas.insert(ros_name.clone(), id);
-                        id
-                    }
-                };
                 let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(reliable, transient))]);
-                let id = writer.add_channel(schema_id, &topic.name, "cdr", &metadata)?;
-                tracing::info!("recording {} [{}]", topic.name, ros_name);
-                channels.insert(topic.name.clone(), Channel { id, reader, count: 0, sequence: 0 });
+                let index = writer.add_channel(ChannelSpec {
+                    topic: topic.name.clone(),
+                    schema_name: ros_name.clone(),
+                    schema_encoding: "ros2msg".into(),
+                    schema_data: def.ros2msg_schema().into_bytes(),
+                    message_encoding: "cdr".into(),
+                    metadata,
+                });
+                live.suspend(|| tracing::info!("recording {} [{}]", topic.name, ros_name));
+                channels.insert(topic.name.clone(), Channel { index, reader, count: 0, bytes: 0, sequence: 0, lost: 0, first_sequence: None, last_sequence: BTreeMap::new() });
             }
         }
         let mut took = 0;
@@ -136,25 +148,64 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
             while let Ok(Some(sample)) = channel.reader.try_take_one() {
                 let log_time = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
                 let publish_time = sample.source_timestamp().map(rtps_nanos).unwrap_or(log_time);
+                let sequence = i64::from(sample.sequence_number);
+                channel.first_sequence.get_or_insert(sequence);
+                if let Some(last) = channel.last_sequence.insert(sample.writer_guid, sequence) {
+                    channel.lost += (sequence - last - 1).max(0) as u64;
+                }
                 let data = sample.into_value().0;
                 channel.sequence = channel.sequence.wrapping_add(1);
-                writer.write_to_known_channel(&mcap::records::MessageHeader { channel_id: channel.id, sequence: channel.sequence, log_time, publish_time }, &data)?;
+                writer.write(channel.index, channel.sequence, log_time, publish_time, &data)?;
                 channel.count += 1;
+                channel.bytes += data.len() as u64;
                 took += 1;
             }
         }
-        if last_status.elapsed() > Duration::from_secs(1) {
+        if last_flush.elapsed().as_secs_f64() >= args.flush_interval {
+            last_flush = Instant::now();
+            writer.flush()?;
+        }
+        if last_status.elapsed() > Duration::from_millis(500) {
             last_status = Instant::now();
-            let counts: Vec<String> = channels.iter().map(|(t, c)| format!("{t} {}", c.count)).collect();
-            eprint!("\r{:.0} s: {}    ", started.elapsed().as_secs_f64(), counts.join(", "));
+            live.set_message(status_line(started.elapsed().as_secs_f64(), &channels, writer.current_path()));
         }
         if took == 0 {
             tokio::time::sleep(Duration::from_millis(1)).await;
         }
     }
-    writer.finish()?;
-    eprintln!();
+    live.finish_and_clear();
+    let files = writer.finish()?;
+    let seconds = started.elapsed().as_secs_f64();
     let total: u64 = channels.values().map(|c| c.count).sum();
-    println!("wrote {} ({total} messages on {} topics)", output.display(), channels.len());
+    for (path, count) in &files {
+        println!("wrote {} ({count} messages)", path.display());
+    }
+    println!("{total} messages on {} topics in {seconds:.1} s", channels.len());
+    // lost: gaps in the writers' sequence numbers while recording;
+    // first_seq: the first one recorded (earlier ones predate the subscription).
+    println!("{:<32} {:>9} {:>9} {:>6} {:>9}", "topic", "messages", "rate_hz", "lost", "first_seq");
+    for (topic, c) in &channels {
+        println!("{topic:<32} {:>9} {:>9.1} {:>6} {:>9}", c.count, c.count as f64 / seconds.max(1e-9), c.lost, c.first_sequence.unwrap_or(0));
+    }
     Ok(())
+}
+
+/// A spinner line on stderr (drawn only on a terminal).
+fn live_line() -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new_spinner();
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}").expect("a valid template"));
+    bar.enable_steady_tick(Duration::from_millis(250));
+    bar
+}
+
+/// "file | /imu 2000 (200 Hz) | /odometry ... | lost 0".
+fn status_line(seconds: f64, channels: &BTreeMap<String, Channel>, file: Option<&std::path::Path>) -> String {
+    let mut parts: Vec<String> = vec![file.map(|f| f.display().to_string()).unwrap_or_default()];
+    let megabytes = channels.values().map(|c| c.bytes).sum::<u64>() as f64 / 1e6;
+    parts.push(format!("{megabytes:.1} MB"));
+    for (topic, c) in channels {
+        let lost = if c.lost > 0 { format!(", {} lost", c.lost) } else { String::new() };
+        parts.push(format!("{topic} {} ({:.0} Hz{lost})", c.count, c.count as f64 / seconds.max(1e-9)));
+    }
+    parts.join(" | ")
 }

@@ -141,6 +141,20 @@ impl Outputs {
         })
     }
 
+    /// Messages published per topic, for the stop report.
+    fn counts(&self) -> String {
+        let counts = [
+            (self.clock.resolved(), self.clock.published()),
+            (self.joint_states.resolved(), self.joint_states.published()),
+            (self.imu.resolved(), self.imu.published()),
+            (self.odometry.resolved(), self.odometry.published()),
+            (self.foot_contacts.resolved(), self.foot_contacts.published()),
+            (self.elevation_map.resolved(), self.elevation_map.published()),
+            (self.tf.resolved(), self.tf.published()),
+        ];
+        counts.iter().map(|(t, n)| format!("{t}={n}")).collect::<Vec<_>>().join(" ")
+    }
+
     /// Everything due after the world's latest step (all of it at step 0).
     fn publish(&self, world: &mut World, force_all: bool) {
         let stamp = world.time();
@@ -282,6 +296,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     }
     let stats = node.subscription_stats();
     tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
+    tracing::info!("published {}", outputs.counts());
     // Endpoints leave before the node and its participant.
     drop(outputs);
     drop(inputs);

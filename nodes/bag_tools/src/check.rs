@@ -1,0 +1,221 @@
+//! `acro bag check-replay`: deterministic replay of a lock-step recording.
+//!
+//! A lock-step sim ends every control period with a complete sensor set
+//! (every policy input stamped at the period boundary) and waits for the
+//! policy's answer. This command plays the bag's sets one at a time into a
+//! running lock-step policy node, waits for its `/joint_targets` answer to
+//! each, and compares it with the answer recorded for the same stamp.
+//! rosbag2 cannot do this (its player is timed, not driven: rosbag2 #1254).
+
+use crate::bag_file::{BagContents, BagMessage};
+use crate::play::{Sender, recorded_qos, sender};
+use acro_msgs::registry;
+use acro_msgs::sensor_msgs::JointState;
+use acro_node::graph::EndpointKind;
+use acro_node::{AcroNode, QosPreset, Sub};
+use anyhow::{Result, bail};
+use clap::Args;
+use std::collections::{BTreeMap, BTreeSet};
+use std::time::Duration;
+
+#[derive(Debug, Clone, Args)]
+pub struct CheckReplayArgs {
+    pub file: std::path::PathBuf,
+    /// Largest allowed difference between replayed and recorded targets [rad].
+    #[arg(long, default_value_t = 1e-6)]
+    pub tolerance: f64,
+    /// The policy's output topic.
+    #[arg(long, default_value = "/joint_targets")]
+    pub targets: String,
+    /// The inputs that make a complete sensor set.
+    #[arg(long, num_args = 1.., default_values_t = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"].map(String::from))]
+    pub sensors: Vec<String>,
+    /// Control period [s]: sets are stamped at its multiples.
+    #[arg(long, default_value_t = acro_robot::CONTROL_PERIOD)]
+    pub period: f64,
+    /// Give up on an answer after this long [s].
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout: f64,
+    /// Wait up to this long for the policy node to appear [s].
+    #[arg(long, default_value_t = 20.0)]
+    pub wait: f64,
+}
+
+/// The header stamp of a stamped message [ns], None for other types.
+fn stamp_of(type_name: &str, data: &[u8]) -> Option<i64> {
+    let value = registry::decode_to_value(type_name, data).ok()?;
+    let stamp = value.get("header")?.get("stamp")?;
+    Some(stamp.get("sec")?.as_i64()? * 1_000_000_000 + stamp.get("nanosec")?.as_i64()?)
+}
+
+/// What the comparison found.
+#[derive(Debug, Default)]
+pub struct ReplayReport {
+    pub sets: usize,
+    pub compared: usize,
+    pub worst: f64,
+    pub worst_at: Option<(i64, String)>,
+    pub recorded_without_set: Vec<i64>,
+}
+
+pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<()> {
+    let contents = BagContents::read(&args.file)?;
+    for d in &contents.damage {
+        tracing::warn!("{} is damaged {d}; checking what can be read", args.file.display());
+    }
+    let period_ns = (args.period * 1e9).round() as i64;
+    let sensors: BTreeSet<&str> = args.sensors.iter().map(String::as_str).collect();
+    // Recorded answers by stamp, and every other message with its stamp.
+    let mut recorded: BTreeMap<i64, JointState> = BTreeMap::new();
+    let mut inputs: Vec<(&BagMessage, Option<i64>)> = Vec::new();
+    let mut order: Vec<&BagMessage> = contents.messages.iter().collect();
+    order.sort_by_key(|m| m.log_time);
+    for m in order {
+        let channel = &contents.channels[&m.channel];
+        if channel.topic == args.targets {
+            if let Ok(targets) = acro_msgs::decode::<JointState>(&m.data) {
+                recorded.entry(targets.header.stamp.to_nanos()).or_insert(targets);
+            }
+        } else if channel.message_encoding == "cdr" && !channel.topic.starts_with("/policy/") && registry::definition(&channel.schema_name).is_ok() {
+            inputs.push((m, stamp_of(&channel.schema_name, &m.data)));
+        }
+    }
+    // Complete sets: every sensor has a message at the same period boundary.
+    let mut seen: BTreeMap<i64, BTreeSet<&str>> = BTreeMap::new();
+    for (m, stamp) in &inputs {
+        let topic = contents.channels[&m.channel].topic.as_str();
+        if let Some(s) = stamp.filter(|s| s % period_ns == 0 && sensors.contains(topic)) {
+            seen.entry(s).or_default().insert(topic);
+        }
+    }
+    let sets: Vec<i64> = seen.iter().filter(|(_, topics)| topics.len() == sensors.len()).map(|(s, _)| *s).collect();
+    if sets.is_empty() {
+        bail!("{} holds no complete sensor set ({}) at a {} s period boundary: was it recorded from a lock-step sim?", args.file.display(), args.sensors.join(", "), args.period);
+    }
+    let mut report = ReplayReport { sets: sets.len(), ..Default::default() };
+    report.recorded_without_set = recorded.keys().filter(|s| !seen.get(s).is_some_and(|t| t.len() == sensors.len())).copied().collect();
+
+    let mut senders: BTreeMap<u16, Sender> = BTreeMap::new();
+    for (m, _) in &inputs {
+        if !senders.contains_key(&m.channel) {
+            let channel = &contents.channels[&m.channel];
+            senders.insert(m.channel, sender(node, &channel.schema_name, &channel.topic, recorded_qos(&channel.metadata))?);
+        }
+    }
+    let answers: Sub<JointState> = node.subscribe(&args.targets, QosPreset::Command)?;
+    wait_for_policy(node, &args, &sensors).await?;
+
+    // Which set releases each input: a stamped message goes out with the
+    // first set at or after its stamp; an unstamped one (a command) with the
+    // first set completed after it in the recording.
+    let topic_of = |m: &BagMessage| contents.channels[&m.channel].topic.as_str();
+    let mut completed_at: Vec<usize> = Vec::with_capacity(sets.len());
+    for set in &sets {
+        let at = inputs.iter().rposition(|(m, s)| *s == Some(*set) && sensors.contains(topic_of(m))).expect("a complete set has messages");
+        completed_at.push(at);
+    }
+    let mut released: Vec<Vec<usize>> = vec![Vec::new(); sets.len()];
+    for (i, (_, stamp)) in inputs.iter().enumerate() {
+        let k = match stamp {
+            Some(s) => sets.partition_point(|set| set < s),
+            None => completed_at.partition_point(|at| *at < i),
+        };
+        if k < sets.len() {
+            released[k].push(i);
+        }
+    }
+    for (k, set) in sets.iter().enumerate() {
+        for &i in &released[k] {
+            publish(&senders, inputs[i].0)?;
+        }
+        let resend: Vec<&BagMessage> = released[k].iter().map(|&i| inputs[i]).filter(|(m, s)| *s == Some(*set) && sensors.contains(topic_of(m))).map(|(m, _)| m).collect();
+        // Sensor data is best effort: send the set again if an answer is slow.
+        let answer = await_answer(&answers, *set, &args, || {
+            for m in &resend {
+                let _ = publish(&senders, m);
+            }
+        })
+        .await;
+        let Some(answer) = answer else {
+            bail!("the policy did not answer the sensor set stamped {:.3} s (set {} of {}) within {} s", *set as f64 * 1e-9, k + 1, sets.len(), args.timeout);
+        };
+        if let Some(expected) = recorded.get(set) {
+            compare(&answer, expected, *set, &mut report)?;
+        }
+        if acro_node::shutdown_requested() {
+            bail!("interrupted after {} of {} sets", k + 1, sets.len());
+        }
+    }
+    drop(answers);
+    println!("replayed {} sensor sets; compared {} answers with the recorded {}", report.sets, report.compared, args.targets);
+    match &report.worst_at {
+        Some((stamp, joint)) => println!("worst difference {:.3e} rad ({joint} at {:.3} s); tolerance {:.1e}", report.worst, *stamp as f64 * 1e-9, args.tolerance),
+        None => println!("worst difference 0 rad; tolerance {:.1e}", args.tolerance),
+    }
+    if !report.recorded_without_set.is_empty() {
+        bail!("{} recorded answers have no complete sensor set in the bag (lost while recording), first at {:.3} s", report.recorded_without_set.len(), report.recorded_without_set[0] as f64 * 1e-9);
+    }
+    if report.compared == 0 {
+        bail!("the bag holds no recorded {} to compare with", args.targets);
+    }
+    if report.worst > args.tolerance {
+        bail!("replay differs from the recording by {:.3e} rad (> {:.1e})", report.worst, args.tolerance);
+    }
+    println!("deterministic: every replayed target matches the recording within {:.1e} rad", args.tolerance);
+    Ok(())
+}
+
+fn publish(senders: &BTreeMap<u16, Sender>, m: &BagMessage) -> Result<()> {
+    senders.get(&m.channel).map(|send| send(&m.data)).unwrap_or(Ok(()))
+}
+
+/// Waits until the policy subscribes to every sensor and publishes targets.
+async fn wait_for_policy(node: &AcroNode, args: &CheckReplayArgs, sensors: &BTreeSet<&str>) -> Result<()> {
+    let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.wait);
+    loop {
+        let subscribed = sensors.iter().all(|t| node.endpoints(t).iter().any(|e| e.kind == EndpointKind::Subscription));
+        let publishing = node.endpoints(&args.targets).iter().any(|e| e.kind == EndpointKind::Publisher);
+        if subscribed && publishing {
+            // Let both sides match before the first sample.
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            return Ok(());
+        }
+        if tokio::time::Instant::now() >= give_up {
+            bail!("no lock-step policy node appeared within {} s (it must subscribe to {} and publish {})", args.wait, args.sensors.join(", "), args.targets);
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+}
+
+async fn await_answer(answers: &Sub<JointState>, stamp: i64, args: &CheckReplayArgs, resend: impl Fn()) -> Option<JointState> {
+    let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.timeout);
+    loop {
+        let now = tokio::time::Instant::now();
+        if now >= give_up {
+            return None;
+        }
+        let wait = (give_up - now).min(Duration::from_millis(300));
+        match tokio::time::timeout(wait, answers.recv()).await {
+            Ok((answer, _)) if answer.header.stamp.to_nanos() == stamp => return Some(answer),
+            Ok(_) => {} // an answer to an earlier set, sent again
+            Err(_) => resend(),
+        }
+    }
+}
+
+fn compare(answer: &JointState, expected: &JointState, stamp: i64, report: &mut ReplayReport) -> Result<()> {
+    for (name, want) in expected.name.iter().zip(&expected.position) {
+        let Some(k) = answer.name.iter().position(|n| n == name) else {
+            bail!("the replayed answer at {:.3} s has no joint {name}", stamp as f64 * 1e-9);
+        };
+        let got = answer.position.get(k).copied().unwrap_or(f64::NAN);
+        let difference = if got == *want { 0.0 } else { (got - want).abs() };
+        let difference = if difference.is_nan() { f64::INFINITY } else { difference };
+        if difference > report.worst || report.worst_at.is_none() {
+            report.worst = report.worst.max(difference);
+            report.worst_at = Some((stamp, name.clone()));
+        }
+    }
+    report.compared += 1;
+    Ok(())
+}
