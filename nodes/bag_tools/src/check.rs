@@ -55,7 +55,8 @@ pub struct ReplayReport {
     pub compared: usize,
     pub worst: f64,
     pub worst_at: Option<(i64, String)>,
-    pub recorded_without_set: Vec<i64>,
+    /// Sets whose recorded answer is not in the bag.
+    pub unrecorded: usize,
 }
 
 pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<()> {
@@ -65,8 +66,8 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
     }
     let period_ns = (args.period * 1e9).round() as i64;
     let sensors: BTreeSet<&str> = args.sensors.iter().map(String::as_str).collect();
-    // Recorded answers by stamp, and every other message with its stamp.
-    let mut recorded: BTreeMap<i64, JointState> = BTreeMap::new();
+    // The recording in arrival order: answers apart, every input with its stamp.
+    let mut recorded: Vec<(u64, JointState)> = Vec::new();
     let mut inputs: Vec<(&BagMessage, Option<i64>)> = Vec::new();
     let mut order: Vec<&BagMessage> = contents.messages.iter().collect();
     order.sort_by_key(|m| m.log_time);
@@ -74,26 +75,41 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
         let channel = &contents.channels[&m.channel];
         if channel.topic == args.targets {
             if let Ok(targets) = acro_msgs::decode::<JointState>(&m.data) {
-                recorded.entry(targets.header.stamp.to_nanos()).or_insert(targets);
+                recorded.push((m.log_time, targets));
             }
         } else if channel.message_encoding == "cdr" && !channel.topic.starts_with("/policy/") && registry::definition(&channel.schema_name).is_ok() {
             inputs.push((m, stamp_of(&channel.schema_name, &m.data)));
         }
     }
-    // Complete sets: every sensor has a message at the same period boundary.
-    let mut seen: BTreeMap<i64, BTreeSet<&str>> = BTreeMap::new();
-    for (m, stamp) in &inputs {
-        let topic = contents.channels[&m.channel].topic.as_str();
-        if let Some(s) = stamp.filter(|s| s % period_ns == 0 && sensors.contains(topic)) {
-            seen.entry(s).or_default().insert(topic);
+    let topic_of = |m: &BagMessage| contents.channels[&m.channel].topic.as_str();
+    // The policy's own trigger rule, applied to the recording: a set is
+    // complete when the latest message of every sensor carries the same
+    // period-boundary stamp, other than the last one acted on. (Stamps
+    // restart at 0 after a sim reset; the rule handles that as the node does.)
+    let mut latest: BTreeMap<&str, i64> = BTreeMap::new();
+    let mut last_trigger: Option<i64> = None;
+    let mut sets: Vec<(usize, i64)> = Vec::new(); // (index of the completing input, stamp)
+    for (i, (m, stamp)) in inputs.iter().enumerate() {
+        let topic = topic_of(m);
+        let Some(stamp) = stamp.filter(|_| sensors.contains(topic)) else { continue };
+        latest.insert(topic, stamp);
+        if latest.len() == sensors.len() && latest.values().all(|s| *s == stamp) && stamp % period_ns == 0 && last_trigger != Some(stamp) {
+            sets.push((i, stamp));
+            last_trigger = Some(stamp);
         }
     }
-    let sets: Vec<i64> = seen.iter().filter(|(_, topics)| topics.len() == sensors.len()).map(|(s, _)| *s).collect();
     if sets.is_empty() {
         bail!("{} holds no complete sensor set ({}) at a {} s period boundary: was it recorded from a lock-step sim?", args.file.display(), args.sensors.join(", "), args.period);
     }
+    // The recorded answer to each set: the first with its stamp after it, before the next set.
+    let mut expected: Vec<Option<&JointState>> = Vec::with_capacity(sets.len());
+    for (k, (at, stamp)) in sets.iter().enumerate() {
+        let from = inputs[*at].0.log_time;
+        let until = sets.get(k + 1).map(|(next, _)| inputs[*next].0.log_time).unwrap_or(u64::MAX);
+        expected.push(recorded.iter().find(|(t, a)| *t >= from && *t <= until && a.header.stamp.to_nanos() == *stamp).map(|(_, a)| a));
+    }
     let mut report = ReplayReport { sets: sets.len(), ..Default::default() };
-    report.recorded_without_set = recorded.keys().filter(|s| !seen.get(s).is_some_and(|t| t.len() == sensors.len())).copied().collect();
+    report.unrecorded = expected.iter().filter(|e| e.is_none()).count();
 
     let mut senders: BTreeMap<u16, Sender> = BTreeMap::new();
     for (m, _) in &inputs {
@@ -105,33 +121,26 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
     let answers: Sub<JointState> = node.subscribe(&args.targets, QosPreset::Command)?;
     wait_for_policy(node, &args, &sensors).await?;
 
-    // Which set releases each input: a stamped message goes out with the
-    // first set at or after its stamp; an unstamped one (a command) with the
-    // first set completed after it in the recording.
-    let topic_of = |m: &BagMessage| contents.channels[&m.channel].topic.as_str();
-    let mut completed_at: Vec<usize> = Vec::with_capacity(sets.len());
-    for set in &sets {
-        let at = inputs.iter().rposition(|(m, s)| *s == Some(*set) && sensors.contains(topic_of(m))).expect("a complete set has messages");
-        completed_at.push(at);
-    }
-    let mut released: Vec<Vec<usize>> = vec![Vec::new(); sets.len()];
-    for (i, (_, stamp)) in inputs.iter().enumerate() {
-        let k = match stamp {
-            Some(s) => sets.partition_point(|set| set < s),
-            None => completed_at.partition_point(|at| *at < i),
-        };
-        if k < sets.len() {
-            released[k].push(i);
+    let mut next = 0; // the first input not yet sent
+    for (k, (at, set)) in sets.iter().enumerate() {
+        // Everything up to the message that completes this set, in recorded
+        // order; the rest waits until the policy has answered.
+        for (m, _) in &inputs[next..=*at] {
+            publish(&senders, m)?;
         }
-    }
-    for (k, set) in sets.iter().enumerate() {
-        for &i in &released[k] {
-            publish(&senders, inputs[i].0)?;
+        next = at + 1;
+        let mut resend: BTreeMap<&str, &BagMessage> = BTreeMap::new();
+        for (m, s) in inputs[..next].iter().rev() {
+            if *s == Some(*set) && sensors.contains(topic_of(m)) {
+                resend.entry(topic_of(m)).or_insert(m);
+            }
+            if resend.len() == sensors.len() {
+                break;
+            }
         }
-        let resend: Vec<&BagMessage> = released[k].iter().map(|&i| inputs[i]).filter(|(m, s)| *s == Some(*set) && sensors.contains(topic_of(m))).map(|(m, _)| m).collect();
         // Sensor data is best effort: send the set again if an answer is slow.
         let answer = await_answer(&answers, *set, &args, || {
-            for m in &resend {
+            for m in resend.values() {
                 let _ = publish(&senders, m);
             }
         })
@@ -139,7 +148,7 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
         let Some(answer) = answer else {
             bail!("the policy did not answer the sensor set stamped {:.3} s (set {} of {}) within {} s", *set as f64 * 1e-9, k + 1, sets.len(), args.timeout);
         };
-        if let Some(expected) = recorded.get(set) {
+        if let Some(expected) = expected[k] {
             compare(&answer, expected, *set, &mut report)?;
         }
         if acro_node::shutdown_requested() {
@@ -152,8 +161,8 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
         Some((stamp, joint)) => println!("worst difference {:.3e} rad ({joint} at {:.3} s); tolerance {:.1e}", report.worst, *stamp as f64 * 1e-9, args.tolerance),
         None => println!("worst difference 0 rad; tolerance {:.1e}", args.tolerance),
     }
-    if !report.recorded_without_set.is_empty() {
-        bail!("{} recorded answers have no complete sensor set in the bag (lost while recording), first at {:.3} s", report.recorded_without_set.len(), report.recorded_without_set[0] as f64 * 1e-9);
+    if report.unrecorded > 0 {
+        println!("{} sets have no recorded answer (the recorder had not yet found {}); they were replayed but not compared", report.unrecorded, args.targets);
     }
     if report.compared == 0 {
         bail!("the bag holds no recorded {} to compare with", args.targets);

@@ -32,6 +32,20 @@ pub enum BagCommand {
     },
 }
 
+/// `acro bag ...` arguments parsed on their own (the launcher checks a
+/// launch file's bag sections with this before starting anything).
+#[derive(Debug, clap::Parser)]
+#[command(name = "bag")]
+struct BagCli {
+    #[command(subcommand)]
+    command: BagCommand,
+}
+
+pub fn parse_args(args: &[String]) -> Result<BagCommand, clap::Error> {
+    use clap::Parser;
+    BagCli::try_parse_from(std::iter::once("bag".to_string()).chain(args.iter().cloned())).map(|cli| cli.command)
+}
+
 /// The subcommands that need no DDS node, run here; None for the others.
 pub fn run_offline(command: &BagCommand) -> Option<anyhow::Result<()>> {
     match command {

@@ -146,7 +146,9 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
         let mut took = 0;
         for channel in channels.values_mut() {
             while let Ok(Some(sample)) = channel.reader.try_take_one() {
-                let log_time = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default().as_nanos() as u64;
+                // Log time is when DDS received the sample, not when this loop took it:
+                // the order across topics is then the order of arrival.
+                let log_time = rtps_nanos(sample.receive_instant);
                 let publish_time = sample.source_timestamp().map(rtps_nanos).unwrap_or(log_time);
                 let sequence = i64::from(sample.sequence_number);
                 channel.first_sequence.get_or_insert(sequence);

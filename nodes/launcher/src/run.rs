@@ -68,6 +68,12 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let mut children: Vec<Running> = Vec::new();
     for entry in &file.nodes {
+        if entry.start_after > 0.0 {
+            let until = std::time::Instant::now() + Duration::from_secs_f64(entry.start_after);
+            while std::time::Instant::now() < until && !interrupted.load(Ordering::SeqCst) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
         let section = write_section(&dir, entry)?;
         let mut command = Command::new(acro);
         command.args(["--node-name", &entry.name, "--namespace", &entry.namespace]);
@@ -80,7 +86,11 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
         for (from, to) in &entry.remaps {
             command.args(["--remap", &format!("{from}:={to}")]);
         }
-        command.arg(&entry.node).arg("--config").arg(&section);
+        if entry.node == "bag" {
+            command.arg("bag").args(crate::file::bag_args(&entry.config)?);
+        } else {
+            command.arg(&entry.node).arg("--config").arg(&section);
+        }
         if let Some(domain) = file.domain_id {
             command.env("ROS_DOMAIN_ID", domain.to_string());
         }
