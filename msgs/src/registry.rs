@@ -77,6 +77,7 @@ registry!(
     acrobotics_msgs::BarkourScore,
     acrobotics_msgs::PolicyStatus,
     acrobotics_msgs::BridgeStatus,
+    acrobotics_msgs::JointPdCommand,
 );
 
 /// Accepts `pkg/msg/Type`, `pkg/Type` and the DDS form `pkg::msg::dds_::Type_`.

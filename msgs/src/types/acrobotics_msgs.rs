@@ -92,6 +92,18 @@ pub struct BridgeStatus {
 }
 ros_message!(BridgeStatus, BRIDGE_STATUS, "acrobotics_msgs", [HEADER]);
 
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointPdCommand {
+    pub header: Header,
+    pub name: Vec<String>,
+    pub position: Vec<f64>,
+    pub velocity: Vec<f64>,
+    pub kp: Vec<f64>,
+    pub kd: Vec<f64>,
+    pub effort: Vec<f64>,
+}
+ros_message!(JointPdCommand, JOINT_PD_COMMAND, "acrobotics_msgs", [HEADER]);
+
 impl BridgeStatus {
     pub const DISARMED: u8 = 0;
     pub const SOFT_START: u8 = 1;

@@ -1,0 +1,129 @@
+//! The safety layer's settings (the `[safety]` section of robot.toml).
+
+use acro_robot::{JOINT_NAMES, RobotModel};
+use serde::Deserialize;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// PD gains sent with position targets (SoftStart, Running).
+    pub kp: f64,
+    pub kd: f64,
+    /// Damping gain in Disarmed and Fault (kp is 0 there).
+    pub damping_kd: f64,
+    /// The bridge's cycle [s] (the per-cycle bounds refer to it).
+    pub cycle_period: f64,
+    /// The policy's period [s] and how many of them a command may be old.
+    pub policy_period: f64,
+    pub command_timeout_periods: f64,
+    /// A robot state older than this [s] is a fault.
+    pub state_timeout: f64,
+    /// Soft start: ramp time [s], tolerance to the default pose [rad], and
+    /// how long after the ramp it may take to get there [s].
+    pub soft_start_duration: f64,
+    pub soft_start_tolerance: f64,
+    pub soft_start_settle: f64,
+    /// Targets stay this far inside the joint limits [rad].
+    pub limit_margin: f64,
+    /// Largest target change per cycle [rad].
+    pub max_step: f64,
+    /// Roll and pitch beyond these [rad] are faults.
+    pub max_roll: f64,
+    pub max_pitch: f64,
+    /// Joint limits [rad], effort [Nm] and velocity [rad/s] per joint in
+    /// model order; empty: from the robot description (the shipped ANYmal C).
+    pub position_limits: Vec<[f64; 2]>,
+    pub effort_limits: Vec<f64>,
+    pub velocity_limits: Vec<f64>,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        let model = RobotModel::anymal_c();
+        SafetyConfig {
+            kp: acro_robot::KP,
+            kd: acro_robot::KD,
+            damping_kd: 4.0,
+            cycle_period: 0.005,
+            policy_period: acro_robot::CONTROL_PERIOD,
+            command_timeout_periods: 2.0,
+            state_timeout: 0.05,
+            soft_start_duration: 2.0,
+            soft_start_tolerance: 0.1,
+            soft_start_settle: 2.0,
+            limit_margin: 0.05,
+            max_step: 0.05,
+            max_roll: 0.8,
+            max_pitch: 0.8,
+            position_limits: model.joints.iter().map(|j| [j.lower, j.upper]).collect(),
+            effort_limits: model.joints.iter().map(|j| j.effort).collect(),
+            velocity_limits: model.joints.iter().map(|j| j.velocity).collect(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("safety.{key}: {reason}")]
+pub struct SafetyConfigError {
+    pub key: &'static str,
+    pub reason: String,
+}
+
+impl SafetyConfig {
+    pub fn command_timeout(&self) -> f64 {
+        self.policy_period * self.command_timeout_periods
+    }
+    pub fn position_limit(&self, i: usize) -> (f64, f64) {
+        (self.position_limits[i][0], self.position_limits[i][1])
+    }
+    pub fn effort_limit(&self, i: usize) -> f64 {
+        self.effort_limits[i]
+    }
+    pub fn velocity_limit(&self, i: usize) -> f64 {
+        self.velocity_limits[i]
+    }
+
+    pub fn validate(&self) -> Result<(), SafetyConfigError> {
+        let err = |key: &'static str, reason: String| Err(SafetyConfigError { key, reason });
+        let positive = [
+            ("kp", self.kp),
+            ("damping_kd", self.damping_kd),
+            ("cycle_period", self.cycle_period),
+            ("policy_period", self.policy_period),
+            ("command_timeout_periods", self.command_timeout_periods),
+            ("state_timeout", self.state_timeout),
+            ("soft_start_duration", self.soft_start_duration),
+            ("soft_start_tolerance", self.soft_start_tolerance),
+            ("max_step", self.max_step),
+            ("max_roll", self.max_roll),
+            ("max_pitch", self.max_pitch),
+        ];
+        for (key, value) in positive {
+            if !(value > 0.0 && value.is_finite()) {
+                return err(key, format!("{value} must be positive"));
+            }
+        }
+        if !(self.kd >= 0.0) || !(self.limit_margin >= 0.0) || !(self.soft_start_settle >= 0.0) {
+            return err("kd", "kd, limit_margin and soft_start_settle must not be negative".into());
+        }
+        for (key, len) in [("position_limits", self.position_limits.len()), ("effort_limits", self.effort_limits.len()), ("velocity_limits", self.velocity_limits.len())] {
+            if len != 12 {
+                return err(key, format!("has {len} entries, one per joint ({}) is needed", JOINT_NAMES.join(", ")));
+            }
+        }
+        for i in 0..12 {
+            let [lower, upper] = self.position_limits[i];
+            if !(upper - lower > 2.0 * self.limit_margin) {
+                return err("position_limits", format!("{}: [{lower}, {upper}] leaves nothing inside the margin {}", JOINT_NAMES[i], self.limit_margin));
+            }
+            if !(self.effort_limits[i] > 0.0) || !(self.velocity_limits[i] > 0.0) {
+                return err("effort_limits", format!("{}: effort and velocity limits must be positive", JOINT_NAMES[i]));
+            }
+            let default = acro_robot::DEFAULT_JOINT_POSITIONS[i];
+            if default < lower + self.limit_margin || default > upper - self.limit_margin {
+                return err("position_limits", format!("{}: the default pose {default} is outside [{lower}, {upper}] less the margin", JOINT_NAMES[i]));
+            }
+        }
+        Ok(())
+    }
+}

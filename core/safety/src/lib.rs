@@ -1,0 +1,311 @@
+//! The robot bridge's safety layer, free of ROS: a state machine
+//!
+//!   Disarmed (damping) --arm--> SoftStart (ramp to the default pose)
+//!     --reached--> Running (policy targets, bounded) --any fault--> Fault
+//!   Fault (damping, latched) --arm (explicit re-arm)--> SoftStart
+//!
+//! and the checks it makes every cycle. Anchors: rl_sar's Passive state
+//! (kp 0, kd > 0) and GetUp ramp, unitree_rl_gym's deploy ritual (ramp to
+//! the default pose, damping on exit), go2_control_interface's latched
+//! safety flag, ros2_control's `cmd_timeout`.
+
+pub mod bounds;
+pub mod config;
+
+pub use bounds::{Bounds, safe_interval};
+pub use config::{SafetyConfig, SafetyConfigError};
+
+use acro_robot::DEFAULT_JOINT_POSITIONS;
+
+/// What the robot reports, in model joint order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotState {
+    pub positions: [f64; 12],
+    pub velocities: [f64; 12],
+    pub roll: f64,
+    pub pitch: f64,
+    /// When it was received [s, the bridge's clock].
+    pub received: f64,
+}
+
+/// A policy command, in model joint order.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolicyCommand {
+    pub targets: [f64; 12],
+    pub received: f64,
+}
+
+/// What goes to the robot this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Output {
+    /// kp 0, kd > 0: the joints are damped, not held.
+    Damping { kd: f64 },
+    /// Position targets for the robot's PD loop with these gains.
+    Position { targets: [f64; 12], kp: f64, kd: f64 },
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mode {
+    Disarmed,
+    SoftStart { from: [f64; 12], started: f64 },
+    Running,
+    Fault { reason: String },
+}
+
+impl Mode {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Mode::Disarmed => "DISARMED",
+            Mode::SoftStart { .. } => "SOFT_START",
+            Mode::Running => "RUNNING",
+            Mode::Fault { .. } => "FAULT",
+        }
+    }
+}
+
+/// Operator requests, from topics or services.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Request {
+    Arm,
+    Disarm,
+    EStop,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    pub from: &'static str,
+    pub to: &'static str,
+    pub reason: String,
+    pub at: f64,
+}
+
+pub struct SafetyLayer {
+    config: SafetyConfig,
+    bounds: Bounds,
+    mode: Mode,
+    estop_latched: bool,
+    /// The last position target sent (the per-cycle step bound is from it).
+    last_target: Option<[f64; 12]>,
+    pub commands_forwarded: u64,
+    pub targets_clipped: u64,
+    pub faults: u64,
+    pub last_reason: String,
+}
+
+impl SafetyLayer {
+    pub fn new(config: SafetyConfig) -> Result<SafetyLayer, SafetyConfigError> {
+        config.validate()?;
+        let bounds = Bounds::from_config(&config);
+        Ok(SafetyLayer {
+            config,
+            bounds,
+            mode: Mode::Disarmed,
+            estop_latched: false,
+            last_target: None,
+            commands_forwarded: 0,
+            targets_clipped: 0,
+            faults: 0,
+            last_reason: "started disarmed".into(),
+        })
+    }
+
+    pub fn mode(&self) -> &Mode {
+        &self.mode
+    }
+
+    pub fn config(&self) -> &SafetyConfig {
+        &self.config
+    }
+
+    pub fn estop_latched(&self) -> bool {
+        self.estop_latched
+    }
+
+    pub fn soft_start_progress(&self, now: f64) -> f64 {
+        match &self.mode {
+            Mode::SoftStart { started, .. } => ((now - started) / self.config.soft_start_duration).clamp(0.0, 1.0),
+            Mode::Running => 1.0,
+            _ => 0.0,
+        }
+    }
+
+    fn go(&mut self, to: Mode, reason: String, now: f64) -> Transition {
+        let from = self.mode.name();
+        if matches!(to, Mode::Fault { .. }) {
+            self.faults += 1;
+        }
+        self.mode = to;
+        self.last_reason = reason.clone();
+        Transition { from, to: self.mode.name(), reason, at: now }
+    }
+
+    fn fault(&mut self, reason: String, now: f64) -> Option<Transition> {
+        if matches!(self.mode, Mode::Fault { .. }) {
+            return None; // latched: the first reason stays
+        }
+        Some(self.go(Mode::Fault { reason: reason.clone() }, reason, now))
+    }
+
+    /// An operator request. Arming from Fault is the explicit re-arm that
+    /// clears the latch (e-stop included); it needs a fresh, sane robot state.
+    pub fn request(&mut self, request: Request, state: Option<&RobotState>, now: f64) -> Option<Transition> {
+        match request {
+            Request::EStop => {
+                self.estop_latched = true;
+                self.fault("e-stop".into(), now)
+            }
+            Request::Disarm => match self.mode {
+                Mode::Disarmed => None,
+                Mode::Fault { .. } => None, // a fault stays until re-armed
+                _ => Some(self.go(Mode::Disarmed, "disarm requested".into(), now)),
+            },
+            Request::Arm => {
+                if matches!(self.mode, Mode::SoftStart { .. } | Mode::Running) {
+                    return None;
+                }
+                let Some(state) = state else {
+                    return Some(self.refuse_arm("no robot state received", now));
+                };
+                if let Some(problem) = self.state_problem(state, now) {
+                    return Some(self.refuse_arm(&problem, now));
+                }
+                let rearm = matches!(self.mode, Mode::Fault { .. });
+                self.estop_latched = false;
+                Some(self.go(
+                    Mode::SoftStart { from: state.positions, started: now },
+                    if rearm { "re-armed: soft start to the default pose".into() } else { "armed: soft start to the default pose".into() },
+                    now,
+                ))
+            }
+        }
+    }
+
+    fn refuse_arm(&mut self, why: &str, now: f64) -> Transition {
+        let reason = format!("arm refused: {why}");
+        self.last_reason = reason.clone();
+        Transition { from: self.mode.name(), to: self.mode.name(), reason, at: now }
+    }
+
+    /// Why a robot state is unusable now, if it is.
+    fn state_problem(&self, state: &RobotState, now: f64) -> Option<String> {
+        if let Some((i, _)) = state.positions.iter().chain(&state.velocities).enumerate().find(|(_, v)| !v.is_finite()) {
+            let joint = acro_robot::JOINT_NAMES[i % 12];
+            return Some(format!("non-finite robot state ({} of {joint})", if i < 12 { "position" } else { "velocity" }));
+        }
+        if !state.roll.is_finite() || !state.pitch.is_finite() {
+            return Some("non-finite orientation".into());
+        }
+        let age = now - state.received;
+        if age > self.config.state_timeout {
+            return Some(format!("robot state stale: {:.3} s old (limit {} s)", age, self.config.state_timeout));
+        }
+        if state.roll.abs() > self.config.max_roll {
+            return Some(format!("roll {:.3} rad beyond the limit {} rad", state.roll, self.config.max_roll));
+        }
+        if state.pitch.abs() > self.config.max_pitch {
+            return Some(format!("pitch {:.3} rad beyond the limit {} rad", state.pitch, self.config.max_pitch));
+        }
+        for (i, q) in state.positions.iter().enumerate() {
+            let (lower, upper) = self.bounds.hard[i];
+            if *q < lower || *q > upper {
+                return Some(format!("joint {} at {q:.3} rad is outside its limits [{lower:.3}, {upper:.3}]", acro_robot::JOINT_NAMES[i]));
+            }
+        }
+        for (i, qd) in state.velocities.iter().enumerate() {
+            if qd.abs() > self.config.velocity_limit(i) {
+                return Some(format!("joint {} moves at {qd:.2} rad/s, beyond its limit {} rad/s", acro_robot::JOINT_NAMES[i], self.config.velocity_limit(i)));
+            }
+        }
+        None
+    }
+
+    /// One control cycle: the checks, the transitions they cause, and the
+    /// output. `state` is the latest robot state, `command` the latest policy
+    /// command (either may be missing).
+    pub fn cycle(&mut self, now: f64, state: Option<&RobotState>, command: Option<&PolicyCommand>) -> (Output, Option<Transition>) {
+        let (output, transition) = self.decide(now, state, command);
+        // The step bound is between position commands the robot received in
+        // a row; after damping the next one starts from the measured pose.
+        if matches!(output, Output::Damping { .. }) {
+            self.last_target = None;
+        }
+        (output, transition)
+    }
+
+    fn decide(&mut self, now: f64, state: Option<&RobotState>, command: Option<&PolicyCommand>) -> (Output, Option<Transition>) {
+        let damping = Output::Damping { kd: self.config.damping_kd };
+        let mut transition = None;
+        let active = matches!(self.mode, Mode::SoftStart { .. } | Mode::Running);
+        if active {
+            let problem = match state {
+                None => Some("no robot state".to_string()),
+                Some(s) => self.state_problem(s, now),
+            };
+            if let Some(problem) = problem {
+                transition = self.fault(problem, now);
+            }
+        }
+        if matches!(self.mode, Mode::Running) {
+            match command {
+                None => transition = self.fault("watchdog: no policy command".into(), now),
+                Some(c) => {
+                    let age = now - c.received;
+                    if let Some(i) = c.targets.iter().position(|t| !t.is_finite()) {
+                        transition = self.fault(format!("non-finite policy target for {}", acro_robot::JOINT_NAMES[i]), now);
+                    } else if age > self.config.command_timeout() {
+                        transition = self.fault(format!("watchdog: policy command {:.3} s old (limit {:.3} s)", age, self.config.command_timeout()), now);
+                    }
+                }
+            }
+        }
+        let (Some(state), true) = (state, matches!(self.mode, Mode::SoftStart { .. } | Mode::Running)) else {
+            return (damping, transition);
+        };
+        let wanted = match &self.mode {
+            Mode::SoftStart { from, started } => {
+                let progress = ((now - started) / self.config.soft_start_duration).clamp(0.0, 1.0);
+                let mut t = [0.0; 12];
+                for i in 0..12 {
+                    t[i] = from[i] + (DEFAULT_JOINT_POSITIONS[i] - from[i]) * progress;
+                }
+                if progress >= 1.0 {
+                    let off = (0..12).map(|i| (state.positions[i] - DEFAULT_JOINT_POSITIONS[i]).abs()).fold(0.0, f64::max);
+                    if off <= self.config.soft_start_tolerance {
+                        transition = Some(self.go(Mode::Running, format!("default pose reached (within {off:.3} rad): forwarding policy targets"), now));
+                    } else if now - started > self.config.soft_start_duration + self.config.soft_start_settle {
+                        transition = self.fault(format!("soft start did not reach the default pose: {off:.3} rad off after {:.1} s", now - started), now);
+                        return (damping, transition);
+                    }
+                }
+                t
+            }
+            Mode::Running => command.expect("checked above").targets,
+            _ => unreachable!("only active modes get here"),
+        };
+        let (kp, kd) = (self.config.kp, self.config.kd);
+        let mut targets = [0.0; 12];
+        let mut clipped = false;
+        for i in 0..12 {
+            let Some((lo, hi)) = safe_interval(&self.bounds, i, self.last_target.map(|t| t[i]), state.positions[i], state.velocities[i], kp, kd) else {
+                transition = self.fault(
+                    format!("no safe target for {}: limits, step bound and torque bound do not overlap at q = {:.3}", acro_robot::JOINT_NAMES[i], state.positions[i]),
+                    now,
+                );
+                return (damping, transition);
+            };
+            targets[i] = wanted[i].clamp(lo, hi);
+            clipped |= targets[i] != wanted[i];
+        }
+        if clipped {
+            self.targets_clipped += 1;
+        }
+        if matches!(self.mode, Mode::Running) {
+            self.commands_forwarded += 1;
+        }
+        self.last_target = Some(targets);
+        (Output::Position { targets, kp, kd }, transition)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,316 @@
+use super::*;
+use acro_robot::DEFAULT_JOINT_POSITIONS as DEFAULT;
+use proptest::prelude::*;
+
+fn standing(now: f64) -> RobotState {
+    RobotState { positions: DEFAULT, velocities: [0.0; 12], roll: 0.0, pitch: 0.0, received: now }
+}
+
+fn layer() -> SafetyLayer {
+    SafetyLayer::new(SafetyConfig::default()).unwrap()
+}
+
+/// Runs cycles at the configured period; the robot follows targets exactly.
+fn run_until(layer: &mut SafetyLayer, state: &mut RobotState, from: f64, until: f64, command: Option<[f64; 12]>) -> f64 {
+    let dt = layer.config().cycle_period;
+    let mut now = from;
+    while now < until {
+        state.received = now;
+        let c = command.map(|targets| PolicyCommand { targets, received: now });
+        if let (Output::Position { targets, .. }, _) = layer.cycle(now, Some(state), c.as_ref()) {
+            state.positions = targets;
+        }
+        now += dt;
+    }
+    now
+}
+
+#[test]
+fn disarmed_damps_and_never_passes_policy_targets() {
+    let mut l = layer();
+    let state = standing(0.0);
+    let command = PolicyCommand { targets: [0.3; 12], received: 0.0 };
+    for k in 0..100 {
+        let now = k as f64 * 0.005;
+        let (out, t) = l.cycle(now, Some(&RobotState { received: now, ..state }), Some(&PolicyCommand { received: now, ..command }));
+        assert_eq!(out, Output::Damping { kd: 4.0 });
+        assert!(t.is_none());
+    }
+    assert_eq!(l.commands_forwarded, 0);
+}
+
+#[test]
+fn soft_start_ramps_from_the_measured_pose_and_reaches_the_default_before_policy_targets_pass() {
+    let mut l = layer();
+    let mut state = standing(0.0);
+    state.positions = DEFAULT.map(|d| d + 0.4); // lying differently
+    for (i, q) in state.positions.iter_mut().enumerate() {
+        let (lo, hi) = l.config().position_limit(i);
+        *q = q.clamp(lo + 0.06, hi - 0.06);
+    }
+    let measured = state.positions;
+    let t = l.request(Request::Arm, Some(&state), 0.0).unwrap();
+    assert_eq!(t.to, "SOFT_START");
+    // First target is the measured pose, not the default: no jump.
+    let (out, _) = l.cycle(0.0, Some(&state), Some(&PolicyCommand { targets: [0.0; 12], received: 0.0 }));
+    let Output::Position { targets, .. } = out else { panic!("{out:?}") };
+    assert_eq!(targets, measured);
+    let policy = DEFAULT.map(|d| d + 0.02);
+    let dt = l.config().cycle_period;
+    let mut now = dt;
+    while matches!(l.mode(), Mode::SoftStart { .. }) {
+        state.received = now;
+        let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: policy, received: now }));
+        if let Output::Position { targets, .. } = out {
+            if matches!(l.mode(), Mode::SoftStart { .. }) {
+                assert_ne!(targets, policy, "a policy target passed during soft start");
+            }
+            state.positions = targets;
+        }
+        now += dt;
+        assert!(now < 5.0);
+    }
+    assert_eq!(l.mode(), &Mode::Running);
+    let off = (0..12).map(|i| (state.positions[i] - DEFAULT[i]).abs()).fold(0.0, f64::max);
+    assert!(off <= 0.1, "{off}");
+    // Now the policy's targets pass.
+    state.received = now;
+    let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: policy, received: now }));
+    assert_eq!(out, Output::Position { targets: policy, kp: 80.0, kd: 2.0 });
+}
+
+fn running() -> (SafetyLayer, RobotState, f64) {
+    let mut l = layer();
+    let mut state = standing(0.0);
+    l.request(Request::Arm, Some(&state), 0.0);
+    let now = run_until(&mut l, &mut state, 0.0, 2.5, Some(DEFAULT));
+    assert_eq!(l.mode(), &Mode::Running);
+    (l, state, now)
+}
+
+fn assert_fault_latched(l: &mut SafetyLayer, state: &RobotState, now: f64, reason: &str) {
+    let Mode::Fault { reason: got } = l.mode().clone() else { panic!("not in fault: {:?}", l.mode()) };
+    assert!(got.contains(reason), "{got} lacks {reason}");
+    // The cause gone, the fault stays: damping, and disarm does not clear it.
+    for k in 0..50 {
+        let t = now + k as f64 * 0.005;
+        let (out, _) = l.cycle(t, Some(&RobotState { received: t, ..*state }), Some(&PolicyCommand { targets: DEFAULT, received: t }));
+        assert_eq!(out, Output::Damping { kd: 4.0 });
+    }
+    assert!(l.request(Request::Disarm, Some(state), now).is_none());
+    assert!(matches!(l.mode(), Mode::Fault { .. }));
+    // An explicit re-arm clears it and starts a soft start.
+    let t = now + 0.3;
+    let tr = l.request(Request::Arm, Some(&RobotState { received: t, ..*state }), t).unwrap();
+    assert_eq!((tr.from, tr.to), ("FAULT", "SOFT_START"));
+}
+
+#[test]
+fn nan_in_a_policy_target_is_a_latched_fault() {
+    let (mut l, state, now) = running();
+    let mut bad = DEFAULT;
+    bad[4] = f64::NAN;
+    let (out, t) = l.cycle(now, Some(&RobotState { received: now, ..state }), Some(&PolicyCommand { targets: bad, received: now }));
+    assert_eq!(out, Output::Damping { kd: 4.0 });
+    assert!(t.unwrap().reason.contains("non-finite policy target for RF_HFE"));
+    assert_fault_latched(&mut l, &state, now, "non-finite");
+}
+
+#[test]
+fn nan_in_the_robot_state_is_a_fault() {
+    let (mut l, mut state, now) = running();
+    state.velocities[7] = f64::INFINITY;
+    state.received = now;
+    let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+    assert_eq!(out, Output::Damping { kd: 4.0 });
+    state.velocities[7] = 0.0;
+    assert_fault_latched(&mut l, &state, now, "non-finite robot state (velocity of LH_HFE)");
+}
+
+#[test]
+fn a_stale_robot_state_is_a_fault() {
+    let (mut l, state, now) = running();
+    let old = RobotState { received: now - 0.06, ..state };
+    l.cycle(now, Some(&old), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+    assert_fault_latched(&mut l, &state, now, "robot state stale");
+}
+
+#[test]
+fn a_silent_policy_trips_the_watchdog_within_its_timeout() {
+    let (mut l, state, now) = running();
+    let last = now;
+    let mut t = now;
+    loop {
+        t += 0.005;
+        let (out, tr) = l.cycle(t, Some(&RobotState { received: t, ..state }), Some(&PolicyCommand { targets: DEFAULT, received: last }));
+        if let Some(tr) = tr {
+            assert!(tr.reason.starts_with("watchdog"), "{}", tr.reason);
+            assert_eq!(out, Output::Damping { kd: 4.0 });
+            break;
+        }
+    }
+    // Two policy periods (40 ms) plus at most one cycle.
+    assert!(t - last <= 0.040 + 0.005 + 1e-9, "{}", t - last);
+    assert_fault_latched(&mut l, &state, t, "watchdog");
+}
+
+#[test]
+fn e_stop_latches_until_re_armed() {
+    let (mut l, state, now) = running();
+    let t = l.request(Request::EStop, Some(&state), now).unwrap();
+    assert_eq!(t.reason, "e-stop");
+    assert!(l.estop_latched());
+    assert_fault_latched(&mut l, &state, now, "e-stop");
+    assert!(!l.estop_latched());
+}
+
+#[test]
+fn roll_or_pitch_past_the_limit_is_a_fault() {
+    let (mut l, mut state, now) = running();
+    state.roll = 0.9;
+    state.received = now;
+    l.cycle(now, Some(&state), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+    state.roll = 0.0;
+    assert_fault_latched(&mut l, &state, now, "roll 0.900 rad beyond the limit");
+    let (mut l, mut state, now) = running();
+    state.pitch = -1.0;
+    state.received = now;
+    l.cycle(now, Some(&state), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+    assert!(matches!(l.mode(), Mode::Fault { reason } if reason.contains("pitch")));
+}
+
+#[test]
+fn arming_needs_a_fresh_sane_state() {
+    let mut l = layer();
+    let t = l.request(Request::Arm, None, 0.0).unwrap();
+    assert!(t.reason.contains("no robot state"));
+    assert_eq!(l.mode(), &Mode::Disarmed);
+    let mut s = standing(0.0);
+    s.roll = 1.2;
+    let t = l.request(Request::Arm, Some(&s), 0.0).unwrap();
+    assert!(t.reason.contains("arm refused: roll"), "{}", t.reason);
+}
+
+#[test]
+fn a_typo_in_the_config_is_an_error_naming_the_key() {
+    let e = toml::from_str::<SafetyConfig>("max_stepp = 0.1").unwrap_err().to_string();
+    assert!(e.contains("max_stepp"), "{e}");
+    let config = SafetyConfig { max_step: -1.0, ..Default::default() };
+    assert_eq!(SafetyLayer::new(config).err().unwrap().key, "max_step");
+}
+
+/// Adversarial values: ordinary, huge, tiny, non-finite, at the limits.
+fn value() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        6 => -3.5f64..3.5,
+        1 => Just(f64::NAN),
+        1 => Just(f64::INFINITY),
+        1 => Just(f64::NEG_INFINITY),
+        1 => Just(1e300),
+        1 => Just(-1e300),
+        1 => -0.01f64..0.01,
+    ]
+}
+
+/// Mostly plausible targets, some huge, a few with non-finite entries.
+fn command() -> impl Strategy<Value = [f64; 12]> {
+    prop_oneof![
+        30 => proptest::array::uniform12(-3.5f64..3.5),
+        5 => proptest::array::uniform12(prop_oneof![-3.5f64..3.5, Just(1e300), Just(-1e300), Just(f64::MAX)]),
+        1 => proptest::array::uniform12(value()),
+    ]
+}
+
+#[derive(Debug, Clone)]
+enum Step {
+    Cycle { command: Option<[f64; 12]>, velocities: [f64; 12], drift: f64, roll: f64, stale: bool },
+    Request(Request),
+}
+
+fn step() -> impl Strategy<Value = Step> {
+    prop_oneof![
+        20 => (proptest::option::weighted(0.95, command()), proptest::array::uniform12(prop_oneof![499 => -5.0f64..5.0, 1 => -10.0f64..10.0]), -0.3f64..0.3, prop_oneof![99 => -0.3f64..0.3, 1 => -1.0f64..1.0], proptest::bool::weighted(0.003))
+            .prop_map(|(command, velocities, drift, roll, stale)| Step::Cycle { command, velocities, drift, roll, stale }),
+        1 => prop_oneof![4 => Just(Request::Arm), 1 => Just(Request::Disarm), 1 => Just(Request::EStop)].prop_map(Step::Request),
+    ]
+}
+
+/// The property, for one sequence.
+static RUNNING_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+static ALL_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
+        // A short soft start, so that sequences spend most cycles running.
+        let mut l = SafetyLayer::new(SafetyConfig { soft_start_duration: 0.1, soft_start_settle: 0.5, ..Default::default() }).unwrap();
+        let config = l.config().clone();
+        let bounds = Bounds::from_config(&config);
+        let mut state = standing(0.0);
+        let mut last: Option<[f64; 12]> = None;
+        let mut latest: Option<PolicyCommand> = None;
+        let mut now = 0.0;
+        l.request(Request::Arm, Some(&state), now);
+        for s in steps {
+            now += config.cycle_period;
+            match s {
+                Step::Request(r) => { l.request(r, Some(&RobotState { received: now, ..state }), now); }
+                Step::Cycle { command, velocities, drift, roll, stale } => {
+                    state.velocities = velocities;
+                    state.roll = roll;
+                    state.received = if stale { now - 1.0 } else { now };
+                    // A new command arrived, or the latest one ages.
+                    if let Some(targets) = command {
+                        latest = Some(PolicyCommand { targets, received: now });
+                    }
+                    let (out, _) = l.cycle(now, Some(&state), latest.as_ref());
+                    ALL_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    if matches!(l.mode(), Mode::Running) {
+                        RUNNING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
+                    match out {
+                        Output::Position { targets, kp, kd } => {
+                            for i in 0..12 {
+                                let t = targets[i];
+                                prop_assert!(t.is_finite());
+                                let (lo, hi) = bounds.soft[i];
+                                prop_assert!(t >= lo - 1e-9 && t <= hi + 1e-9, "joint {i}: {t} outside [{lo}, {hi}]");
+                                if let Some(last) = last {
+                                    prop_assert!((t - last[i]).abs() <= config.max_step + 1e-9, "joint {i}: step {}", t - last[i]);
+                                }
+                                let torque = kp * (t - state.positions[i]) - kd * state.velocities[i];
+                                prop_assert!(torque.abs() <= bounds.effort[i] + 1e-6, "joint {i}: torque {torque}");
+                            }
+                            last = Some(targets);
+                            // The robot moves toward the target, with some error.
+                            for i in 0..12 {
+                                let (lo, hi) = bounds.hard[i];
+                                state.positions[i] = (targets[i] + drift * 0.1).clamp(lo, hi);
+                            }
+                        }
+                        Output::Damping { kd } => {
+                            prop_assert!(kd > 0.0);
+                            last = None; // a new soft start begins from the measured pose
+                        }
+                    }
+                }
+            }
+        }
+    Ok(())
+}
+
+#[test]
+fn no_forwarded_command_violates_a_limit_the_step_bound_or_the_torque_bound() {
+    // 200 sequences x 500 steps = 10^5 cycles and requests. The value trees
+    // of 500-step sequences are deep: run on a thread with a large stack.
+    std::thread::Builder::new()
+        .stack_size(512 << 20)
+        .spawn(|| {
+            let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig { cases: 200, ..ProptestConfig::default() });
+            runner.run(&proptest::collection::vec(step(), 500), check_sequence).unwrap();
+        })
+        .unwrap()
+        .join()
+        .unwrap();
+    // The property must have been exercised where it matters: policy targets forwarded.
+    let (running, all) = (RUNNING_CYCLES.load(std::sync::atomic::Ordering::Relaxed), ALL_CYCLES.load(std::sync::atomic::Ordering::Relaxed));
+    assert!(all >= 90_000 && running * 100 >= all * 15, "{running} of {all} cycles were running");
+}
