@@ -46,6 +46,8 @@ enum Command {
     Policy(PolicyArgs),
     /// The course node: runs and scores the Barkour course (--runs N: an evaluation).
     Course(CourseArgs),
+    /// The robot bridge: policy targets through the safety layer to a robot's command interface.
+    Bridge(BridgeArgs),
     /// The course evaluation in one process, without DDS (fast; same metrics as acro course).
     Eval(EvalArgs),
     /// Write and inspect policy models (ONNX).
@@ -90,6 +92,13 @@ impl PolicyArgs {
         config.validate()?;
         Ok(config)
     }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct BridgeArgs {
+    /// The bridge section as a TOML file (see launch_configs/robot.toml).
+    #[arg(long)]
+    config: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -290,6 +299,13 @@ async fn main() -> Result<()> {
             policy_node::node::run(config, node_settings(&cli, "policy")?).await
         }
         Command::Model(ref command) => policy_node::tools::model_command(command),
+        Command::Bridge(ref args) => {
+            let config = match &args.config {
+                Some(path) => bridge_node::BridgeConfig::from_file(path)?,
+                None => bridge_node::BridgeConfig::default(),
+            };
+            bridge_node::node::run(config, node_settings(&cli, "bridge")?).await
+        }
         Command::Eval(ref args) => {
             let config = args.course.config()?;
             course_node::eval::evaluate(&config, &args.model).map(|_| ())

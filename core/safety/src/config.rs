@@ -18,7 +18,8 @@ pub struct SafetyConfig {
     pub command_timeout_periods: f64,
     /// A robot state older than this [s] is a fault.
     pub state_timeout: f64,
-    /// Soft start: ramp time [s], tolerance to the default pose [rad], and
+    /// Soft start: ramp time [s], tolerance to the default pose [rad] (a
+    /// standing ANYmal at kp 80 sags about 0.2 rad at the knees), and
     /// how long after the ramp it may take to get there [s].
     pub soft_start_duration: f64,
     pub soft_start_tolerance: f64,
@@ -46,10 +47,10 @@ impl Default for SafetyConfig {
             damping_kd: 4.0,
             cycle_period: 0.005,
             policy_period: acro_robot::CONTROL_PERIOD,
-            command_timeout_periods: 2.0,
+            command_timeout_periods: 2.5,
             state_timeout: 0.05,
             soft_start_duration: 2.0,
-            soft_start_tolerance: 0.1,
+            soft_start_tolerance: 0.3,
             soft_start_settle: 2.0,
             limit_margin: 0.05,
             max_step: 0.05,

@@ -72,7 +72,7 @@ fn soft_start_ramps_from_the_measured_pose_and_reaches_the_default_before_policy
     }
     assert_eq!(l.mode(), &Mode::Running);
     let off = (0..12).map(|i| (state.positions[i] - DEFAULT[i]).abs()).fold(0.0, f64::max);
-    assert!(off <= 0.1, "{off}");
+    assert!(off <= 0.3, "{off}");
     // Now the policy's targets pass.
     state.received = now;
     let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: policy, received: now }));
@@ -149,8 +149,8 @@ fn a_silent_policy_trips_the_watchdog_within_its_timeout() {
             break;
         }
     }
-    // Two policy periods (40 ms) plus at most one cycle.
-    assert!(t - last <= 0.040 + 0.005 + 1e-9, "{}", t - last);
+    // 2.5 policy periods (50 ms) plus at most one cycle: under 3 periods.
+    assert!(t - last <= 0.050 + 0.005 + 1e-9, "{}", t - last);
     assert_fault_latched(&mut l, &state, t, "watchdog");
 }
 

@@ -29,7 +29,7 @@ fn default_shutdown_timeout() -> f64 {
 pub struct NodeEntry {
     /// Node name (also the log prefix).
     pub name: String,
-    /// Which node: sim, policy, course or bag (`acro bag <command>`).
+    /// Which node: sim, policy, course, bridge or bag (`acro bag <command>`).
     pub node: String,
     #[serde(default = "root_namespace")]
     pub namespace: String,
@@ -56,7 +56,7 @@ fn root_namespace() -> String {
     "/".into()
 }
 
-pub const NODES: [&str; 4] = ["sim", "policy", "course", "bag"];
+pub const NODES: [&str; 5] = ["sim", "policy", "course", "bridge", "bag"];
 
 /// Keys of a bag section that are positional arguments of its command.
 fn positional(command: &str) -> &'static [&'static str] {
@@ -137,6 +137,7 @@ impl LaunchFile {
                     }
                 }
                 "course" => toml::from_str::<course_node::CourseConfig>(&text).map_err(anyhow::Error::from).and_then(|c| c.validate()).with_context(context)?,
+                "bridge" => toml::from_str::<bridge_node::BridgeConfig>(&text).map_err(anyhow::Error::from).and_then(|c| c.validate()).with_context(context)?,
                 "bag" => {
                     let args = bag_args(&entry.config).with_context(context)?;
                     let command = bag_tools::parse_args(&args).map_err(|e| anyhow::anyhow!("{}: {}", context(), e.render().to_string().lines().next().unwrap_or_default()))?;

@@ -29,6 +29,49 @@ pub struct SimDriverConfig {
     pub target_timeout: f64,
     /// Stop after this much sim time [s] (0: run until stopped).
     pub duration: f64,
+    /// Hardware mode: speak a robot's ros2_control-like interface instead
+    /// of ours (a stand-in for the bridge's tests and sim_robot.toml).
+    pub hardware: Option<HardwareConfig>,
+}
+
+/// The robot interface the sim pretends to be: joint states under the
+/// robot's names in its order, and a forward position controller's
+/// `std_msgs/Float64MultiArray` in that order instead of /joint_targets.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HardwareConfig {
+    /// The robot's joint names, in the controller's order.
+    pub joint_names: Vec<String>,
+    /// Our joint for each of them (LF_HAA, ...), same order.
+    pub model_joints: Vec<String>,
+    #[serde(default = "default_command_topic")]
+    pub command_topic: String,
+}
+
+fn default_command_topic() -> String {
+    "/forward_position_controller/commands".into()
+}
+
+impl HardwareConfig {
+    /// For each controller slot, the model joint index.
+    pub fn order(&self) -> Result<Vec<usize>, ConfigError> {
+        let invalid = |reason: String| ConfigError::Invalid { field: "hardware", reason };
+        if self.joint_names.len() != 12 || self.model_joints.len() != 12 {
+            return Err(invalid(format!("joint_names and model_joints need 12 entries each (got {} and {})", self.joint_names.len(), self.model_joints.len())));
+        }
+        let order: Vec<usize> = self
+            .model_joints
+            .iter()
+            .map(|j| acro_robot::JOINT_NAMES.iter().position(|n| n == j).ok_or_else(|| invalid(format!("model_joints: '{j}' is not one of our joints"))))
+            .collect::<Result<_, _>>()?;
+        let mut unique = order.clone();
+        unique.sort();
+        unique.dedup();
+        if unique.len() != 12 {
+            return Err(invalid("model_joints names a joint twice".into()));
+        }
+        Ok(order)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -82,6 +125,7 @@ impl Default for SimDriverConfig {
             elevation_map: ElevationMapConfig::default(),
             target_timeout: 0.1,
             duration: 0.0,
+            hardware: None,
         }
     }
 }
@@ -207,6 +251,12 @@ impl SimDriverConfig {
         }
         if !(self.target_timeout > 0.0) {
             return Err(ConfigError::Invalid { field: "target_timeout", reason: "must be positive".into() });
+        }
+        if let Some(hardware) = &self.hardware {
+            hardware.order()?;
+            if self.mode()? == Mode::Lockstep {
+                return Err(ConfigError::Invalid { field: "hardware", reason: "a robot does not run in lock-step: use mode realtime".into() });
+            }
         }
         Ok(())
     }

@@ -11,7 +11,7 @@ use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::rosgraph_msgs::Clock;
 use acro_msgs::sensor_msgs::{Imu as ImuMsg, JointState};
-use acro_msgs::std_msgs::StringMsg;
+use acro_msgs::std_msgs::{Float64MultiArray, StringMsg};
 use acro_msgs::tf2_msgs::TFMessage;
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
 use acro_physics::imu::Imu;
@@ -117,6 +117,8 @@ impl World {
 }
 
 struct Outputs {
+    /// Hardware mode: (robot names, model joint per slot).
+    hardware: Option<(Vec<String>, Vec<usize>)>,
     clock: Pub<Clock>,
     joint_states: Pub<JointState>,
     imu: Pub<ImuMsg>,
@@ -128,8 +130,9 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn new(node: &mut AcroNode, divisors: Divisors) -> Result<Outputs> {
+    fn new(node: &mut AcroNode, divisors: Divisors, hardware: Option<(Vec<String>, Vec<usize>)>) -> Result<Outputs> {
         Ok(Outputs {
+            hardware,
             clock: node.publisher("/clock", QosPreset::SensorData)?,
             joint_states: node.publisher("joint_states", QosPreset::SensorData)?,
             imu: node.publisher("imu", QosPreset::SensorData)?,
@@ -163,7 +166,17 @@ impl Outputs {
         let d = self.divisors;
         let state = world.sim.state();
         if due(d.joint_states) {
-            self.joint_states.publish(messages::joint_state(&state, stamp));
+            let ours = messages::joint_state(&state, stamp);
+            self.joint_states.publish(match &self.hardware {
+                None => ours,
+                Some((names, order)) => JointState {
+                    header: ours.header.clone(),
+                    name: names.clone(),
+                    position: order.iter().map(|&i| ours.position[i]).collect(),
+                    velocity: order.iter().map(|&i| ours.velocity[i]).collect(),
+                    effort: order.iter().map(|&i| ours.effort[i]).collect(),
+                },
+            });
         }
         if due(d.imu) {
             let reading = world.imu.read(&state);
@@ -190,7 +203,21 @@ impl Outputs {
 
 struct Inputs {
     targets: Sub<JointState>,
+    /// Hardware mode: the forward position controller's commands.
+    controller: Option<(Sub<Float64MultiArray>, Vec<usize>)>,
     reset: Sub<StringMsg>,
+}
+
+/// A forward controller command as targets by our names.
+fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<JointState, String> {
+    if message.data.len() != order.len() {
+        return Err(format!("has {} values for {} joints", message.data.len(), order.len()));
+    }
+    Ok(JointState {
+        name: order.iter().map(|&i| acro_robot::JOINT_NAMES[i].to_string()).collect(),
+        position: message.data.clone(),
+        ..Default::default()
+    })
 }
 
 fn handle_target(world: &mut World, inputs: &Inputs, message: &JointState) {
@@ -223,8 +250,19 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     let mode = config.mode()?;
     let mut world = World::new(&config, config.seed)?;
     let mut node = AcroNode::new(settings)?;
-    let outputs = Outputs::new(&mut node, config.divisors()?)?;
-    let inputs = Inputs { targets: node.subscribe("joint_targets", QosPreset::Command)?, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    let hardware = match &config.hardware {
+        Some(h) => Some((h.joint_names.clone(), h.order()?)),
+        None => None,
+    };
+    let outputs = Outputs::new(&mut node, config.divisors()?, hardware.clone())?;
+    let controller = match (&config.hardware, &hardware) {
+        (Some(h), Some((_, order))) => Some((node.subscribe(&h.command_topic, QosPreset::Command)?, order.clone())),
+        _ => None,
+    };
+    let inputs = Inputs { targets: node.subscribe("joint_targets", QosPreset::Command)?, controller, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    if let Some(h) = &config.hardware {
+        tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
+    }
     tracing::info!(
         "sim: {}, seed {}, {} joints, {:?} mode",
         world.arena.description,
@@ -245,7 +283,20 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         match mode {
             Mode::Realtime | Mode::Fast => {
                 while let Some((message, _)) = inputs.targets.try_recv() {
-                    handle_target(&mut world, &inputs, &message);
+                    if inputs.controller.is_none() {
+                        handle_target(&mut world, &inputs, &message);
+                    }
+                }
+                if let Some((controller, order)) = &inputs.controller {
+                    while let Some((message, _)) = controller.try_recv() {
+                        match controller_targets(&message, order) {
+                            Ok(targets) => handle_target(&mut world, &inputs, &targets),
+                            Err(reason) => {
+                                controller.stats().note_dropped();
+                                tracing::warn!("{}: refused a command that {reason}", controller.topic());
+                            }
+                        }
+                    }
                 }
                 while let Some((message, _)) = inputs.reset.try_recv() {
                     if let Err(e) = handle_reset(&mut world, &message) {

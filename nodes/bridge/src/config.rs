@@ -1,0 +1,123 @@
+//! The bridge's section of a launch file (launch_configs/robot.toml).
+
+use acro_robot::JOINT_NAMES;
+use acro_safety::SafetyConfig;
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeConfig {
+    /// The safety cycle [Hz]: state checks and one command to the robot each.
+    pub rate_hz: f64,
+    /// "forward_position" (std_msgs/Float64MultiArray in the controller's
+    /// joint order), "joint_trajectory" (a one-point trajectory_msgs/JointTrajectory)
+    /// or "pd_command" (acrobotics_msgs/JointPdCommand: position, velocity, kp, kd, effort).
+    pub output: String,
+    pub command_topic: String,
+    /// Where the policy node's topics live: its inputs are published as
+    /// `<policy_namespace>/joint_states` etc., its targets read from
+    /// `<policy_namespace>/joint_targets` (launch the policy in that namespace).
+    pub policy_namespace: String,
+    /// Arm automatically this long after start [s] (0: never). For the sim
+    /// stand-in only; a real robot is armed by an operator on /bridge/arm.
+    pub arm_after: f64,
+    pub robot: RobotInterface,
+    pub safety: SafetyConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotInterface {
+    /// The robot's joint names in its controller's order (the order of
+    /// Float64MultiArray data and of the trajectory's joint_names).
+    pub joint_names: Vec<String>,
+    /// Our joint name → the robot's (identity where missing).
+    pub name_map: BTreeMap<String, String>,
+    pub joint_states: String,
+    pub imu: String,
+    pub odometry: String,
+    pub elevation_map: String,
+    pub foot_contacts: String,
+}
+
+impl Default for BridgeConfig {
+    fn default() -> Self {
+        BridgeConfig {
+            rate_hz: 200.0,
+            output: "forward_position".into(),
+            command_topic: "/forward_position_controller/commands".into(),
+            policy_namespace: "/acro".into(),
+            arm_after: 0.0,
+            robot: RobotInterface::default(),
+            safety: SafetyConfig::default(),
+        }
+    }
+}
+
+impl Default for RobotInterface {
+    fn default() -> Self {
+        RobotInterface {
+            joint_names: JOINT_NAMES.iter().map(|s| s.to_string()).collect(),
+            name_map: BTreeMap::new(),
+            joint_states: "/joint_states".into(),
+            imu: "/imu".into(),
+            odometry: "/odometry".into(),
+            elevation_map: "/elevation_map".into(),
+            foot_contacts: "/foot_contacts".into(),
+        }
+    }
+}
+
+impl BridgeConfig {
+    pub fn from_file(path: &std::path::Path) -> anyhow::Result<BridgeConfig> {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let config: BridgeConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// The robot's name for each of our joints, in model order.
+    pub fn robot_names(&self) -> Vec<String> {
+        JOINT_NAMES.iter().map(|j| self.robot.name_map.get(*j).cloned().unwrap_or_else(|| j.to_string())).collect()
+    }
+
+    /// For each controller slot, the model joint it carries.
+    pub fn controller_order(&self) -> anyhow::Result<Vec<usize>> {
+        let names = self.robot_names();
+        self.robot
+            .joint_names
+            .iter()
+            .map(|n| names.iter().position(|r| r == n).ok_or_else(|| anyhow::anyhow!("robot.joint_names: '{n}' is none of our joints after robot.name_map ({names:?})")))
+            .collect()
+    }
+
+    pub fn validate(&self) -> anyhow::Result<()> {
+        if !(self.rate_hz > 0.0 && self.rate_hz <= 2000.0) {
+            anyhow::bail!("rate_hz: {} must be in (0, 2000]", self.rate_hz);
+        }
+        if !matches!(self.output.as_str(), "forward_position" | "joint_trajectory" | "pd_command") {
+            anyhow::bail!("output: '{}' is not forward_position, joint_trajectory or pd_command", self.output);
+        }
+        for key in self.robot.name_map.keys() {
+            if !JOINT_NAMES.contains(&key.as_str()) {
+                anyhow::bail!("robot.name_map: '{key}' is not one of our joints ({})", JOINT_NAMES.join(", "));
+            }
+        }
+        let order = self.controller_order()?;
+        let mut seen = order.clone();
+        seen.sort();
+        seen.dedup();
+        if order.len() != 12 || seen.len() != 12 {
+            anyhow::bail!("robot.joint_names: needs each of the 12 joints exactly once, got {:?}", self.robot.joint_names);
+        }
+        if !(self.arm_after >= 0.0) {
+            anyhow::bail!("arm_after: {} must not be negative", self.arm_after);
+        }
+        if (self.safety.cycle_period - 1.0 / self.rate_hz).abs() > 1e-9 {
+            anyhow::bail!("safety.cycle_period ({}) must be 1 / rate_hz ({})", self.safety.cycle_period, 1.0 / self.rate_hz);
+        }
+        self.safety.validate()?;
+        Ok(())
+    }
+}
