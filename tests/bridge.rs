@@ -64,6 +64,10 @@ struct Scenario {
     targets: [f64; 12],
 }
 
+fn wall_nanos() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_nanos() as i64
+}
+
 async fn wait_status(status: &Sub<BridgeStatus>, what: &str, timeout: Duration, done: impl Fn(&BridgeStatus) -> bool) -> BridgeStatus {
     let give_up = Instant::now() + timeout;
     let mut last = None;
@@ -272,9 +276,11 @@ fn policy_bridge_and_sim_in_hardware_mode_run_end_to_end_and_a_killed_policy_is_
         // re-arm and try again.
         let mut stood = false;
         for attempt in 0..6 {
+            let asked = wall_nanos();
             arm_pub.publish(Bool { data: true });
+            // The reason of a refusal stays in the status: only a newer status counts.
             let s = wait_status(&status, "RUNNING", Duration::from_secs(20), |s| {
-                s.state == BridgeStatus::RUNNING || s.state == BridgeStatus::FAULT || s.reason.starts_with("arm refused")
+                s.header.stamp.to_nanos() > asked && (s.state == BridgeStatus::RUNNING || s.state == BridgeStatus::FAULT || s.reason.starts_with("arm refused"))
             })
             .await;
             if s.state != BridgeStatus::RUNNING {
