@@ -208,7 +208,14 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
     drop(io);
     node.close().await;
     if let Some(e) = failure {
-        return Err(e);
+        if !acro_node::shutdown_requested() {
+            return Err(e);
+        }
+        // Ctrl-C is a normal end: report the runs that finished, exit 0.
+        tracing::warn!("interrupted after {} of {} runs", records.len(), config.runs);
+        if records.is_empty() {
+            return Ok((records, evaluation::summarize(&[])));
+        }
     }
     let summary = report(&course, &records, &config.label, &config.output_dir)?;
     Ok((records, summary))

@@ -101,11 +101,13 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
         tracing::info!("started {} ({}), pid {}", entry.name, entry.node, child.id());
         children.push(Running { name: entry.name.clone(), required: entry.required, child, exit: None });
     }
-    let result;
+    let mut result;
+    let mut stopped_by_user = false;
     loop {
         if interrupted.load(Ordering::SeqCst) {
             tracing::info!("interrupted: stopping the nodes");
             result = 130;
+            stopped_by_user = true;
             break;
         }
         let mut ended_by = None;
@@ -141,6 +143,15 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
             if let Ok(status) = running.child.wait() {
                 running.exit = Some(code(status));
             }
+        }
+    }
+    // Ctrl-C is a normal way to end a launch: 0 when every node shut down
+    // cleanly, else the first node's failure (or 130 if none says more).
+    if stopped_by_user {
+        let codes: Vec<i32> = children.iter().map(|r| r.exit.unwrap_or(130)).collect();
+        result = if codes.iter().all(|c| *c == 0) { 0 } else { codes.into_iter().find(|c| *c != 0).unwrap_or(130) };
+        for running in children.iter().filter(|r| r.exit != Some(0)) {
+            tracing::warn!("{} did not shut down cleanly: exit {:?}", running.name, running.exit);
         }
     }
     // Give the forwarding threads a moment to print the last lines.

@@ -202,7 +202,8 @@ impl Outputs {
 }
 
 struct Inputs {
-    targets: Sub<JointState>,
+    /// /joint_targets (not in hardware mode: a robot takes its controller's commands).
+    targets: Option<Sub<JointState>>,
     /// Hardware mode: the forward position controller's commands.
     controller: Option<(Sub<Float64MultiArray>, Vec<usize>)>,
     reset: Sub<StringMsg>,
@@ -220,11 +221,11 @@ fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<Jo
     })
 }
 
-fn handle_target(world: &mut World, inputs: &Inputs, message: &JointState) {
+fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, message: &JointState) {
     let report = world.set_targets_from(message);
     if !report.unknown_names.is_empty() || report.rejected_values > 0 {
-        inputs.targets.stats().note_dropped();
-        let dropped = inputs.targets.stats().snapshot().dropped;
+        stats.note_dropped();
+        let dropped = stats.snapshot().dropped;
         if dropped.is_power_of_two() {
             tracing::warn!(
                 "/joint_targets: ignored unknown joints {:?} and {} bad values ({dropped} such messages so far)",
@@ -259,7 +260,8 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         (Some(h), Some((_, order))) => Some((node.subscribe(&h.command_topic, QosPreset::Command)?, order.clone())),
         _ => None,
     };
-    let inputs = Inputs { targets: node.subscribe("joint_targets", QosPreset::Command)?, controller, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    let targets = if controller.is_none() { Some(node.subscribe("joint_targets", QosPreset::Command)?) } else { None };
+    let inputs = Inputs { targets, controller, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
     if let Some(h) = &config.hardware {
         tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
     }
@@ -282,15 +284,15 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         }
         match mode {
             Mode::Realtime | Mode::Fast => {
-                while let Some((message, _)) = inputs.targets.try_recv() {
-                    if inputs.controller.is_none() {
-                        handle_target(&mut world, &inputs, &message);
+                if let Some(targets) = &inputs.targets {
+                    while let Some((message, _)) = targets.try_recv() {
+                        handle_target(&mut world, targets.stats(), &message);
                     }
                 }
                 if let Some((controller, order)) = &inputs.controller {
                     while let Some((message, _)) = controller.try_recv() {
                         match controller_targets(&message, order) {
-                            Ok(targets) => handle_target(&mut world, &inputs, &targets),
+                            Ok(targets) => handle_target(&mut world, controller.stats(), &targets),
                             Err(reason) => {
                                 controller.stats().note_dropped();
                                 tracing::warn!("{}: refused a command that {reason}", controller.topic());
@@ -317,8 +319,8 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
             }
             Mode::Lockstep => {
                 tokio::select! {
-                    (message, _) = inputs.targets.recv() => {
-                        handle_target(&mut world, &inputs, &message);
+                    (message, _) = inputs.targets.as_ref().expect("lock-step has /joint_targets").recv() => {
+                        handle_target(&mut world, inputs.targets.as_ref().expect("checked").stats(), &message);
                         // Every stream (the elevation map too) ends each period with a
                         // message stamped at its end, so that a lock-step consumer has a
                         // complete sensor set and acts on the same data every run.
