@@ -8,10 +8,17 @@ use std::collections::BTreeSet;
 use std::time::Duration;
 use support::*;
 
-fn readme_table() -> BTreeSet<(String, String)> {
+/// The `index`-th table of the README's "Nodes and topics" section.
+fn readme_table_at(index: usize) -> BTreeSet<(String, String)> {
     let readme = std::fs::read_to_string(repo_root().join("README.md")).unwrap();
     let start = readme.find("## Nodes and topics").expect("README has the table section");
-    readme[start..]
+    let mut section = &readme[start..];
+    for _ in 0..index {
+        let next = section.find("| topic").expect("another table") + 1;
+        section = &section[next..];
+        section = &section[section.find("\n\n").expect("end of table")..];
+    }
+    section
         .lines()
         .skip_while(|l| !l.starts_with("| topic"))
         .skip(2)
@@ -21,6 +28,44 @@ fn readme_table() -> BTreeSet<(String, String)> {
             (cells[1].to_string(), cells[2].to_string())
         })
         .collect()
+}
+
+fn readme_table() -> BTreeSet<(String, String)> {
+    readme_table_at(0)
+}
+
+/// Every topic and type announced in `domain` within 10 s, ROS 2's own aside.
+fn announced(domain: u16) -> BTreeSet<(String, String)> {
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let seen = runtime.block_on(async {
+        let mut settings = NodeSettings::new("table_check");
+        settings.domain_id = Some(domain);
+        let node = AcroNode::new(settings).unwrap();
+        let mut seen = BTreeSet::new();
+        for _ in 0..40 {
+            tokio::time::sleep(Duration::from_millis(250)).await;
+            seen.extend(node.discovered_topics().into_iter().map(|t| (t.name, t.type_name)));
+        }
+        node.close().await;
+        seen
+    });
+    seen.into_iter().filter(|(t, _)| t != "/rosout" && t != "/parameter_events").collect()
+}
+
+#[test]
+fn readme_deployment_table_matches_the_sim_robot_launch() {
+    let domain = 87;
+    let table = readme_table_at(1);
+    assert!(table.len() >= 15, "{table:?}");
+    let mut launch = command_in_domain(acro(), domain);
+    launch.current_dir(repo_root()).args(["launch", "launch_configs/sim_robot.toml"]);
+    let launch = ChildGuard::spawn("acro launch sim_robot.toml", launch);
+    let ours = announced(domain);
+    launch.interrupt();
+    let _ = launch.finish(Duration::from_secs(30));
+    let missing: Vec<_> = ours.difference(&table).collect();
+    let stale: Vec<_> = table.difference(&ours).collect();
+    assert!(missing.is_empty() && stale.is_empty(), "announced but not in the README: {missing:?}\nin the README but not announced: {stale:?}");
 }
 
 #[test]
