@@ -97,3 +97,46 @@ fn a_bag_written_by_rosbags_plays_to_cyclone_with_its_values_and_spacing() {
     assert!(errors[errors.len() / 2] < 1.0, "median spacing error {} ms: {errors:?}", errors[errors.len() / 2]);
     assert!(*errors.last().unwrap() < 50.0, "{errors:?}");
 }
+
+#[test]
+fn play_with_clock_publishes_the_bags_time_on_clock() {
+    let domain = 88;
+    let dir = scratch_dir("bag_play_clock");
+    let bag_dir = dir.join("rosbags_bag");
+    let mut write = Command::new(python());
+    write.arg(peer_script("rosbags_write.py")).arg(&bag_dir).arg("40");
+    run_ok("rosbags_write.py", write, Duration::from_secs(60));
+    let mcap = std::fs::read_dir(&bag_dir).unwrap().filter_map(|e| e.ok()).map(|e| e.path()).find(|p| p.extension().is_some_and(|x| x == "mcap")).unwrap();
+    let mut info = Command::new(acro());
+    info.arg("bag").arg("info").arg(&mcap);
+    let info = run_ok("acro bag info", info, Duration::from_secs(20));
+    let field = |name: &str| -> f64 { info.lines().find(|l| l.starts_with(name)).unwrap().split_whitespace().nth(1).unwrap().parse().unwrap() };
+    let (start, end) = (field("Start:"), field("End:"));
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let mut settings = acro_node::NodeSettings::new("clock_listener");
+        settings.domain_id = Some(domain);
+        let mut node = acro_node::AcroNode::new(settings).unwrap();
+        let clock = node.subscribe::<acro_msgs::rosgraph_msgs::Clock>("/clock", acro_node::QosPreset::SensorData).unwrap();
+        let _js = node.subscribe::<acro_msgs::sensor_msgs::JointState>("/joint_states", acro_node::QosPreset::Default).unwrap();
+        let mut play = command_in_domain(acro(), domain);
+        play.arg("bag").arg("play").arg(&mcap).args(["--clock", "--wait", "20"]);
+        let player = ChildGuard::spawn("acro bag play --clock", play);
+        let mut times = Vec::new();
+        while times.len() < 20 {
+            match tokio::time::timeout(Duration::from_secs(20), clock.recv()).await {
+                Ok((c, _)) => times.push(c.clock.to_nanos() as f64 * 1e-9),
+                Err(_) => break,
+            }
+        }
+        let (ok, _, err) = player.finish(Duration::from_secs(30));
+        assert!(ok, "{err}");
+        assert!(times.len() >= 20, "{} /clock messages", times.len());
+        assert!(times.windows(2).all(|w| w[1] >= w[0]), "the bag's clock runs forward: {times:?}");
+        for t in &times {
+            assert!(*t >= start - 1e-6 && *t <= end + 1e-6, "/clock {t} outside the bag's {start}..{end}");
+        }
+        drop(clock);
+        node.close().await;
+    });
+}

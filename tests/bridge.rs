@@ -208,6 +208,44 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
 }
 
 #[test]
+fn a_joint_trajectory_bridge_sends_one_point_trajectories_in_the_controllers_order() {
+    let domain = 89;
+    let dir = scratch_dir("bridge_trajectory");
+    let mut bridge = command_in_domain(acro(), domain);
+    bridge.args(["bridge", "--config", bridge_config(&dir, "joint_trajectory").to_str().unwrap()]);
+    let bridge = ChildGuard::spawn("acro bridge", bridge);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async move {
+        let mut settings = NodeSettings::new("trajectory_robot");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let joints = node.publisher::<JointState>("/robot/joint_states", QosPreset::SensorData).unwrap();
+        let imu = node.publisher::<Imu>("/robot/imu", QosPreset::SensorData).unwrap();
+        let commands = node.subscribe::<acro_msgs::trajectory_msgs::JointTrajectory>("/robot/command", QosPreset::Command).unwrap();
+        // Disarmed with a robot state: damping as the measured pose.
+        let measured: Vec<f64> = (0..12).map(|k| 0.1 + 0.01 * k as f64).collect();
+        let give_up = Instant::now() + Duration::from_secs(20);
+        let trajectory = loop {
+            joints.publish(JointState { name: ROBOT_STATE_ORDER.iter().map(|s| s.to_string()).collect(), position: measured.clone(), velocity: vec![0.0; 12], ..Default::default() });
+            imu.publish(Imu { orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }, ..Default::default() });
+            if let Ok((t, _)) = tokio::time::timeout(Duration::from_millis(10), commands.recv()).await {
+                break t;
+            }
+            assert!(Instant::now() < give_up, "no trajectory from the bridge");
+        };
+        assert_eq!(trajectory.joint_names, CONTROLLER_ORDER);
+        assert_eq!(trajectory.points.len(), 1);
+        let point = &trajectory.points[0];
+        assert_eq!(point.time_from_start.to_nanos(), 5_000_000, "one bridge cycle");
+        for (k, name) in CONTROLLER_ORDER.iter().enumerate() {
+            let state_slot = ROBOT_STATE_ORDER.iter().position(|n| n == name).unwrap();
+            assert!((point.positions[k] - measured[state_slot]).abs() < 1e-12, "{name}: {} vs measured {}", point.positions[k], measured[state_slot]);
+        }
+    });
+    drop(bridge);
+}
+
+#[test]
 fn a_pd_command_bridge_damps_with_kp_zero_while_disarmed() {
     let domain = 80;
     let dir = scratch_dir("bridge_pd");
