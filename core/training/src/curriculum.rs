@@ -1,0 +1,204 @@
+//! The terrain curriculum of SPEC section 6: every agent has a category and
+//! a level (0..20, difficulty D = α + l·(β − α)/20 from `acro_terrain`).
+//! After an episode, the distance it covered against the expected
+//! v_cmd · 20 s moves it: above 80 % one level up, below 40 % one down; an
+//! agent that passes the last level goes to a random level of its category.
+
+use acro_terrain::lanes::{Category, LEVELS, difficulty};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CurriculumConfig {
+    /// Categories in the mix (agents are spread over them evenly).
+    pub categories: Vec<String>,
+    /// Agents start at a random level up to this one.
+    pub max_initial_level: u32,
+    /// The window the expected distance is counted over [s].
+    pub window: f64,
+    pub promote_above: f64,
+    pub demote_below: f64,
+}
+
+impl Default for CurriculumConfig {
+    fn default() -> Self {
+        CurriculumConfig {
+            categories: Category::ALL.iter().map(|c| c.name().to_string()).collect(),
+            max_initial_level: 3,
+            window: 20.0,
+            promote_above: 0.8,
+            demote_below: 0.4,
+        }
+    }
+}
+
+impl CurriculumConfig {
+    pub fn parsed_categories(&self) -> Result<Vec<Category>, String> {
+        if self.categories.is_empty() {
+            return Err("curriculum.categories: name at least one".into());
+        }
+        self.categories
+            .iter()
+            .map(|c| Category::parse(c).ok_or_else(|| format!("curriculum.categories: '{c}' is none of {:?}", Category::ALL.map(|c| c.name()))))
+            .collect()
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        self.parsed_categories()?;
+        if self.max_initial_level >= LEVELS {
+            return Err(format!("curriculum.max_initial_level: {} is not below {LEVELS}", self.max_initial_level));
+        }
+        if !(self.window > 0.0) || !(0.0 <= self.demote_below && self.demote_below < self.promote_above) {
+            return Err("curriculum: window must be positive and demote_below < promote_above".into());
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LevelChange {
+    Promoted,
+    Demoted,
+    Stayed,
+    /// Passed the last level: sent to a random level of its category.
+    Recycled,
+}
+
+#[derive(Debug, Clone)]
+pub struct Curriculum {
+    config: CurriculumConfig,
+    agents: Vec<(Category, u32)>,
+    /// Pretraining: everyone on flat ground, levels kept for later.
+    pretraining: bool,
+    rng: ChaCha8Rng,
+}
+
+impl Curriculum {
+    pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, String> {
+        config.validate()?;
+        let categories = config.parsed_categories()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let agents = (0..agents).map(|k| (categories[k % categories.len()], rng.random_range(0..=config.max_initial_level))).collect();
+        Ok(Curriculum { config, agents, pretraining: false, rng })
+    }
+
+    pub fn set_pretraining(&mut self, on: bool) {
+        self.pretraining = on;
+    }
+
+    /// Where agent `k` trains now: (category, level, difficulty).
+    pub fn lane(&self, k: usize) -> (Category, u32, f64) {
+        let (category, level) = if self.pretraining { (Category::Flat, 0) } else { self.agents[k] };
+        (category, level, difficulty(category, level))
+    }
+
+    /// After an episode of agent `k`: `distance` covered toward the goals
+    /// [m] with commanded speed `command` [m/s].
+    pub fn update(&mut self, k: usize, distance: f64, command: f64) -> LevelChange {
+        if self.pretraining {
+            return LevelChange::Stayed;
+        }
+        let expected = command * self.config.window;
+        let level = self.agents[k].1;
+        let change = if distance > self.config.promote_above * expected {
+            if level + 1 >= LEVELS {
+                LevelChange::Recycled
+            } else {
+                LevelChange::Promoted
+            }
+        } else if distance < self.config.demote_below * expected && level > 0 {
+            LevelChange::Demoted
+        } else {
+            LevelChange::Stayed
+        };
+        self.agents[k].1 = match change {
+            LevelChange::Promoted => level + 1,
+            LevelChange::Demoted => level - 1,
+            LevelChange::Recycled => self.rng.random_range(0..LEVELS),
+            LevelChange::Stayed => level,
+        };
+        change
+    }
+
+    /// Mean level per category in the mix (for the progress line and the log).
+    pub fn mean_levels(&self) -> Vec<(Category, f64)> {
+        let mut out = Vec::new();
+        for category in self.config.parsed_categories().unwrap_or_default() {
+            let levels: Vec<u32> = self.agents.iter().filter(|(c, _)| *c == category).map(|(_, l)| *l).collect();
+            if !levels.is_empty() {
+                out.push((category, levels.iter().sum::<u32>() as f64 / levels.len() as f64));
+            }
+        }
+        out
+    }
+
+    pub fn agents(&self) -> &[(Category, u32)] {
+        &self.agents
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agents_spread_over_every_category_with_flat_in_the_mix() {
+        let c = Curriculum::new(CurriculumConfig::default(), 64, 1).unwrap();
+        for category in Category::ALL {
+            assert_eq!(c.agents().iter().filter(|(cat, _)| *cat == category).count(), 8, "{category:?}");
+        }
+        assert!(c.agents().iter().all(|(_, l)| *l <= 3));
+    }
+
+    #[test]
+    fn promotion_above_80_demotion_below_40_percent_of_the_expected_distance() {
+        let mut c = Curriculum::new(CurriculumConfig { max_initial_level: 0, ..Default::default() }, 1, 1).unwrap();
+        // 0.5 m/s over 20 s: 10 m expected.
+        assert_eq!(c.update(0, 8.1, 0.5), LevelChange::Promoted);
+        assert_eq!(c.lane(0).1, 1);
+        assert_eq!(c.update(0, 7.9, 0.5), LevelChange::Stayed);
+        assert_eq!(c.update(0, 4.1, 0.5), LevelChange::Stayed);
+        assert_eq!(c.update(0, 3.9, 0.5), LevelChange::Demoted);
+        assert_eq!(c.lane(0).1, 0);
+        assert_eq!(c.update(0, 0.0, 0.5), LevelChange::Stayed, "level 0 is the floor");
+    }
+
+    #[test]
+    fn passing_the_last_level_sends_the_agent_to_a_random_level_of_its_category() {
+        let mut c = Curriculum::new(CurriculumConfig::default(), 1, 7).unwrap();
+        let category = c.lane(0).0;
+        let mut seen = std::collections::BTreeSet::new();
+        for _ in 0..50 {
+            c.agents[0].1 = LEVELS - 1;
+            assert_eq!(c.update(0, 100.0, 0.6), LevelChange::Recycled);
+            let (cat, level, _) = c.lane(0);
+            assert_eq!(cat, category);
+            assert!(level < LEVELS);
+            seen.insert(level);
+        }
+        assert!(seen.len() > 5, "random levels: {seen:?}");
+    }
+
+    #[test]
+    fn difficulty_follows_the_level_and_pretraining_is_flat() {
+        let mut c = Curriculum::new(CurriculumConfig { categories: vec!["steps".into()], max_initial_level: 0, ..Default::default() }, 1, 1).unwrap();
+        let d0 = c.lane(0).2;
+        c.update(0, 100.0, 0.6);
+        assert!(c.lane(0).2 > d0);
+        c.set_pretraining(true);
+        assert_eq!(c.lane(0).0, Category::Flat);
+        assert_eq!(c.update(0, 100.0, 0.6), LevelChange::Stayed);
+        c.set_pretraining(false);
+        assert_eq!(c.lane(0).0, Category::Steps);
+    }
+
+    #[test]
+    fn bad_configs_are_refused_naming_the_key() {
+        let e = Curriculum::new(CurriculumConfig { categories: vec!["lava".into()], ..Default::default() }, 1, 1).unwrap_err();
+        assert!(e.contains("'lava'"), "{e}");
+        let e = toml::from_str::<CurriculumConfig>("max_initial_levle = 2").unwrap_err().to_string();
+        assert!(e.contains("max_initial_levle"), "{e}");
+    }
+}

@@ -1,0 +1,291 @@
+//! The reward terms of the paper's ablation table (SPEC section 6), each
+//! weighted from the config and switched off by a weight of 0. Weights and
+//! shapes follow the extreme-parkour ANYmal C configuration the paper built
+//! on (goal-velocity tracking 1.5, yaw tracking 0.5, collision -10, action
+//! rate -0.1, torque variation -1e-7, torques -1e-5, joint acceleration
+//! -2.5e-7, DOF error -0.04, stumbling -1, trotting 0.001 on flat ground,
+//! all feet in the air -10), scaled by the control period as legged_gym does.
+
+use serde::Deserialize;
+
+/// Weights per term (per second: multiplied by the control period).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    pub tracking_goal_velocity: f64,
+    pub tracking_yaw: f64,
+    pub linear_velocity_z: f64,
+    pub base_angular_velocity: f64,
+    pub orientation: f64,
+    pub joint_velocity: f64,
+    pub joint_acceleration: f64,
+    pub collision: f64,
+    pub action_rate: f64,
+    pub torque_variation: f64,
+    pub torques: f64,
+    pub hip_position: f64,
+    pub dof_error: f64,
+    pub stumbling: f64,
+    pub trotting: f64,
+    pub all_feet_in_air: f64,
+    pub feet_air_time: f64,
+    /// Clip the step's total at zero (legged_gym's only_positive_rewards).
+    pub only_positive: bool,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        RewardConfig {
+            tracking_goal_velocity: 1.5,
+            tracking_yaw: 0.5,
+            linear_velocity_z: -1.0,
+            base_angular_velocity: -0.05,
+            orientation: -1.0,
+            joint_velocity: 0.0,
+            joint_acceleration: -2.5e-7,
+            collision: -10.0,
+            action_rate: -0.1,
+            torque_variation: -1.0e-7,
+            torques: -1.0e-5,
+            hip_position: -0.5,
+            dof_error: -0.04,
+            stumbling: -1.0,
+            trotting: 0.001,
+            all_feet_in_air: -10.0,
+            feet_air_time: 0.0,
+            only_positive: true,
+        }
+    }
+}
+
+impl RewardConfig {
+    /// (name, weight) of every term, in a fixed order (the CSV log's columns).
+    pub fn weights(&self) -> [(&'static str, f64); 17] {
+        [
+            ("tracking_goal_velocity", self.tracking_goal_velocity),
+            ("tracking_yaw", self.tracking_yaw),
+            ("linear_velocity_z", self.linear_velocity_z),
+            ("base_angular_velocity", self.base_angular_velocity),
+            ("orientation", self.orientation),
+            ("joint_velocity", self.joint_velocity),
+            ("joint_acceleration", self.joint_acceleration),
+            ("collision", self.collision),
+            ("action_rate", self.action_rate),
+            ("torque_variation", self.torque_variation),
+            ("torques", self.torques),
+            ("hip_position", self.hip_position),
+            ("dof_error", self.dof_error),
+            ("stumbling", self.stumbling),
+            ("trotting", self.trotting),
+            ("all_feet_in_air", self.all_feet_in_air),
+            ("feet_air_time", self.feet_air_time),
+        ]
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        match self.weights().iter().find(|(_, w)| !w.is_finite()) {
+            Some((name, w)) => Err(format!("rewards.{name}: {w} is not a finite weight")),
+            None => Ok(()),
+        }
+    }
+}
+
+/// What one control step of one robot gives the reward.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepData {
+    /// Base velocity in the world frame, and in the base frame.
+    pub base_linear_velocity_world: [f64; 3],
+    pub base_linear_velocity: [f64; 3],
+    pub base_angular_velocity: [f64; 3],
+    /// Gravity in the base frame, unit (its x, y are the tilt).
+    pub projected_gravity: [f64; 3],
+    /// Unit vector (world xy) from the base to the next goal, and the yaw error to it.
+    pub goal_direction: [f64; 2],
+    pub yaw_error: f64,
+    pub velocity_command: f64,
+    pub joint_positions: [f64; 12],
+    pub joint_velocities: [f64; 12],
+    pub previous_joint_velocities: [f64; 12],
+    pub torques: [f64; 12],
+    pub previous_torques: [f64; 12],
+    pub actions: [f64; 12],
+    pub previous_actions: [f64; 12],
+    pub foot_contacts: [bool; 4],
+    /// Horizontal and vertical contact force per foot [N].
+    pub foot_forces_horizontal: [f64; 4],
+    pub foot_forces_vertical: [f64; 4],
+    /// Air time per foot when it touched down this step [s] (0 otherwise).
+    pub first_contact_air_time: [f64; 4],
+    /// Thigh and shank contacts with the terrain this step.
+    pub collisions: usize,
+    /// The lane is flat ground (the trotting term applies only there).
+    pub on_flat: bool,
+    pub dt: f64,
+}
+
+/// Each term's contribution (weight applied), and the total.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RewardTerms {
+    pub terms: [f64; 17],
+    pub total: f64,
+}
+
+fn sum_sq(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum()
+}
+
+/// The unweighted value of every term, in `RewardConfig::weights` order.
+pub fn raw_terms(d: &StepData) -> [f64; 17] {
+    let default = acro_robot::DEFAULT_JOINT_POSITIONS;
+    let speed_toward_goal = d.base_linear_velocity_world[0] * d.goal_direction[0] + d.base_linear_velocity_world[1] * d.goal_direction[1];
+    let command = d.velocity_command.max(1e-6);
+    let joint_acceleration: Vec<f64> = (0..12).map(|i| (d.joint_velocities[i] - d.previous_joint_velocities[i]) / d.dt.max(1e-9)).collect();
+    let torque_change: Vec<f64> = (0..12).map(|i| d.torques[i] - d.previous_torques[i]).collect();
+    let action_change: Vec<f64> = (0..12).map(|i| d.actions[i] - d.previous_actions[i]).collect();
+    let dof_error: Vec<f64> = (0..12).map(|i| d.joint_positions[i] - default[i]).collect();
+    let hips: Vec<f64> = [0, 3, 6, 9].iter().map(|&i| d.joint_positions[i] - default[i]).collect();
+    let stumbles = (0..4).filter(|&f| d.foot_forces_horizontal[f] > 4.0 * d.foot_forces_vertical[f].abs()).count();
+    // Trot: diagonal pairs (LF+RH, RF+LH) in the same phase, the pairs in opposite phases.
+    let [lf, rf, lh, rh] = d.foot_contacts;
+    let trot = (lf == rh && rf == lh && lf != rf) as u8 as f64;
+    let in_air = d.foot_contacts.iter().all(|c| !c) as u8 as f64;
+    let air_time: f64 = d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum();
+    [
+        (speed_toward_goal.min(command) / command).max(-1.0),
+        (-d.yaw_error.abs()).exp(),
+        d.base_linear_velocity[2].powi(2),
+        d.base_angular_velocity[0].powi(2) + d.base_angular_velocity[1].powi(2),
+        d.projected_gravity[0].powi(2) + d.projected_gravity[1].powi(2),
+        sum_sq(&d.joint_velocities),
+        sum_sq(&joint_acceleration),
+        d.collisions as f64,
+        action_change.iter().map(|x| x * x).sum::<f64>().sqrt(),
+        sum_sq(&torque_change),
+        sum_sq(&d.torques),
+        sum_sq(&hips),
+        sum_sq(&dof_error),
+        stumbles as f64,
+        if d.on_flat { trot } else { 0.0 },
+        in_air,
+        air_time,
+    ]
+}
+
+pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
+    let raw = raw_terms(d);
+    let weights = config.weights();
+    let mut terms = [0.0; 17];
+    for k in 0..17 {
+        terms[k] = if weights[k].1 == 0.0 { 0.0 } else { weights[k].1 * raw[k] * d.dt };
+    }
+    let sum: f64 = terms.iter().sum();
+    RewardTerms { terms, total: if config.only_positive { sum.max(0.0) } else { sum } }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn standing() -> StepData {
+        StepData {
+            projected_gravity: [0.0, 0.0, -1.0],
+            goal_direction: [1.0, 0.0],
+            velocity_command: 0.6,
+            joint_positions: acro_robot::DEFAULT_JOINT_POSITIONS,
+            foot_contacts: [true; 4],
+            foot_forces_vertical: [120.0; 4],
+            dt: 0.02,
+            ..Default::default()
+        }
+    }
+
+    fn term(name: &str, d: &StepData) -> f64 {
+        let k = RewardConfig::default().weights().iter().position(|(n, _)| *n == name).unwrap();
+        raw_terms(d)[k]
+    }
+
+    #[test]
+    fn goal_velocity_tracking_saturates_at_the_command_and_ignores_sideways_motion() {
+        let mut d = standing();
+        d.base_linear_velocity_world = [0.3, 0.0, 0.0];
+        assert!((term("tracking_goal_velocity", &d) - 0.5).abs() < 1e-12);
+        d.base_linear_velocity_world = [1.2, 0.0, 0.0];
+        assert_eq!(term("tracking_goal_velocity", &d), 1.0, "faster than commanded earns no more");
+        d.base_linear_velocity_world = [0.0, 0.6, 0.0];
+        assert_eq!(term("tracking_goal_velocity", &d), 0.0);
+        d.base_linear_velocity_world = [-5.0, 0.0, 0.0];
+        assert_eq!(term("tracking_goal_velocity", &d), -1.0, "bounded below");
+    }
+
+    #[test]
+    fn regularisers_are_zero_at_rest_in_the_default_pose() {
+        let d = standing();
+        for name in ["linear_velocity_z", "base_angular_velocity", "orientation", "joint_acceleration", "collision", "action_rate", "torque_variation", "torques", "hip_position", "dof_error", "stumbling", "all_feet_in_air"] {
+            assert_eq!(term(name, &d), 0.0, "{name}");
+        }
+        assert_eq!(term("tracking_yaw", &d), 1.0);
+    }
+
+    #[test]
+    fn each_term_measures_what_its_name_says() {
+        let mut d = standing();
+        d.actions[0] = 0.3;
+        d.actions[1] = 0.4;
+        assert!((term("action_rate", &d) - 0.5).abs() < 1e-12);
+        d.torques[5] = 10.0;
+        d.previous_torques[5] = 7.0;
+        assert_eq!(term("torque_variation", &d), 9.0);
+        assert_eq!(term("torques", &d), 100.0);
+        d.joint_velocities[2] = 1.0;
+        assert!((term("joint_acceleration", &d) - 2500.0).abs() < 1e-6, "(1 rad/s / 0.02 s)^2");
+        d.foot_contacts = [false; 4];
+        assert_eq!(term("all_feet_in_air", &d), 1.0);
+        d.foot_forces_horizontal[1] = 600.0;
+        assert_eq!(term("stumbling", &d), 1.0);
+        d.collisions = 2;
+        assert_eq!(term("collision", &d), 2.0);
+        d.joint_positions[3] += 0.2;
+        assert!((term("hip_position", &d) - 0.04).abs() < 1e-12);
+        d.projected_gravity = [0.1, 0.2, -0.97];
+        assert!((term("orientation", &d) - 0.05).abs() < 1e-12);
+    }
+
+    #[test]
+    fn trotting_counts_only_diagonal_pairs_on_flat_ground() {
+        let mut d = standing();
+        d.on_flat = true;
+        d.foot_contacts = [true, false, false, true]; // LF + RH down
+        assert_eq!(term("trotting", &d), 1.0);
+        d.foot_contacts = [true, true, false, false]; // pace-like
+        assert_eq!(term("trotting", &d), 0.0);
+        d.foot_contacts = [true, false, false, true];
+        d.on_flat = false;
+        assert_eq!(term("trotting", &d), 0.0);
+    }
+
+    #[test]
+    fn weights_scale_by_the_period_and_zero_switches_a_term_off() {
+        let mut d = standing();
+        d.base_linear_velocity_world = [0.6, 0.0, 0.0];
+        d.torques = [10.0; 12];
+        let full = compute(&RewardConfig { only_positive: false, ..Default::default() }, &d);
+        assert!((full.terms[10] - (-1e-5 * 1200.0 * 0.02)).abs() < 1e-15);
+        let without = compute(&RewardConfig { torques: 0.0, only_positive: false, ..Default::default() }, &d);
+        assert_eq!(without.terms[10], 0.0);
+        assert!(without.total > full.total);
+        // Negative totals are clipped at zero unless asked not to.
+        d.base_linear_velocity_world = [0.0; 3];
+        d.collisions = 3;
+        d.yaw_error = 3.0;
+        assert_eq!(compute(&RewardConfig::default(), &d).total, 0.0);
+        assert!(compute(&RewardConfig { only_positive: false, ..Default::default() }, &d).total < 0.0);
+    }
+
+    #[test]
+    fn a_typo_in_the_rewards_section_is_an_error() {
+        let e = toml::from_str::<RewardConfig>("torqes = -1e-5").unwrap_err().to_string();
+        assert!(e.contains("torqes"), "{e}");
+        let config: RewardConfig = toml::from_str("torques = 0.0\naction_rate = -0.2").unwrap();
+        assert_eq!((config.torques, config.action_rate, config.collision), (0.0, -0.2, -10.0));
+    }
+}
