@@ -88,6 +88,26 @@ struct Robot {
     torques: [f64; 12],
     previous_base_velocity: [f64; 3],
     base_acceleration: [f64; 3],
+    /// The base's mass properties from the description (added mass scales them).
+    base_mass: MassProperties,
+}
+
+/// The base link's inertial as rapier-urdf imports it (mass, inertia
+/// matrix at the inertial origin).
+fn base_mass_properties(model: &RobotModel) -> MassProperties {
+    let base = model.base_link();
+    let inertial = model.urdf.links.iter().find(|l| l.name == base).map(|l| l.inertial.clone()).unwrap_or_default();
+    let i = &inertial.inertia;
+    let m = [i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz].map(|v| v as Real);
+    MassProperties::with_inertia_matrix(v3(inertial.origin.xyz.0), inertial.mass.value as Real, rapier3d::math::Matrix::from_cols_array(&m))
+}
+
+/// `props` with `added` kg more, inertia scaled in proportion (the shape
+/// of the mass distribution kept).
+fn with_added_mass(props: &MassProperties, added: f64) -> MassProperties {
+    let mass = props.mass();
+    let scale = ((mass as f64 + added).max(0.1 * mass as f64) / mass as f64) as Real;
+    MassProperties::with_principal_inertia_frame(props.local_com, mass * scale, props.principal_inertia() * scale, props.principal_inertia_local_frame)
 }
 
 /// One world with one or more robots on a terrain. Several robots share
@@ -237,9 +257,12 @@ impl Simulation {
                 multibody_dof: None,
             });
         }
+        // rapier's set_additional_mass would replace the imported inertial
+        // (the colliders have no density): scale the description's instead.
+        let base_mass = base_mass_properties(model);
         if let Some(rb) = world.bodies.get_mut(base) {
             if config.added_base_mass != 0.0 {
-                rb.set_additional_mass(config.added_base_mass as Real, true);
+                rb.set_additional_mass_properties(with_added_mass(&base_mass, config.added_base_mass), true);
             }
         }
 
@@ -254,6 +277,7 @@ impl Simulation {
             torques: [0.0; 12],
             previous_base_velocity: [0.0; 3],
             base_acceleration: [0.0; 3],
+            base_mass,
         })
     }
 
@@ -399,6 +423,39 @@ impl Simulation {
                 robot.base_acceleration[k] = (velocity[k] - robot.previous_base_velocity[k]) / self.config.dt;
             }
             robot.previous_base_velocity = velocity;
+        }
+    }
+
+    /// Puts robot `index` back at rest in a new pose (a trainer's episode
+    /// reset), with its targets at that pose.
+    pub fn reset_robot(&mut self, index: usize, start: RobotStart) {
+        self.place(index, start.base_position, start.yaw, start.joint_positions);
+        self.robots[index].torques = [0.0; 12];
+        for (_, handle) in &self.robots[index].bodies {
+            self.world.bodies[*handle].reset_torques(false);
+            self.world.bodies[*handle].reset_forces(false);
+        }
+    }
+
+    /// Domain randomisation: mass added to robot `index`'s base [kg].
+    pub fn set_robot_added_mass(&mut self, index: usize, mass: f64) {
+        let props = with_added_mass(&self.robots[index].base_mass, mass);
+        let rb = &mut self.world.bodies[self.robots[index].base];
+        rb.set_additional_mass_properties(props, true);
+    }
+
+    /// Robot `index`'s base mass [kg] as the physics sees it.
+    pub fn robot_base_mass(&self, index: usize) -> f64 {
+        self.world.bodies[self.robots[index].base].mass() as f64
+    }
+
+    /// Domain randomisation: friction of robot `index`'s colliders (feet included).
+    pub fn set_robot_friction(&mut self, index: usize, friction: f64) {
+        let robot = &self.robots[index];
+        for handle in robot.feet.iter().chain(robot.colliders.iter().map(|(h, _)| h)) {
+            if let Some(c) = self.world.colliders.get_mut(*handle) {
+                c.set_friction(friction as Real);
+            }
         }
     }
 

@@ -140,3 +140,21 @@ fn several_robots_share_a_world_without_touching_each_other() {
     assert!((sim.robot_state(1).base_position[2] - lone).abs() < 1e-3);
     assert!(sim.robot_state(3).base_position[2] < 0.48, "the crouching robot is lower: {:?}", sim.robot_state(3).base_position);
 }
+
+#[test]
+fn added_base_mass_scales_the_described_inertial_and_the_robot_still_stands() {
+    use acro_physics::{SimConfig, Simulation};
+    let model = acro_robot::RobotModel::anymal_c();
+    for added in [-5.0, 0.0, 5.0] {
+        let mut sim = Simulation::new(&model, &acro_terrain::Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.0, acro_robot::DEFAULT_JOINT_POSITIONS).unwrap();
+        let before = { sim.step(); sim.robot_base_mass(0) };
+        sim.set_robot_added_mass(0, added);
+        for _ in 0..400 {
+            sim.step();
+        }
+        let after = sim.robot_base_mass(0);
+        assert!((after - before - added).abs() < 1e-3, "added {added}: base {before} -> {after}");
+        let z = sim.state().base_position[2];
+        assert!((0.4..0.65).contains(&z), "added {added}: base at {z} m after 2 s");
+    }
+}

@@ -19,6 +19,14 @@ fn rotation(rpy: [f64; 3]) -> [[f64; 3]; 3] {
 }
 
 impl Shape {
+    /// The same shape moved by (dx, dy) (lanes laid out in a grid).
+    pub fn translated(&self, dx: f64, dy: f64) -> Shape {
+        match *self {
+            Shape::Box { center, half_extents, rpy } => Shape::Box { center: [center[0] + dx, center[1] + dy, center[2]], half_extents, rpy },
+            Shape::Cylinder { center, radius, half_height } => Shape::Cylinder { center: [center[0] + dx, center[1] + dy, center[2]], radius, half_height },
+        }
+    }
+
     /// The highest point of this shape above (x, y), if the vertical line
     /// through (x, y) meets it.
     pub fn top_at(&self, x: f64, y: f64) -> Option<f64> {

@@ -4,7 +4,9 @@
 //! `acro_obs`, the same builder the policy node uses.
 
 pub mod curriculum;
+pub mod env;
 pub mod rewards;
 
 pub use curriculum::{Curriculum, CurriculumConfig, LevelChange};
+pub use env::{EnvConfig, Episode, StepResult, VecEnv};
 pub use rewards::{RewardConfig, RewardTerms, StepData};

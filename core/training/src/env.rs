@@ -1,0 +1,545 @@
+//! Vectorised training environments on the physics core: agents spread
+//! over one physics world per core, every world holding the whole terrain
+//! grid (8 categories × 20 levels of 18 m × 4 m lanes, as legged_gym lays
+//! out its terrain), agents moved between lanes by the curriculum at
+//! episode ends. Observations come from `acro_obs::ObservationBuilder`,
+//! the builder the policy node uses.
+
+use crate::curriculum::{Curriculum, CurriculumConfig, LevelChange};
+use crate::rewards::{self, RewardConfig, StepData};
+use acro_obs::{GoalTracker, Layout, ObservationBuilder, RobotInput};
+use acro_physics::{RobotStart, SimConfig, Simulation};
+use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
+use acro_terrain::Terrain;
+use acro_terrain::lanes::{Category, LEVELS, Lane, build_lane};
+use acro_terrain::scan::HeightSource;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use serde::Deserialize;
+use std::sync::Arc;
+
+/// Lane spacing in the grid [m]: levels along x, categories along y.
+const TILE_X: f64 = 20.0;
+const TILE_Y: f64 = 5.0;
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    pub agents: usize,
+    /// Physics worlds, one per thread (0: one per core).
+    pub worlds: usize,
+    pub episode_length: f64,
+    pub command_range: [f64; 2],
+    /// Roll or pitch beyond these ends an episode [rad].
+    pub max_roll: f64,
+    pub max_pitch: f64,
+    /// Actions are clipped to ±this before scaling.
+    pub clip_actions: f64,
+    pub seed: u64,
+    pub domain: DomainConfig,
+    pub noise: NoiseConfig,
+    /// Observation blocks replaced by zeros (the paper's ablations):
+    /// base_lin_vel, base_ang_vel, roll_pitch, heading, velocity_command,
+    /// joint_pos, joint_vel, previous_action, foot_contacts, heights, history.
+    pub mask: Vec<String>,
+    pub rewards: RewardConfig,
+    pub curriculum: CurriculumConfig,
+}
+
+/// Ranges from legged_gym's ANYmal C configuration.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DomainConfig {
+    pub friction: [f64; 2],
+    pub added_mass: [f64; 2],
+    /// Seconds between pushes (0: none) and the largest push [m/s].
+    pub push_interval: f64,
+    pub max_push_velocity: f64,
+}
+
+/// legged_gym's observation noise (standard deviations before scaling).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseConfig {
+    /// Multiplies every entry (0: no noise).
+    pub level: f64,
+    pub linear_velocity: f64,
+    pub angular_velocity: f64,
+    pub joint_position: f64,
+    pub joint_velocity: f64,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        EnvConfig {
+            agents: 64,
+            worlds: 0,
+            episode_length: 20.0,
+            command_range: [0.4, 0.8],
+            max_roll: 1.0,
+            max_pitch: 1.0,
+            clip_actions: 1.2,
+            seed: 1,
+            domain: DomainConfig::default(),
+            noise: NoiseConfig::default(),
+            mask: Vec::new(),
+            rewards: RewardConfig::default(),
+            curriculum: CurriculumConfig::default(),
+        }
+    }
+}
+
+impl Default for DomainConfig {
+    fn default() -> Self {
+        DomainConfig { friction: [0.5, 1.25], added_mass: [-5.0, 5.0], push_interval: 15.0, max_push_velocity: 1.0 }
+    }
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        NoiseConfig { level: 1.0, linear_velocity: 0.1, angular_velocity: 0.2, joint_position: 0.01, joint_velocity: 1.5 }
+    }
+}
+
+const MASKABLE: [&str; 11] = ["base_lin_vel", "base_ang_vel", "roll_pitch", "heading", "velocity_command", "joint_pos", "joint_vel", "previous_action", "foot_contacts", "heights", "history"];
+
+impl EnvConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.agents == 0 {
+            return Err("env.agents must be at least 1".into());
+        }
+        if !(self.episode_length > 0.0) || !(0.0 < self.command_range[0] && self.command_range[0] <= self.command_range[1]) {
+            return Err("env.episode_length must be positive and env.command_range an increasing pair of speeds".into());
+        }
+        let d = &self.domain;
+        if d.friction[0] > d.friction[1] || d.friction[0] <= 0.0 || d.added_mass[0] > d.added_mass[1] || d.push_interval < 0.0 || d.max_push_velocity < 0.0 {
+            return Err("env.domain: ranges must be increasing, friction positive, push settings not negative".into());
+        }
+        if let Some(m) = self.mask.iter().find(|m| !MASKABLE.contains(&m.as_str())) {
+            return Err(format!("env.mask: '{m}' is none of {MASKABLE:?}"));
+        }
+        self.rewards.validate()?;
+        self.curriculum.validate()
+    }
+
+    fn world_count(&self) -> usize {
+        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+        let worlds = if self.worlds == 0 { cores } else { self.worlds };
+        worlds.clamp(1, self.agents)
+    }
+}
+
+/// One lane of the grid with its place in the world.
+struct Tile {
+    lane: Lane,
+    offset: [f64; 2],
+}
+
+/// The lane's own terrain, seen at its place in the grid: a handful of
+/// shapes to test per scan point instead of the whole grid's.
+struct TileHeights<'a>(&'a Tile);
+
+impl HeightSource for TileHeights<'_> {
+    fn height(&self, x: f64, y: f64) -> Option<f64> {
+        Some(self.0.lane.terrain.height_at(x - self.0.offset[0], y - self.0.offset[1]))
+    }
+}
+
+fn grid(seed: u64) -> Vec<Tile> {
+    let mut tiles = Vec::with_capacity(Category::ALL.len() * LEVELS as usize);
+    for (c, category) in Category::ALL.iter().enumerate() {
+        for level in 0..LEVELS {
+            tiles.push(Tile { lane: build_lane(*category, level, seed), offset: [level as f64 * TILE_X, c as f64 * TILE_Y] });
+        }
+    }
+    tiles
+}
+
+fn tile_index(category: Category, level: u32) -> usize {
+    Category::ALL.iter().position(|c| *c == category).expect("a category") * LEVELS as usize + level as usize
+}
+
+fn grid_terrain(tiles: &[Tile]) -> Terrain {
+    let mut shapes = Vec::new();
+    for tile in tiles {
+        for shape in &tile.lane.terrain.shapes {
+            shapes.push(shape.translated(tile.offset[0], tile.offset[1]));
+        }
+    }
+    Terrain { shapes }
+}
+
+/// What an agent carries between steps.
+struct Agent {
+    tile: usize,
+    goals: GoalTracker,
+    builder: ObservationBuilder,
+    command: f64,
+    time: f64,
+    start: [f64; 3],
+    previous_actions: [f64; 12],
+    previous_velocities: [f64; 12],
+    previous_torques: [f64; 12],
+    air_time: [f64; 4],
+    next_push: f64,
+    episode_return: f64,
+}
+
+/// A finished episode, for the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Episode {
+    pub agent: usize,
+    pub category: Category,
+    pub level: u32,
+    pub length: f64,
+    pub episode_return: f64,
+    pub distance: f64,
+    pub timeout: bool,
+    pub change: LevelChange,
+}
+
+/// The result of one control step of every agent.
+#[derive(Debug, Clone, Default)]
+pub struct StepResult {
+    /// agents × OBS_SIZE, row-major: the next observation (the first of a
+    /// new episode where one ended).
+    pub observations: Vec<f32>,
+    pub rewards: Vec<f32>,
+    pub dones: Vec<bool>,
+    /// Ended by the time limit (bootstrapped in GAE), not by a failure.
+    pub timeouts: Vec<bool>,
+    pub episodes: Vec<Episode>,
+}
+
+struct World {
+    sim: Simulation,
+    agents: Vec<Agent>,
+    /// Global index of this world's first agent.
+    first: usize,
+    curriculum: Curriculum,
+    rng: ChaCha8Rng,
+}
+
+pub struct VecEnv {
+    config: EnvConfig,
+    tiles: Arc<Vec<Tile>>,
+    worlds: Vec<World>,
+    layout: Layout,
+    masked: Vec<(usize, usize)>,
+    pretraining: bool,
+}
+
+impl VecEnv {
+    pub fn new(config: EnvConfig) -> Result<VecEnv, String> {
+        config.validate()?;
+        let model = RobotModel::anymal_c();
+        let tiles = Arc::new(grid(config.seed));
+        let terrain = grid_terrain(&tiles);
+        let layout = Layout::standard();
+        let masked = config
+            .mask
+            .iter()
+            .map(|name| layout.block(name).map(|b| (b.offset, b.size)).ok_or_else(|| format!("env.mask: the layout has no block '{name}'")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let count = config.world_count();
+        let mut worlds = Vec::with_capacity(count);
+        let mut first = 0;
+        for w in 0..count {
+            let n = config.agents / count + usize::from(w < config.agents % count);
+            let curriculum = Curriculum::new(config.curriculum.clone(), n, config.seed ^ (w as u64 + 1) * 0x9E37)?;
+            let starts: Vec<RobotStart> = (0..n)
+                .map(|k| {
+                    let (category, level, _) = curriculum.lane(k);
+                    let tile = &tiles[tile_index(category, level)];
+                    RobotStart { base_position: start_of(tile), yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }
+                })
+                .collect();
+            let sim = Simulation::new_many(&model, &terrain, SimConfig::default(), &starts).map_err(|e| e.to_string())?;
+            let agents = (0..n)
+                .map(|_| Agent {
+                    tile: 0,
+                    goals: GoalTracker::default(),
+                    builder: ObservationBuilder::new(layout.clone()),
+                    command: 0.6,
+                    time: 0.0,
+                    start: [0.0; 3],
+                    previous_actions: [0.0; 12],
+                    previous_velocities: [0.0; 12],
+                    previous_torques: [0.0; 12],
+                    air_time: [0.0; 4],
+                    next_push: 0.0,
+                    episode_return: 0.0,
+                })
+                .collect();
+            worlds.push(World { sim, agents, first, curriculum, rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_mul(31).wrapping_add(w as u64)) });
+            first += n;
+        }
+        let mut env = VecEnv { config, tiles, worlds, layout, masked, pretraining: false };
+        for w in 0..env.worlds.len() {
+            for k in 0..env.worlds[w].agents.len() {
+                env.reset_agent(w, k);
+            }
+        }
+        Ok(env)
+    }
+
+    pub fn agents(&self) -> usize {
+        self.config.agents
+    }
+
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    pub fn config(&self) -> &EnvConfig {
+        &self.config
+    }
+
+    /// Pretraining: every agent on flat ground (curriculum levels kept).
+    pub fn set_pretraining(&mut self, on: bool) {
+        self.pretraining = on;
+        for world in &mut self.worlds {
+            world.curriculum.set_pretraining(on);
+        }
+    }
+
+    pub fn pretraining(&self) -> bool {
+        self.pretraining
+    }
+
+    /// Mean level per category over all agents.
+    pub fn mean_levels(&self) -> Vec<(Category, f64)> {
+        let mut sums: Vec<(Category, f64, usize)> = Vec::new();
+        for world in &self.worlds {
+            for (category, level) in world.curriculum.agents() {
+                match sums.iter_mut().find(|(c, _, _)| c == category) {
+                    Some(entry) => {
+                        entry.1 += *level as f64;
+                        entry.2 += 1;
+                    }
+                    None => sums.push((*category, *level as f64, 1)),
+                }
+            }
+        }
+        sums.into_iter().map(|(c, s, n)| (c, s / n as f64)).collect()
+    }
+
+    fn reset_agent(&mut self, w: usize, k: usize) {
+        reset_in_world(&mut self.worlds[w], k, &self.tiles, &self.config);
+    }
+
+    /// Every agent's current observation (agents × OBS_SIZE), e.g. at the start.
+    pub fn observe(&mut self) -> Vec<f32> {
+        let size = self.layout.size;
+        let mut out = vec![0f32; self.config.agents * size];
+        let (tiles, config, masked) = (&self.tiles, &self.config, &self.masked);
+        for world in &mut self.worlds {
+            for k in 0..world.agents.len() {
+                let row = &mut out[(world.first + k) * size..(world.first + k + 1) * size];
+                observe_agent(world, k, tiles, config, masked, row, false);
+            }
+        }
+        out
+    }
+
+    /// One control step: `actions` is agents × 12, row-major.
+    pub fn step(&mut self, actions: &[f32]) -> StepResult {
+        assert_eq!(actions.len(), self.config.agents * 12, "actions: agents x 12 values");
+        let size = self.layout.size;
+        let agents = self.config.agents;
+        let mut result = StepResult { observations: vec![0f32; agents * size], rewards: vec![0f32; agents], dones: vec![false; agents], timeouts: vec![false; agents], episodes: Vec::new() };
+        let (tiles, config, masked, pretraining) = (&self.tiles, &self.config, &self.masked, self.pretraining);
+        let mut obs_rest: &mut [f32] = &mut result.observations;
+        let mut rew_rest: &mut [f32] = &mut result.rewards;
+        let mut done_rest: &mut [bool] = &mut result.dones;
+        let mut timeout_rest: &mut [bool] = &mut result.timeouts;
+        let mut episodes: Vec<Vec<Episode>> = Vec::new();
+        std::thread::scope(|scope| {
+            let mut handles = Vec::new();
+            for world in &mut self.worlds {
+                let n = world.agents.len();
+                let (obs, rest) = std::mem::take(&mut obs_rest).split_at_mut(n * size);
+                obs_rest = rest;
+                let (rew, rest) = std::mem::take(&mut rew_rest).split_at_mut(n);
+                rew_rest = rest;
+                let (done, rest) = std::mem::take(&mut done_rest).split_at_mut(n);
+                done_rest = rest;
+                let (timeout, rest) = std::mem::take(&mut timeout_rest).split_at_mut(n);
+                timeout_rest = rest;
+                let world_actions = &actions[world.first * 12..(world.first + n) * 12];
+                handles.push(scope.spawn(move || step_world(world, world_actions, tiles, config, masked, pretraining, obs, rew, done, timeout)));
+            }
+            for h in handles {
+                episodes.push(h.join().expect("a world's step panicked"));
+            }
+        });
+        result.episodes = episodes.into_iter().flatten().collect();
+        result
+    }
+}
+
+fn start_of(tile: &Tile) -> [f64; 3] {
+    let s = tile.lane.start;
+    [s[0] + tile.offset[0], s[1] + tile.offset[1], s[2] + SPAWN_HEIGHT]
+}
+
+fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
+    let state = world.sim.robot_state(k);
+    let agent = &mut world.agents[k];
+    let mut input = RobotInput {
+        base_orientation: state.base_orientation,
+        base_position: state.base_position,
+        base_linear_velocity: state.base_linear_velocity,
+        base_angular_velocity: state.base_angular_velocity,
+        joint_positions: state.joint_positions,
+        joint_velocities: state.joint_velocities,
+        foot_contacts: state.foot_contact,
+        velocity_command: agent.command,
+    };
+    let n = &config.noise;
+    if noisy && n.level > 0.0 {
+        let mut noise = |values: &mut [f64], std: f64| {
+            if let Ok(normal) = Normal::new(0.0, std * n.level) {
+                for v in values.iter_mut() {
+                    *v += normal.sample(&mut world.rng);
+                }
+            }
+        };
+        noise(&mut input.base_linear_velocity, n.linear_velocity);
+        noise(&mut input.base_angular_velocity, n.angular_velocity);
+        noise(&mut input.joint_positions, n.joint_position);
+        noise(&mut input.joint_velocities, n.joint_velocity);
+    }
+    agent.goals.update(state.base_position);
+    let obs = agent.builder.build(&input, &agent.goals, &TileHeights(&tiles[agent.tile]));
+    row.copy_from_slice(&obs);
+    for (offset, size) in masked {
+        row[*offset..offset + size].fill(0.0);
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], pretraining: bool, obs: &mut [f32], rewards_out: &mut [f32], dones: &mut [bool], timeouts: &mut [bool]) -> Vec<Episode> {
+    let n = world.agents.len();
+    let size = obs.len() / n.max(1);
+    let mut clipped = vec![[0f64; 12]; n];
+    for k in 0..n {
+        for i in 0..12 {
+            let a = actions[k * 12 + i] as f64;
+            clipped[k][i] = if a.is_finite() { a.clamp(-config.clip_actions, config.clip_actions) } else { 0.0 };
+        }
+        let targets: [f64; 12] = std::array::from_fn(|i| DEFAULT_JOINT_POSITIONS[i] + ACTION_SCALE * clipped[k][i]);
+        world.sim.set_robot_targets(k, targets);
+    }
+    let physics_dt = world.sim.config().dt;
+    for _ in 0..DECIMATION {
+        world.sim.step();
+    }
+    let dt = physics_dt * DECIMATION as f64;
+    let mut episodes = Vec::new();
+    for k in 0..n {
+        let state = world.sim.robot_state(k);
+        let agent = &mut world.agents[k];
+        agent.time += dt;
+        // Feet air time: counted while in the air, paid on touch-down.
+        let mut first_contact = [0.0; 4];
+        for f in 0..4 {
+            if state.foot_contact[f] {
+                if agent.air_time[f] > 0.0 {
+                    first_contact[f] = agent.air_time[f];
+                }
+                agent.air_time[f] = 0.0;
+            } else {
+                agent.air_time[f] += dt;
+            }
+        }
+        agent.goals.update(state.base_position);
+        let goal = agent.goals.goals().get(agent.goals.next_index()).copied().unwrap_or(agent.goals.goals().last().copied().unwrap_or(state.base_position));
+        let to_goal = [goal[0] - state.base_position[0], goal[1] - state.base_position[1]];
+        let norm = (to_goal[0].powi(2) + to_goal[1].powi(2)).sqrt().max(1e-6);
+        let [roll, pitch, yaw] = state.roll_pitch_yaw();
+        let gravity = state.world_to_base([0.0, 0.0, -1.0]);
+        let data = StepData {
+            base_linear_velocity_world: state.base_linear_velocity_world,
+            base_linear_velocity: state.base_linear_velocity,
+            base_angular_velocity: state.base_angular_velocity,
+            projected_gravity: gravity,
+            goal_direction: [to_goal[0] / norm, to_goal[1] / norm],
+            yaw_error: acro_obs::wrap_angle(to_goal[1].atan2(to_goal[0]) - yaw),
+            velocity_command: agent.command,
+            joint_positions: state.joint_positions,
+            joint_velocities: state.joint_velocities,
+            previous_joint_velocities: agent.previous_velocities,
+            torques: state.joint_torques,
+            previous_torques: agent.previous_torques,
+            actions: clipped[k],
+            previous_actions: agent.previous_actions,
+            foot_contacts: state.foot_contact,
+            foot_forces_horizontal: [0.0; 4],
+            foot_forces_vertical: state.foot_normal_force,
+            first_contact_air_time: first_contact,
+            collisions: state.body_contacts.iter().filter(|b| b.contains("THIGH") || b.contains("SHANK") || b.contains("KFE")).count(),
+            on_flat: tiles[agent.tile].lane.category == Category::Flat,
+            dt,
+        };
+        let reward = rewards::compute(&config.rewards, &data).total;
+        agent.episode_return += reward;
+        rewards_out[k] = reward as f32;
+        agent.previous_actions = clipped[k];
+        agent.previous_velocities = state.joint_velocities;
+        agent.previous_torques = state.joint_torques;
+        // Pushes (legged_gym): a random horizontal velocity change.
+        if agent.time >= agent.next_push {
+            let v = config.domain.max_push_velocity;
+            let push = [world.rng.random_range(-v..=v), world.rng.random_range(-v..=v), 0.0];
+            world.sim.push_robot_base(k, push);
+            agent.next_push += config.domain.push_interval;
+        }
+        let fell = state.body_contacts.iter().any(|b| b == "base") || roll.abs() > config.max_roll || pitch.abs() > config.max_pitch;
+        let timeout = agent.time >= config.episode_length - 1e-9;
+        let row = &mut obs[k * size..(k + 1) * size];
+        if fell || timeout {
+            let tile = &tiles[agent.tile];
+            let distance = state.base_position[0] - agent.start[0];
+            let (category, level) = (tile.lane.category, tile.lane.level);
+            let (length, episode_return, command) = (agent.time, agent.episode_return, agent.command);
+            let change = if pretraining { LevelChange::Stayed } else { world.curriculum.update(k, distance, command) };
+            episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout, change });
+            dones[k] = true;
+            timeouts[k] = timeout && !fell;
+            reset_in_world(world, k, tiles, config);
+        }
+        world.agents[k].builder.set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
+        observe_agent(world, k, tiles, config, masked, row, true);
+    }
+    episodes
+}
+
+fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig) {
+    let (category, level, _) = world.curriculum.lane(k);
+    let index = tile_index(category, level);
+    let tile = &tiles[index];
+    let start = start_of(tile);
+    let d = &config.domain;
+    let friction = world.rng.random_range(d.friction[0]..=d.friction[1]);
+    let mass = world.rng.random_range(d.added_mass[0]..=d.added_mass[1]);
+    world.sim.set_robot_friction(k, friction);
+    world.sim.set_robot_added_mass(k, mass);
+    world.sim.reset_robot(k, RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS });
+    let c = &config.command_range;
+    let command = world.rng.random_range(c[0]..=c[1]);
+    let agent = &mut world.agents[k];
+    agent.tile = index;
+    agent.goals = GoalTracker::new(tile.lane.goals.iter().map(|g| [g[0] + tile.offset[0], g[1] + tile.offset[1], g[2]]).collect());
+    agent.builder.reset();
+    agent.command = command;
+    agent.time = 0.0;
+    agent.start = start;
+    agent.previous_actions = [0.0; 12];
+    agent.previous_velocities = [0.0; 12];
+    agent.previous_torques = [0.0; 12];
+    agent.air_time = [0.0; 4];
+    agent.next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
+    agent.episode_return = 0.0;
+}

@@ -1,0 +1,119 @@
+//! The vectorised environment on the real physics: resets, observations
+//! from the shared builder, rewards, terminations, curriculum moves.
+
+use acro_obs::{GoalTracker, ObservationBuilder, OBS_SIZE, RobotInput};
+use acro_training::env::{EnvConfig, NoiseConfig};
+use acro_training::{CurriculumConfig, VecEnv};
+
+fn quiet(agents: usize, categories: &[&str]) -> EnvConfig {
+    EnvConfig {
+        agents,
+        worlds: 2,
+        noise: NoiseConfig { level: 0.0, ..Default::default() },
+        curriculum: CurriculumConfig { categories: categories.iter().map(|s| s.to_string()).collect(), max_initial_level: 0, ..Default::default() },
+        ..Default::default()
+    }
+}
+
+#[test]
+fn zero_actions_stand_on_flat_ground_with_finite_observations_and_positive_rewards() {
+    let mut env = VecEnv::new(quiet(4, &["flat"])).unwrap();
+    let first = env.observe();
+    assert_eq!(first.len(), 4 * OBS_SIZE);
+    assert!(first.iter().all(|v| v.is_finite()));
+    let zeros = vec![0f32; 4 * 12];
+    let mut total = 0.0;
+    for _ in 0..100 {
+        let r = env.step(&zeros);
+        assert!(r.dones.iter().all(|d| !d), "standing robots do not fall: {:?}", r.episodes);
+        assert!(r.observations.iter().all(|v| v.is_finite()));
+        total += r.rewards.iter().sum::<f32>();
+    }
+    // Standing still earns the yaw term and little else; the clipped total is not negative.
+    assert!(total >= 0.0);
+}
+
+#[test]
+fn the_observation_is_the_policy_nodes_builder_on_the_same_inputs() {
+    // One agent: rebuild its observation by hand from the same quantities
+    // and the same acro_obs builder; the two must agree exactly.
+    let mut env = VecEnv::new(quiet(1, &["flat"])).unwrap();
+    let obs = env.observe();
+    let mut builder = ObservationBuilder::new(env.layout().clone());
+    let lane = acro_terrain::lanes::build_lane(acro_terrain::lanes::Category::Flat, 0, env.config().seed);
+    let spawn = [lane.start[0], lane.start[1], lane.start[2] + acro_robot::SPAWN_HEIGHT];
+    let sim = acro_physics::Simulation::new(&acro_robot::RobotModel::anymal_c(), &lane.terrain, Default::default(), spawn, 0.0, acro_robot::DEFAULT_JOINT_POSITIONS).unwrap();
+    let s = sim.state();
+    let mut goals = GoalTracker::new(lane.goals.clone());
+    goals.update(s.base_position);
+    let input = RobotInput {
+        base_orientation: s.base_orientation,
+        base_position: s.base_position,
+        base_linear_velocity: s.base_linear_velocity,
+        base_angular_velocity: s.base_angular_velocity,
+        joint_positions: s.joint_positions,
+        joint_velocities: s.joint_velocities,
+        foot_contacts: s.foot_contact,
+        velocity_command: obs[env.layout().block("velocity_command").unwrap().offset] as f64 / env.layout().block("velocity_command").unwrap().scale,
+    };
+    let expected = builder.build(&input, &goals, &lane.terrain);
+    let differences = obs.iter().zip(&expected).filter(|(a, b)| (*a - *b).abs() > 1e-4).count();
+    assert_eq!(differences, 0, "env and builder disagree on {differences} values");
+}
+
+#[test]
+fn hard_pushes_and_wild_actions_end_episodes_by_falling_and_the_curriculum_demotes() {
+    let mut config = quiet(4, &["steps"]);
+    config.curriculum.max_initial_level = 5;
+    config.max_roll = 0.3;
+    config.max_pitch = 0.3;
+    config.domain.push_interval = 0.5;
+    config.domain.max_push_velocity = 3.0;
+    let mut env = VecEnv::new(config).unwrap();
+    let before: f64 = env.mean_levels().iter().map(|(_, l)| l).sum();
+    let mut falls = Vec::new();
+    for t in 0..400 {
+        let actions: Vec<f32> = (0..48).map(|i| if (i + t) % 2 == 0 { 1.2 } else { -1.2 }).collect();
+        let r = env.step(&actions);
+        for (k, done) in r.dones.iter().enumerate() {
+            if *done {
+                assert!(!r.timeouts[k], "a fall is not a timeout");
+            }
+        }
+        falls.extend(r.episodes);
+    }
+    assert!(!falls.is_empty(), "3 m/s pushes and thrashing legs tip the robot over");
+    assert!(falls.iter().all(|e| e.length < 20.0 && !e.timeout));
+    let after: f64 = env.mean_levels().iter().map(|(_, l)| l).sum();
+    assert!(after < before, "short falls demote: {before} -> {after}");
+}
+
+#[test]
+fn episodes_time_out_at_the_configured_length() {
+    let mut config = quiet(2, &["flat"]);
+    config.episode_length = 1.0;
+    let mut env = VecEnv::new(config).unwrap();
+    let zeros = vec![0f32; 24];
+    let mut ended = Vec::new();
+    for _ in 0..60 {
+        ended.extend(env.step(&zeros).episodes);
+    }
+    assert_eq!(ended.len(), 2 * 1, "each agent times out once in 1.2 s: {ended:?}");
+    assert!(ended.iter().all(|e| e.timeout && (e.length - 1.0).abs() < 0.021));
+}
+
+#[test]
+fn masked_blocks_are_zero() {
+    let mut config = quiet(1, &["flat"]);
+    config.mask = vec!["heights".into(), "history".into()];
+    let mut env = VecEnv::new(config).unwrap();
+    let obs = env.step(&[0.3f32; 12]).observations;
+    for name in ["heights", "history"] {
+        let b = env.layout().block(name).unwrap().clone();
+        assert!(obs[b.offset..b.offset + b.size].iter().all(|v| *v == 0.0), "{name}");
+    }
+    let j = env.layout().block("joint_pos").unwrap().clone();
+    assert!(obs[j.offset..j.offset + j.size].iter().any(|v| *v != 0.0));
+    assert!(VecEnv::new(EnvConfig { mask: vec!["eyes".into()], ..quiet(1, &["flat"]) }).is_err());
+}
+
