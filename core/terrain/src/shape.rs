@@ -36,13 +36,19 @@ impl Shape {
                 (dx * dx + dy * dy <= radius * radius).then_some(center[2] + half_height)
             }
             Shape::Box { center, half_extents, rpy } => {
+                // Far from the box in plan: no trigonometry (this runs for
+                // every scan point against every shape of a lane).
+                let reach = (half_extents[0] * half_extents[0] + half_extents[1] * half_extents[1] + half_extents[2] * half_extents[2]).sqrt();
+                if (x - center[0]).abs() > reach || (y - center[1]).abs() > reach {
+                    return None;
+                }
                 // Intersect the vertical line with the box in its own frame
                 // (slab method); the exit point is the top surface.
                 let r = rotation(*rpy);
                 // World direction (0,0,1) and origin (x,y,0) in box coordinates.
                 let origin = [x - center[0], y - center[1], -center[2]];
-                let local_origin: Vec<f64> = (0..3).map(|i| (0..3).map(|j| r[j][i] * origin[j]).sum()).collect();
-                let local_dir: Vec<f64> = (0..3).map(|i| r[2][i]).collect();
+                let local_origin: [f64; 3] = std::array::from_fn(|i| (0..3).map(|j| r[j][i] * origin[j]).sum());
+                let local_dir: [f64; 3] = std::array::from_fn(|i| r[2][i]);
                 let (mut t_min, mut t_max) = (f64::NEG_INFINITY, f64::INFINITY);
                 for i in 0..3 {
                     let (o, d, h) = (local_origin[i], local_dir[i], half_extents[i]);

@@ -386,6 +386,12 @@ fn start_of(tile: &Tile) -> [f64; 3] {
 
 fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
     let state = world.sim.robot_state(k);
+    observe_state(world, k, &state, tiles, config, masked, row, noisy);
+}
+
+/// The observation of agent `k` in `state` (one builder: acro_obs).
+#[allow(clippy::too_many_arguments)]
+fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
     let agent = &mut world.agents[k];
     let mut input = RobotInput {
         base_orientation: state.base_orientation,
@@ -511,7 +517,11 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
             reset_in_world(world, k, tiles, config);
         }
         world.agents[k].builder.set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
-        observe_agent(world, k, tiles, config, masked, row, true);
+        if dones[k] {
+            observe_agent(world, k, tiles, config, masked, row, true);
+        } else {
+            observe_state(world, k, &state, tiles, config, masked, row, true);
+        }
     }
     episodes
 }
