@@ -72,6 +72,8 @@ pub struct Curriculum {
     agents: Vec<(Category, u32)>,
     /// Pretraining: everyone on flat ground, levels kept for later.
     pretraining: bool,
+    /// Evaluation: lanes fixed, no promotion or demotion.
+    frozen: bool,
     rng: ChaCha8Rng,
 }
 
@@ -81,7 +83,7 @@ impl Curriculum {
         let categories = config.parsed_categories()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let agents = (0..agents).map(|k| (categories[k % categories.len()], rng.random_range(0..=config.max_initial_level))).collect();
-        Ok(Curriculum { config, agents, pretraining: false, rng })
+        Ok(Curriculum { config, agents, pretraining: false, frozen: false, rng })
     }
 
     pub fn set_pretraining(&mut self, on: bool) {
@@ -90,14 +92,16 @@ impl Curriculum {
 
     /// Where agent `k` trains now: (category, level, difficulty).
     pub fn lane(&self, k: usize) -> (Category, u32, f64) {
-        let (category, level) = if self.pretraining { (Category::Flat, 0) } else { self.agents[k] };
+        // Pretraining spreads agents over the 20 flat lanes (all flat): robots
+        // of the same collision group must not share a start point.
+        let (category, level) = if self.pretraining { (Category::Flat, k as u32 % LEVELS) } else { self.agents[k] };
         (category, level, difficulty(category, level))
     }
 
     /// After an episode of agent `k`: `distance` covered toward the goals
     /// [m] with commanded speed `command` [m/s].
     pub fn update(&mut self, k: usize, distance: f64, command: f64) -> LevelChange {
-        if self.pretraining {
+        if self.pretraining || self.frozen {
             return LevelChange::Stayed;
         }
         let expected = command * self.config.window;
@@ -132,6 +136,17 @@ impl Curriculum {
             }
         }
         out
+    }
+
+    /// Puts agent `k` on a lane and keeps it there (the skills evaluation).
+    pub fn fix_lane(&mut self, k: usize, category: Category, level: u32) {
+        self.agents[k] = (category, level.min(LEVELS - 1));
+        self.frozen = true;
+    }
+
+    /// Restores a level (resuming a run from a checkpoint).
+    pub fn set_level(&mut self, k: usize, level: u32) {
+        self.agents[k].1 = level.min(LEVELS - 1);
     }
 
     pub fn agents(&self) -> &[(Category, u32)] {
@@ -189,6 +204,7 @@ mod tests {
         assert!(c.lane(0).2 > d0);
         c.set_pretraining(true);
         assert_eq!(c.lane(0).0, Category::Flat);
+        assert_eq!(acro_terrain::lanes::difficulty(Category::Flat, 7), acro_terrain::lanes::difficulty(Category::Flat, 0));
         assert_eq!(c.update(0, 100.0, 0.6), LevelChange::Stayed);
         c.set_pretraining(false);
         assert_eq!(c.lane(0).0, Category::Steps);

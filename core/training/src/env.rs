@@ -308,6 +308,38 @@ impl VecEnv {
         self.pretraining
     }
 
+    /// Every agent's curriculum level, in agent order (saved in checkpoints).
+    pub fn levels(&self) -> Vec<u32> {
+        self.worlds.iter().flat_map(|w| w.curriculum.agents().iter().map(|(_, l)| *l)).collect()
+    }
+
+    /// Restores the levels saved by `levels` (agents keep their categories);
+    /// they take effect at each agent's next episode.
+    pub fn set_levels(&mut self, levels: &[u32]) {
+        let mut it = levels.iter();
+        for world in &mut self.worlds {
+            for k in 0..world.agents.len() {
+                if let Some(level) = it.next() {
+                    world.curriculum.set_level(k, *level);
+                }
+            }
+        }
+    }
+
+    /// Evaluation: agent k on lanes[k] (cycled), fixed there, every episode
+    /// restarted now.
+    pub fn fix_lanes(&mut self, lanes: &[(Category, u32)]) {
+        let mut index = 0;
+        for w in 0..self.worlds.len() {
+            for k in 0..self.worlds[w].agents.len() {
+                let (category, level) = lanes[index % lanes.len()];
+                self.worlds[w].curriculum.fix_lane(k, category, level);
+                index += 1;
+                self.reset_agent(w, k);
+            }
+        }
+    }
+
     /// Mean level per category over all agents.
     pub fn mean_levels(&self) -> Vec<(Category, f64)> {
         let mut sums: Vec<(Category, f64, usize)> = Vec::new();

@@ -1,0 +1,25 @@
+//! The trainer as a library (its tests and the `acro-train` binary use it):
+//! config, the tch actor-critic, PPO, the log, and the ONNX export through
+//! the shared writer.
+
+pub mod config;
+pub mod log;
+pub mod net;
+pub mod ppo;
+pub mod skills;
+
+/// What a checkpoint holds besides the weights.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct TrainState {
+    pub iteration: usize,
+    pub total_steps: u64,
+    pub learning_rate: f64,
+    pub elapsed_s: f64,
+    pub levels: Vec<u32>,
+}
+
+/// The actor of `vs` as an ONNX model with the policy node's metadata.
+pub fn export_bytes(vs: &tch::nn::VarStore) -> anyhow::Result<Vec<u8>> {
+    let weights = net::actor_weights(vs);
+    Ok(acro_model::write_onnx(&weights, &acro_model::ModelInfo::standard())?)
+}

@@ -1,0 +1,280 @@
+//! acro-train: PPO on the paper's curriculum (SPEC section 6), on the
+//! physics core and the shared observation builder, exporting the actor to
+//! ONNX through the shared writer with the policy node's metadata.
+//!
+//!   acro-train train --config trainer/configs/cpu_small.toml --run runs/cpu_small
+//!   acro-train train --run runs/cpu_small --resume          (continues where it stopped)
+//!   acro-train export --run runs/cpu_small -o policy_models/cpu_small.onnx
+//!   acro-train bench
+
+use acro_train::{TrainState, config, net, ppo};
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand};
+use config::TrainConfig;
+use net::ActorCritic;
+use ppo::{Ppo, Rollout};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tch::{Device, Kind, Tensor, nn};
+
+#[derive(Parser)]
+#[command(name = "acro-train", about = "PPO trainer for the Acrobotics generalist parkour policy")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train (or continue with --resume) in a run directory.
+    Train {
+        #[arg(long)]
+        config: Option<PathBuf>,
+        #[arg(long)]
+        run: PathBuf,
+        /// Continue from the run's last checkpoint (its config.toml is used).
+        #[arg(long)]
+        resume: bool,
+        /// Stop after this many iterations in this invocation (the run's total is in the config).
+        #[arg(long)]
+        max_iterations: Option<usize>,
+    },
+    /// Write the run's actor as ONNX (with the policy node's metadata).
+    Export {
+        #[arg(long)]
+        run: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// The skills evaluation: success rate per terrain category against level (table, CSV, PNG).
+    Skills {
+        #[arg(long)]
+        run: PathBuf,
+        /// Episodes per (category, level).
+        #[arg(long, default_value_t = 2)]
+        episodes: usize,
+        /// Every this many levels (1: all 20).
+        #[arg(long, default_value_t = 2)]
+        level_step: u32,
+    },
+    /// Environment throughput (with batched inference) and update throughput.
+    Bench {
+        #[arg(long, default_value_t = 256)]
+        agents: usize,
+    },
+}
+
+fn threads(config: &TrainConfig) {
+    let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    tch::set_num_threads(if config.run.threads == 0 { cores as i32 } else { config.run.threads as i32 });
+}
+
+/// Writes `bytes` to `path` atomically (a stop at any moment leaves the old file or the new one).
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("cannot replace {}", path.display()))?;
+    Ok(())
+}
+
+fn save_checkpoint(run: &Path, vs: &nn::VarStore, state: &TrainState) -> Result<()> {
+    let tmp = run.join("weights.ot.tmp");
+    vs.save(&tmp)?;
+    std::fs::rename(&tmp, run.join("weights.ot"))?;
+    write_atomic(&run.join("state.json"), serde_json::to_string_pretty(state)?.as_bytes())?;
+    export(vs, &run.join("policy.onnx"))
+}
+
+fn export(vs: &nn::VarStore, path: &Path) -> Result<()> {
+    write_atomic(path, &acro_train::export_bytes(vs)?)
+}
+
+fn model(vs: &nn::VarStore, config: &TrainConfig, layout: &acro_obs::Layout) -> ActorCritic {
+    ActorCritic::new(vs, layout, config.network.init_std, config.network.std_clipping.then_some(1.0))
+}
+
+fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iterations: Option<usize>) -> Result<()> {
+    std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
+    let saved_config = run.join("config.toml");
+    let config = match (&config_path, resume) {
+        (_, true) => TrainConfig::from_file(&saved_config).with_context(|| format!("--resume needs {}", saved_config.display()))?,
+        (Some(path), false) => {
+            let config = TrainConfig::from_file(path)?;
+            std::fs::copy(path, &saved_config)?;
+            config
+        }
+        (None, false) => anyhow::bail!("name a --config, or --resume a run"),
+    };
+    threads(&config);
+    tch::manual_seed(config.run.seed as i64);
+    let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
+    let layout = env.layout().clone();
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let ac = model(&vs, &config, &layout);
+    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new() };
+    if resume {
+        vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
+        state = serde_json::from_str(&std::fs::read_to_string(run.join("state.json"))?)?;
+        env.set_levels(&state.levels);
+        tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
+    }
+    let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate)?;
+    let mut log = acro_train::log::TrainLog::open(&run, resume)?;
+    let agents = env.agents();
+    let total = config.run.iterations;
+    let stop_at = max_iterations.map(|m| (state.iteration + m).min(total)).unwrap_or(total);
+    let bar = indicatif::ProgressBar::new(total as u64);
+    bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} it {pos}/{len} {msg} (eta {eta})").expect("template"));
+    bar.set_position(state.iteration as u64);
+    let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
+    let mut recent: std::collections::VecDeque<acro_training::Episode> = std::collections::VecDeque::new();
+    let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    {
+        // SIGINT / SIGTERM: finish the iteration, checkpoint, stop.
+        let flag = interrupted.clone();
+        ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst)).context("cannot install the signal handler")?;
+    }
+    while state.iteration < stop_at && !interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+        let started = Instant::now();
+        env.set_pretraining(state.iteration < config.run.pretrain_iterations);
+        let mut rollout = Rollout::new();
+        for _ in 0..config.ppo.steps_per_env {
+            let (actions, log_prob, value, mean) = tch::no_grad(|| {
+                let mean = ac.actor.forward(&obs);
+                let actions = &mean + ac.sigma() * mean.randn_like();
+                let (log_prob, _) = ac.log_prob_entropy(&mean, &actions);
+                (actions, log_prob, ac.value(&obs), mean)
+            });
+            let flat: Vec<f32> = Vec::try_from(&actions.to_kind(Kind::Float).view([-1]))?;
+            let step = env.step(&flat);
+            let next = Tensor::from_slice(&step.observations).view([agents as i64, -1]);
+            let mut rewards = Tensor::from_slice(&step.rewards);
+            // Timeouts are not failures: bootstrap with the value (rsl_rl).
+            let timeouts = Tensor::from_slice(&step.timeouts.iter().map(|t| *t as u8 as f32).collect::<Vec<_>>());
+            rewards = rewards + &value * &timeouts * config.ppo.gamma;
+            let dones = Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>());
+            rollout.observations.push(obs);
+            rollout.actions.push(actions);
+            rollout.log_probs.push(log_prob);
+            rollout.values.push(value);
+            rollout.means.push(mean);
+            rollout.rewards.push(rewards);
+            rollout.dones.push(dones);
+            for e in step.episodes {
+                recent.push_back(e);
+                if recent.len() > 200 {
+                    recent.pop_front();
+                }
+            }
+            obs = next;
+        }
+        let collected = started.elapsed().as_secs_f64();
+        let last_value = tch::no_grad(|| ac.value(&obs));
+        let update_started = Instant::now();
+        let stats = ppo.update(&ac, &rollout, &last_value);
+        let updated = update_started.elapsed().as_secs_f64();
+        state.iteration += 1;
+        let steps = (agents * config.ppo.steps_per_env) as u64;
+        state.total_steps += steps;
+        state.learning_rate = ppo.learning_rate;
+        state.elapsed_s += started.elapsed().as_secs_f64();
+        let row = acro_train::log::Row::new(&state, &recent, &env, &stats, steps as f64 / collected, steps as f64 * config.ppo.epochs as f64 / updated, ac.sigma().mean(Kind::Float).double_value(&[]));
+        bar.set_position(state.iteration as u64);
+        bar.set_message(row.summary());
+        log.append(&row)?;
+        if state.iteration % config.run.checkpoint_every == 0 || state.iteration == stop_at {
+            state.levels = env.levels();
+            save_checkpoint(&run, &vs, &state)?;
+            log.plot(&run)?;
+        }
+    }
+    state.levels = env.levels();
+    save_checkpoint(&run, &vs, &state)?;
+    log.plot(&run)?;
+    bar.finish();
+    println!("{}: iteration {} of {total}, {} steps, {:.0} s; checkpoint, log.csv, curves.png and policy.onnx in {}", run.display(), state.iteration, state.total_steps, state.elapsed_s, run.display());
+    vs.freeze();
+    Ok(())
+}
+
+fn bench(agents: usize) -> Result<()> {
+    let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
+    threads(&config);
+    let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
+    let layout = env.layout().clone();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let ac = model(&vs, &config, &layout);
+    let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
+    let percentile = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v[((v.len() - 1) as f64 * p).round() as usize]
+    };
+    // Collection: physics + observation + rewards + batched inference.
+    let (mut env_times, mut infer_times) = (Vec::new(), Vec::new());
+    for _ in 0..50 {
+        let t = Instant::now();
+        let actions = tch::no_grad(|| {
+            let mean = ac.actor.forward(&obs);
+            &mean + ac.sigma() * mean.randn_like()
+        });
+        let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
+        infer_times.push(t.elapsed().as_secs_f64());
+        let t = Instant::now();
+        obs = Tensor::from_slice(&env.step(&flat).observations).view([agents as i64, -1]);
+        env_times.push(t.elapsed().as_secs_f64());
+    }
+    let total: Vec<f64> = env_times.iter().zip(&infer_times).map(|(a, b)| a + b).collect();
+    let (mut e, mut i, mut t) = (env_times, infer_times, total);
+    let median = percentile(&mut t, 0.5);
+    println!("collection, {agents} agents, {} libtorch threads:", tch::get_num_threads());
+    println!("  env step (physics, observation, rewards) median {:.2} ms p99 {:.2} ms", percentile(&mut e, 0.5) * 1e3, percentile(&mut e, 0.99) * 1e3);
+    println!("  batched inference (actor)               median {:.2} ms p99 {:.2} ms", percentile(&mut i, 0.5) * 1e3, percentile(&mut i, 0.99) * 1e3);
+    println!("  -> {:.0} policy steps/s (p99 step {:.2} ms)", agents as f64 / median, percentile(&mut t, 0.99) * 1e3);
+    // Update: PPO epochs over one rollout.
+    let mut rollout = Rollout::new();
+    for _ in 0..config.ppo.steps_per_env {
+        let (actions, log_prob, value, mean) = tch::no_grad(|| {
+            let mean = ac.actor.forward(&obs);
+            let actions = &mean + ac.sigma() * mean.randn_like();
+            let (lp, _) = ac.log_prob_entropy(&mean, &actions);
+            (actions, lp, ac.value(&obs), mean)
+        });
+        rollout.observations.push(obs.shallow_clone());
+        rollout.actions.push(actions);
+        rollout.log_probs.push(log_prob);
+        rollout.values.push(value);
+        rollout.means.push(mean);
+        rollout.rewards.push(Tensor::ones([agents as i64], (Kind::Float, Device::Cpu)));
+        rollout.dones.push(Tensor::zeros([agents as i64], (Kind::Float, Device::Cpu)));
+    }
+    let mut ppo = Ppo::new(&vs, config.ppo.clone(), 1e-3)?;
+    let last = Tensor::zeros([agents as i64], (Kind::Float, Device::Cpu));
+    let mut times = Vec::new();
+    for _ in 0..3 {
+        let t = Instant::now();
+        ppo.update(&ac, &rollout, &last);
+        times.push(t.elapsed().as_secs_f64());
+    }
+    let samples = (agents * config.ppo.steps_per_env * config.ppo.epochs) as f64;
+    let m = percentile(&mut times, 0.5);
+    println!("update: {} samples x {} epochs (actor + critic, both encoders) median {:.2} s -> {:.0} samples/s", agents * config.ppo.steps_per_env, config.ppo.epochs, m, samples / m);
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    match Cli::parse().command {
+        Command::Train { config, run, resume, max_iterations } => train(config, run, resume, max_iterations),
+        Command::Export { run, output } => {
+            let config = TrainConfig::from_file(&run.join("config.toml"))?;
+            let mut vs = nn::VarStore::new(Device::Cpu);
+            let _ac = model(&vs, &config, &acro_obs::Layout::standard());
+            vs.load(run.join("weights.ot"))?;
+            export(&vs, &output)?;
+            println!("wrote {}", output.display());
+            Ok(())
+        }
+        Command::Bench { agents } => bench(agents),
+        Command::Skills { run, episodes, level_step } => acro_train::skills::evaluate(&run, episodes, level_step),
+    }
+}

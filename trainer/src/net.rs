@@ -1,0 +1,130 @@
+//! The actor and critic of SPEC section 5 in tch, with the variable names
+//! of `acro_model::ActorWeights` (under `actor.` and `critic.`), so that
+//! the actor exports through the shared ONNX writer unchanged.
+
+use acro_model::network::{self as shape, ActorWeights, Tensor as NamedTensor};
+use acro_obs::{HISTORY_LENGTH, Layout, PROPRIO_SIZE};
+use tch::nn::{self, Module};
+use tch::{Kind, Tensor};
+
+/// One tower: heights CNN → 32, history (per-step linear, 1-D CNN) → 20,
+/// MLP 512-256-128 (ELU) on concat(51 + 32 + 20) → `outputs`.
+pub struct Tower {
+    conv1: nn::Conv2D,
+    conv2: nn::Conv2D,
+    heights_linear: nn::Linear,
+    step: nn::Linear,
+    history_conv: nn::Conv1D,
+    history_linear: nn::Linear,
+    mlp: Vec<nn::Linear>,
+    heights: (i64, i64),
+    history: (i64, i64),
+}
+
+impl Tower {
+    pub fn new(p: &nn::Path, layout: &Layout, outputs: i64) -> Tower {
+        let h = p / "heights";
+        let r = p / "history";
+        let m = p / "mlp";
+        let conv = |stride| nn::ConvConfig { stride, ..Default::default() };
+        let (c1, k1, s1) = shape::HEIGHT_CONV1;
+        let (c2, k2, s2) = shape::HEIGHT_CONV2;
+        let (ch, kh, sh) = shape::HISTORY_CONV;
+        let block = |name: &str| layout.block(name).map(|b| (b.offset as i64, b.size as i64)).expect("standard layout");
+        let mut mlp = Vec::new();
+        let widths = [shape::MLP_INPUT, shape::MLP_HIDDEN[0], shape::MLP_HIDDEN[1], shape::MLP_HIDDEN[2]];
+        for layer in 0..3 {
+            mlp.push(nn::linear(&m / layer.to_string(), widths[layer] as i64, widths[layer + 1] as i64, Default::default()));
+        }
+        // rsl_rl's small last layer keeps the first actions near zero.
+        let last = nn::LinearConfig { ws_init: nn::Init::Uniform { lo: -0.01, up: 0.01 }, ..Default::default() };
+        mlp.push(nn::linear(&m / "3", shape::MLP_HIDDEN[2] as i64, outputs, last));
+        Tower {
+            conv1: nn::conv2d(&h / "conv1", 1, c1 as i64, k1 as i64, conv(s1 as i64)),
+            conv2: nn::conv2d(&h / "conv2", c1 as i64, c2 as i64, k2 as i64, conv(s2 as i64)),
+            heights_linear: nn::linear(&h / "linear", shape::HEIGHT_FLAT as i64, shape::HEIGHT_FEATURES as i64, Default::default()),
+            step: nn::linear(&r / "step", PROPRIO_SIZE as i64, shape::HISTORY_STEP_FEATURES as i64, Default::default()),
+            history_conv: nn::conv1d(&r / "conv", shape::HISTORY_STEP_FEATURES as i64, ch as i64, kh as i64, nn::ConvConfig { stride: sh as i64, ..Default::default() }),
+            history_linear: nn::linear(&r / "linear", shape::HISTORY_FLAT as i64, shape::HISTORY_FEATURES as i64, Default::default()),
+            mlp,
+            heights: block("heights"),
+            history: block("history"),
+        }
+    }
+
+    pub fn forward(&self, obs: &Tensor) -> Tensor {
+        let proprio = obs.narrow(1, 0, PROPRIO_SIZE as i64);
+        let heights = obs.narrow(1, self.heights.0, self.heights.1).view([-1, 1, shape::HEIGHT_ROWS as i64, shape::HEIGHT_COLS as i64]);
+        let h = self.conv1.forward(&heights).elu();
+        let h = self.conv2.forward(&h).elu().flatten(1, -1);
+        let h = self.heights_linear.forward(&h).elu();
+        let history = obs.narrow(1, self.history.0, self.history.1).view([-1, HISTORY_LENGTH as i64, PROPRIO_SIZE as i64]);
+        let r = self.step.forward(&history).elu().transpose(1, 2);
+        let r = self.history_conv.forward(&r).elu().flatten(1, -1);
+        let r = self.history_linear.forward(&r).elu();
+        let mut x = Tensor::cat(&[proprio, h, r], 1);
+        for (k, layer) in self.mlp.iter().enumerate() {
+            x = layer.forward(&x);
+            if k + 1 < self.mlp.len() {
+                x = x.elu();
+            }
+        }
+        x
+    }
+}
+
+pub struct ActorCritic {
+    pub actor: Tower,
+    pub critic: Tower,
+    /// One learned standard deviation per action.
+    pub std: Tensor,
+    pub std_clip: Option<f64>,
+}
+
+impl ActorCritic {
+    pub fn new(vs: &nn::VarStore, layout: &Layout, init_std: f64, std_clip: Option<f64>) -> ActorCritic {
+        let root = vs.root();
+        ActorCritic {
+            actor: Tower::new(&(&root / "actor"), layout, shape::ACTIONS as i64),
+            critic: Tower::new(&(&root / "critic"), layout, 1),
+            std: root.var("std", &[shape::ACTIONS as i64], nn::Init::Const(init_std)),
+            std_clip,
+        }
+    }
+
+    /// The std as used: clipped at `std_clip` (and kept positive).
+    pub fn sigma(&self) -> Tensor {
+        match self.std_clip {
+            Some(max) => self.std.clamp(1e-3, max),
+            None => self.std.clamp_min(1e-3),
+        }
+    }
+
+    pub fn value(&self, obs: &Tensor) -> Tensor {
+        self.critic.forward(obs).squeeze_dim(-1)
+    }
+
+    /// log N(a; μ, σ) summed over actions, and the entropy, per sample.
+    pub fn log_prob_entropy(&self, mean: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let sigma = self.sigma();
+        let var = &sigma * &sigma;
+        let log_prob = ((actions - mean).pow_tensor_scalar(2) / (var * -2.0) - sigma.log() - 0.5 * (2.0 * std::f64::consts::PI).ln()).sum_dim_intlist(-1, false, Kind::Float);
+        let entropy = (sigma.log() + 0.5 + 0.5 * (2.0 * std::f64::consts::PI).ln()).sum(Kind::Float).expand([mean.size()[0]], false);
+        (log_prob, entropy)
+    }
+}
+
+/// The actor's variables as the ONNX writer takes them.
+pub fn actor_weights(vs: &nn::VarStore) -> ActorWeights {
+    let vars = vs.variables();
+    let tensors = ActorWeights::expected_shapes()
+        .into_iter()
+        .map(|(name, shape)| {
+            let t = vars.get(&format!("actor.{name}")).unwrap_or_else(|| panic!("the actor has {name}"));
+            let t = t.to_kind(Kind::Float).contiguous().view([-1]);
+            let data: Vec<f32> = Vec::<f32>::try_from(&t).expect("float data");
+            NamedTensor { name: name.to_string(), shape, data }
+        })
+        .collect();
+    ActorWeights { tensors }
+}

@@ -1,0 +1,133 @@
+//! PPO as rsl_rl does it for legged_gym: rollouts of `steps_per_env`
+//! steps, GAE, clipped surrogate, clipped value loss, entropy bonus,
+//! adaptive learning rate on the KL, gradient clipping.
+
+use crate::config::PpoConfig;
+use crate::net::ActorCritic;
+use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
+
+/// One iteration's samples, [steps, agents, ...].
+pub struct Rollout {
+    pub observations: Vec<Tensor>,
+    pub actions: Vec<Tensor>,
+    pub log_probs: Vec<Tensor>,
+    pub values: Vec<Tensor>,
+    pub means: Vec<Tensor>,
+    pub rewards: Vec<Tensor>,
+    pub dones: Vec<Tensor>,
+}
+
+impl Rollout {
+    pub fn new() -> Rollout {
+        Rollout { observations: Vec::new(), actions: Vec::new(), log_probs: Vec::new(), values: Vec::new(), means: Vec::new(), rewards: Vec::new(), dones: Vec::new() }
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct UpdateStats {
+    pub value_loss: f64,
+    pub surrogate_loss: f64,
+    pub entropy: f64,
+    pub kl: f64,
+    pub learning_rate: f64,
+}
+
+pub struct Ppo {
+    pub config: PpoConfig,
+    pub optimizer: nn::Optimizer,
+    pub learning_rate: f64,
+}
+
+impl Ppo {
+    pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64) -> anyhow::Result<Ppo> {
+        let optimizer = nn::Adam::default().build(vs, learning_rate)?;
+        Ok(Ppo { config, optimizer, learning_rate })
+    }
+
+    /// Generalised advantage estimates and returns, [steps, agents].
+    pub fn advantages(&self, rollout: &Rollout, last_value: &Tensor) -> (Tensor, Tensor) {
+        let (gamma, lambda) = (self.config.gamma, self.config.lambda);
+        let steps = rollout.rewards.len();
+        let mut advantage = last_value.zeros_like();
+        let mut advantages: Vec<Tensor> = (0..steps).map(|_| last_value.zeros_like()).collect();
+        for t in (0..steps).rev() {
+            let next_value = if t + 1 < steps { rollout.values[t + 1].shallow_clone() } else { last_value.shallow_clone() };
+            let not_done = 1.0 - &rollout.dones[t];
+            let delta = &rollout.rewards[t] + &next_value * gamma * &not_done - &rollout.values[t];
+            advantage = delta + advantage * gamma * lambda * &not_done;
+            advantages[t] = advantage.shallow_clone();
+        }
+        let advantages = Tensor::stack(&advantages, 0);
+        let returns = &advantages + Tensor::stack(&rollout.values, 0);
+        (advantages, returns)
+    }
+
+    pub fn update(&mut self, model: &ActorCritic, rollout: &Rollout, last_value: &Tensor) -> UpdateStats {
+        let (advantages, returns) = tch::no_grad(|| self.advantages(rollout, last_value));
+        let flat = |v: &[Tensor]| Tensor::cat(v, 0);
+        let observations = flat(&rollout.observations);
+        let actions = flat(&rollout.actions);
+        let old_log_probs = flat(&rollout.log_probs);
+        let old_values = flat(&rollout.values);
+        let old_means = flat(&rollout.means);
+        let old_sigma = model.sigma().detach();
+        let advantages = advantages.view([-1]);
+        let advantages = (&advantages - advantages.mean(Kind::Float)) / (advantages.std(true) + 1e-8);
+        let returns = returns.view([-1]);
+        let n = observations.size()[0];
+        let batch = n / self.config.minibatches as i64;
+        let mut stats = UpdateStats::default();
+        let mut updates = 0.0;
+        for _ in 0..self.config.epochs {
+            let order = Tensor::randperm(n, (Kind::Int64, observations.device()));
+            for b in 0..self.config.minibatches as i64 {
+                let index = order.narrow(0, b * batch, batch);
+                let obs = observations.index_select(0, &index);
+                let mean = model.actor.forward(&obs);
+                let (log_prob, entropy) = model.log_prob_entropy(&mean, &actions.index_select(0, &index));
+                let value = model.value(&obs);
+                // KL between the rollout's policy and the current one (adaptive rate).
+                if self.config.desired_kl > 0.0 {
+                    let kl = tch::no_grad(|| {
+                        let sigma = model.sigma();
+                        let old_mean = old_means.index_select(0, &index);
+                        ((&sigma / &old_sigma + 1e-5).log() + (old_sigma.pow_tensor_scalar(2) + (&old_mean - &mean).pow_tensor_scalar(2)) / (sigma.pow_tensor_scalar(2) * 2.0) - 0.5)
+                            .sum_dim_intlist(-1, false, Kind::Float)
+                            .mean(Kind::Float)
+                            .double_value(&[])
+                    });
+                    if kl > 2.0 * self.config.desired_kl {
+                        self.learning_rate = (self.learning_rate / 1.5).max(1e-5);
+                    } else if kl < self.config.desired_kl / 2.0 && kl > 0.0 {
+                        self.learning_rate = (self.learning_rate * 1.5).min(1e-2);
+                    }
+                    self.optimizer.set_lr(self.learning_rate);
+                    stats.kl += kl;
+                }
+                let adv = advantages.index_select(0, &index);
+                let ratio = (&log_prob - old_log_probs.index_select(0, &index)).exp();
+                let surrogate = -(&adv * &ratio).min_other(&(&adv * ratio.clamp(1.0 - self.config.clip, 1.0 + self.config.clip))).mean(Kind::Float);
+                let old_value = old_values.index_select(0, &index);
+                let ret = returns.index_select(0, &index);
+                let clipped_value = &old_value + (&value - &old_value).clamp(-self.config.clip, self.config.clip);
+                let value_loss = (&value - &ret).pow_tensor_scalar(2).max_other(&(&clipped_value - &ret).pow_tensor_scalar(2)).mean(Kind::Float);
+                let entropy_mean = entropy.mean(Kind::Float);
+                let loss = &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef;
+                self.optimizer.zero_grad();
+                loss.backward();
+                self.optimizer.clip_grad_norm(self.config.max_grad_norm);
+                self.optimizer.step();
+                stats.value_loss += value_loss.double_value(&[]);
+                stats.surrogate_loss += surrogate.double_value(&[]);
+                stats.entropy += entropy_mean.double_value(&[]);
+                updates += 1.0;
+            }
+        }
+        stats.value_loss /= updates;
+        stats.surrogate_loss /= updates;
+        stats.entropy /= updates;
+        stats.kl /= updates;
+        stats.learning_rate = self.learning_rate;
+        stats
+    }
+}

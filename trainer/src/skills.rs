@@ -1,0 +1,97 @@
+//! The skills evaluation, like the paper's fundamental-skills figure: for
+//! every terrain category and level, episodes at 0.6 m/s with the policy's
+//! mean action; success is covering 80 % of v_cmd · 20 s (the curriculum's
+//! promotion distance) without falling. Table on stdout, skills.csv and
+//! skills.png in the run directory.
+
+use crate::config::TrainConfig;
+use crate::net::ActorCritic;
+use acro_terrain::lanes::{Category, LEVELS};
+use anyhow::Result;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::path::Path;
+use tch::{Device, Tensor, nn};
+
+pub fn evaluate(run: &Path, episodes: usize, level_step: u32) -> Result<()> {
+    let config = TrainConfig::from_file(&run.join("config.toml"))?;
+    let levels: Vec<u32> = (0..LEVELS).step_by(level_step.max(1) as usize).collect();
+    let lanes: Vec<(Category, u32)> = Category::ALL.iter().flat_map(|c| levels.iter().map(move |l| (*c, *l))).collect();
+    let mut env_config = config.env.clone();
+    env_config.agents = lanes.len();
+    env_config.command_range = [0.6, 0.6];
+    env_config.noise.level = 0.0;
+    env_config.domain.push_interval = 0.0;
+    env_config.curriculum.categories = Category::ALL.iter().map(|c| c.name().to_string()).collect();
+    let mut env = acro_training::VecEnv::new(env_config).map_err(|e| anyhow::anyhow!(e))?;
+    env.fix_lanes(&lanes);
+    let mut vs = nn::VarStore::new(Device::Cpu);
+    let ac = ActorCritic::new(&vs, env.layout(), config.network.init_std, config.network.std_clipping.then_some(1.0));
+    vs.load(run.join("weights.ot"))?;
+    let n = lanes.len();
+    let mut results: BTreeMap<(usize, u32), Vec<bool>> = BTreeMap::new();
+    let mut obs = Tensor::from_slice(&env.observe()).view([n as i64, -1]);
+    let progress = indicatif::ProgressBar::new((n * episodes) as u64);
+    let expected = 0.8 * 0.6 * config.env.episode_length;
+    while results.values().map(|v| v.len().min(episodes)).sum::<usize>() < n * episodes {
+        let actions = tch::no_grad(|| ac.actor.forward(&obs));
+        let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
+        let step = env.step(&flat);
+        for e in step.episodes {
+            let key = (Category::ALL.iter().position(|c| *c == e.category).unwrap_or(0), e.level);
+            let entry = results.entry(key).or_default();
+            if entry.len() < episodes {
+                entry.push(e.timeout && e.distance >= expected);
+                progress.inc(1);
+            }
+        }
+        obs = Tensor::from_slice(&step.observations).view([n as i64, -1]);
+    }
+    progress.finish_and_clear();
+    let rate = |c: usize, l: u32| results.get(&(c, l)).map(|v| v.iter().filter(|s| **s).count() as f64 / v.len().max(1) as f64).unwrap_or(0.0);
+    let mut table = format!("{:<16}", "success %");
+    for l in &levels {
+        write!(table, "{l:>5}")?;
+    }
+    table.push('\n');
+    let mut csv = String::from("category,level,difficulty,success_rate,episodes\n");
+    for (c, category) in Category::ALL.iter().enumerate() {
+        write!(table, "{:<16}", category.name())?;
+        for l in &levels {
+            write!(table, "{:>5.0}", rate(c, *l) * 100.0)?;
+            writeln!(csv, "{},{l},{:.4},{:.3},{episodes}", category.name(), acro_terrain::lanes::difficulty(*category, *l), rate(c, *l))?;
+        }
+        table.push('\n');
+    }
+    print!("{table}");
+    std::fs::write(run.join("skills.csv"), csv)?;
+    std::fs::write(run.join("skills.txt"), &table)?;
+    plot(run, &levels, &rate)?;
+    println!("wrote skills.csv, skills.txt and skills.png in {}", run.display());
+    Ok(())
+}
+
+fn plot(run: &Path, levels: &[u32], rate: &dyn Fn(usize, u32) -> f64) -> Result<()> {
+    use plotters::prelude::*;
+    if !crate::log::font_available() {
+        return Ok(());
+    }
+    let path = run.join("skills.png");
+    let root = BitMapBackend::new(&path, (1000, 600)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("success rate per terrain category against difficulty level", ("sans-serif", 24))
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..(LEVELS - 1) as f64, 0.0..100.0)?;
+    chart.configure_mesh().x_desc("level").y_desc("success %").draw()?;
+    for (c, category) in Category::ALL.iter().enumerate() {
+        let color = Palette99::pick(c).to_rgba();
+        let points: Vec<(f64, f64)> = levels.iter().map(|l| (*l as f64, rate(c, *l) * 100.0)).collect();
+        chart.draw_series(LineSeries::new(points, color.stroke_width(2)))?.label(category.name()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    root.present()?;
+    Ok(())
+}
