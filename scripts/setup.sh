@@ -16,6 +16,16 @@ if [ ! -f "$stamp" ] || [ "$requirements" -nt "$stamp" ]; then
   touch "$stamp"
 fi
 
+# libtorch for the trainer (acro-train), from the torch wheel: ~4 GB, about
+# two minutes. ACRO_NO_TORCH=1 skips it (then only the trainer cannot build).
+torch_requirements="$root/trainer/requirements.txt"
+torch_stamp="$venv/.acro-torch-v1"
+if [ -z "${ACRO_NO_TORCH:-}" ] && { [ ! -f "$torch_stamp" ] || [ "$torch_requirements" -nt "$torch_stamp" ]; }; then
+  echo "setup: installing libtorch (PyPI torch wheel) for the trainer" >&2
+  "$venv/bin/python" -m pip install --quiet -r "$torch_requirements"
+  touch "$torch_stamp"
+fi
+
 # ONNX Runtime for the policy node (ort load-dynamic): the shared library
 # that ships inside the onnxruntime wheel, copied where the binary looks.
 ort_dir="$root/.cache/onnxruntime"

@@ -75,11 +75,16 @@ pub struct TrainLog {
 }
 
 impl TrainLog {
-    pub fn open(run: &Path, resume: bool) -> Result<TrainLog> {
+    /// A resumed log keeps the rows up to the checkpoint's iteration (rows
+    /// written after it, before a kill, are dropped: those iterations run again).
+    pub fn open(run: &Path, resume: bool, checkpoint_iteration: usize) -> Result<TrainLog> {
         let path = run.join("log.csv");
         let mut rows = Vec::new();
         if resume && path.exists() {
             let text = std::fs::read_to_string(&path)?;
+            let kept: Vec<&str> = text.lines().enumerate().filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|v| v.parse::<usize>().ok()).is_some_and(|i| i <= checkpoint_iteration)).map(|(_, l)| l).collect();
+            let text = kept.join("\n") + "\n";
+            std::fs::write(&path, &text)?;
             let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
             for line in text.lines().skip(1) {
                 let f: Vec<&str> = line.split(',').collect();

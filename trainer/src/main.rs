@@ -119,7 +119,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
     }
     let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate)?;
-    let mut log = acro_train::log::TrainLog::open(&run, resume)?;
+    let mut log = acro_train::log::TrainLog::open(&run, resume, state.iteration)?;
     let agents = env.agents();
     let total = config.run.iterations;
     let stop_at = max_iterations.map(|m| (state.iteration + m).min(total)).unwrap_or(total);

@@ -1,0 +1,63 @@
+//! acro-train end to end on a tiny config: a run writes its checkpoint,
+//! log, curves and an ONNX the policy node's metadata check accepts; a
+//! SIGINT mid-run leaves a checkpoint that --resume continues from.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+fn repo() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn train(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_acro-train")).args(args).env("ACRO_LOG", "warn").output().expect("acro-train")
+}
+
+fn state_iteration(run: &std::path::Path) -> u64 {
+    let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("state.json")).unwrap()).unwrap();
+    state["iteration"].as_u64().unwrap()
+}
+
+#[test]
+fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
+    let run = std::env::temp_dir().join(format!("acro_train_run_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run);
+    let config = repo().join("trainer/configs/smoke.toml");
+    let out = train(&["train", "--config", config.to_str().unwrap(), "--run", run.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for file in ["weights.ot", "state.json", "log.csv", "policy.onnx", "config.toml"] {
+        assert!(run.join(file).exists(), "{file}");
+    }
+    assert_eq!(state_iteration(&run), 4);
+    let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + 4, "{log}");
+    assert!(log.lines().next().unwrap().contains("level_flat"), "{log}");
+    // The exported model is one the policy node's metadata check accepts.
+    let info = acro_model::writer::read_metadata(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap();
+    acro_model::ModelInfo::from_props(&info).unwrap().check_against(&acro_model::ModelInfo::standard()).unwrap();
+
+    // Longer, interrupted: SIGINT finishes the iteration and checkpoints.
+    let raised = std::fs::read_to_string(run.join("config.toml")).unwrap().replace("iterations = 4", "iterations = 400");
+    std::fs::write(run.join("config.toml"), raised).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_acro-train")).args(["train", "--run", run.to_str().unwrap(), "--resume"]).env("ACRO_LOG", "warn").spawn().unwrap();
+    let started = Instant::now();
+    while state_iteration(&run) < 8 && started.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    unsafe { kill(child.id() as i32, 2) };
+    let status = child.wait().unwrap();
+    assert!(status.success(), "SIGINT is a clean stop: {status:?}");
+    let stopped_at = state_iteration(&run);
+    assert!((8..400).contains(&stopped_at), "{stopped_at}");
+    let rows = std::fs::read_to_string(run.join("log.csv")).unwrap().lines().count() as u64 - 1;
+    assert_eq!(rows, stopped_at, "one log row per iteration, none lost or repeated");
+    // And it continues from there.
+    let out = train(&["train", "--run", run.to_str().unwrap(), "--resume", "--max-iterations", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(state_iteration(&run), stopped_at + 2);
+    let _ = std::fs::remove_dir_all(&run);
+}
+
+unsafe extern "C" {
+    fn kill(pid: i32, signal: i32) -> i32;
+}
