@@ -483,6 +483,22 @@ impl Simulation {
         touching.then_some(impulse / self.config.dt)
     }
 
+    /// The terrain's contact force on a collider [N, world frame], from the
+    /// normal impulses (a foot against a riser shows as a horizontal force).
+    fn contact_force_vector(&self, collider: ColliderHandle) -> [f64; 3] {
+        let mut total = [0.0; 3];
+        for pair in self.world.narrow_phase.contact_pairs_with(collider) {
+            let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
+            if self.terrain_colliders.contains(&other) && pair.has_any_active_contact() {
+                let impulse = a3(pair.total_impulse());
+                for k in 0..3 {
+                    total[k] += impulse[k] / self.config.dt;
+                }
+            }
+        }
+        total
+    }
+
     /// Robot 0's state.
     pub fn state(&self) -> RobotState {
         self.robot_state(0)
@@ -513,6 +529,7 @@ impl Simulation {
             if let Some(force) = self.contact_force(*foot) {
                 state.foot_contact[i] = true;
                 state.foot_normal_force[i] = force;
+                state.foot_force[i] = self.contact_force_vector(*foot);
             }
         }
         state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();

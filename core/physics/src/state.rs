@@ -21,6 +21,8 @@ pub struct RobotState {
     /// In `acro_robot::FOOT_NAMES` order.
     pub foot_contact: [bool; 4],
     pub foot_normal_force: [f64; 4],
+    /// The terrain's force on each foot [N, world frame] (stumbling: large horizontal part).
+    pub foot_force: [[f64; 3]; 4],
     /// Names of non-foot collision shapes touching the terrain (trips, collision reward).
     pub body_contacts: Vec<String>,
 }

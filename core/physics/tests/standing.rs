@@ -158,3 +158,20 @@ fn added_base_mass_scales_the_described_inertial_and_the_robot_still_stands() {
         assert!((0.4..0.65).contains(&z), "added {added}: base at {z} m after 2 s");
     }
 }
+
+#[test]
+fn standing_feet_carry_the_weight_vertically() {
+    use acro_physics::{SimConfig, Simulation};
+    let model = acro_robot::RobotModel::anymal_c();
+    let mass: f64 = model.urdf.links.iter().map(|l| l.inertial.mass.value).sum();
+    let mut sim = Simulation::new(&model, &acro_terrain::Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.0, acro_robot::DEFAULT_JOINT_POSITIONS).unwrap();
+    for _ in 0..400 {
+        sim.step();
+    }
+    let s = sim.state();
+    let vertical: f64 = s.foot_force.iter().map(|f| f[2].abs()).sum();
+    let horizontal: f64 = s.foot_force.iter().map(|f| (f[0] * f[0] + f[1] * f[1]).sqrt()).sum();
+    let weight = mass * 9.81;
+    assert!((vertical - weight).abs() < 0.25 * weight, "feet carry {vertical:.0} N of {weight:.0} N");
+    assert!(horizontal < 0.2 * vertical, "standing: {horizontal:.0} N sideways");
+}
