@@ -1,7 +1,7 @@
 //! The skills evaluation, like the paper's fundamental-skills figure: for
 //! every terrain category and level, episodes at 0.6 m/s with the policy's
-//! mean action; success is covering 80 % of v_cmd · 20 s (the curriculum's
-//! promotion distance) without falling. Table on stdout, skills.csv and
+//! mean action; success is reaching the lane's last goal, or covering 80 %
+//! of v_cmd · 20 s (the curriculum's promotion distance), without falling. Table on stdout, skills.csv and
 //! skills.png in the run directory.
 
 use crate::config::TrainConfig;
@@ -38,10 +38,11 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32) -> Result<()> {
         let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
         let step = env.step(&flat);
         for e in step.episodes {
+            tracing::debug!("{} level {}: {:.1} s, {:.2} m, {}", e.category.name(), e.level, e.length, e.distance, if e.finished { "finished" } else if e.timeout { "timeout" } else { "fell" });
             let key = (Category::ALL.iter().position(|c| *c == e.category).unwrap_or(0), e.level);
             let entry = results.entry(key).or_default();
             if entry.len() < episodes {
-                entry.push(e.timeout && e.distance >= expected);
+                entry.push(e.finished || (e.timeout && e.distance >= expected));
                 progress.inc(1);
             }
         }

@@ -195,7 +195,10 @@ pub struct Episode {
     pub length: f64,
     pub episode_return: f64,
     pub distance: f64,
+    /// Ended by the time limit or the last goal, not by a fall.
     pub timeout: bool,
+    /// Reached the lane's last goal.
+    pub finished: bool,
     pub change: LevelChange,
 }
 
@@ -535,7 +538,10 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
             agent.next_push += config.domain.push_interval;
         }
         let fell = state.body_contacts.iter().any(|b| b == "base") || roll.abs() > config.max_roll || pitch.abs() > config.max_pitch;
-        let timeout = agent.time >= config.episode_length - 1e-9;
+        // Past the lane's last goal the episode is over too (extreme-parkour
+        // resets there); like a timeout it is not a failure.
+        let finished = agent.goals.finished();
+        let timeout = agent.time >= config.episode_length - 1e-9 || finished;
         let row = &mut obs[k * size..(k + 1) * size];
         if fell || timeout {
             let tile = &tiles[agent.tile];
@@ -543,7 +549,7 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
             let (category, level) = (tile.lane.category, tile.lane.level);
             let (length, episode_return, command) = (agent.time, agent.episode_return, agent.command);
             let change = if pretraining { LevelChange::Stayed } else { world.curriculum.update(k, distance, command) };
-            episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout, change });
+            episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout: timeout && !fell, finished: finished && !fell, change });
             dones[k] = true;
             timeouts[k] = timeout && !fell;
             reset_in_world(world, k, tiles, config);
