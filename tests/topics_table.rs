@@ -34,7 +34,8 @@ fn readme_table() -> BTreeSet<(String, String)> {
     readme_table_at(0)
 }
 
-/// Every topic and type announced in `domain` within 10 s, ROS 2's own aside.
+/// Every topic and type announced in `domain` within 10 s (discovery
+/// converges within seconds), ROS 2's own topics aside: not ours to document.
 fn announced(domain: u16) -> BTreeSet<(String, String)> {
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let seen = runtime.block_on(async {
@@ -83,22 +84,7 @@ fn readme_topic_table_matches_the_running_nodes() {
     course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--output-dir", scratch_dir("topics_table").to_str().unwrap()]);
     course.current_dir(repo_root());
     let _course = ChildGuard::spawn("acro course", course);
-    let runtime = tokio::runtime::Runtime::new().unwrap();
-    let seen = runtime.block_on(async {
-        let mut settings = NodeSettings::new("table_check");
-        settings.domain_id = Some(domain);
-        let node = AcroNode::new(settings).unwrap();
-        let mut seen = BTreeSet::new();
-        // Discovery converges within seconds; collect until the set is stable.
-        for _ in 0..40 {
-            tokio::time::sleep(Duration::from_millis(250)).await;
-            seen.extend(node.discovered_topics().into_iter().map(|t| (t.name, t.type_name)));
-        }
-        node.close().await;
-        seen
-    });
-    // ROS 2's own topics are not ours to document.
-    let ours: BTreeSet<(String, String)> = seen.into_iter().filter(|(t, _)| t != "/rosout" && t != "/parameter_events").collect();
+    let ours = announced(domain);
     let missing: Vec<_> = ours.difference(&table).collect();
     let stale: Vec<_> = table.difference(&ours).collect();
     assert!(missing.is_empty() && stale.is_empty(), "announced but not in the README: {missing:?}\nin the README but not announced: {stale:?}");

@@ -139,12 +139,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         env.set_pretraining(state.iteration < config.run.pretrain_iterations);
         let mut rollout = Rollout::new();
         for _ in 0..config.ppo.steps_per_env {
-            let (actions, log_prob, value, mean) = tch::no_grad(|| {
-                let mean = ac.actor.forward(&obs);
-                let actions = &mean + ac.sigma() * mean.randn_like();
-                let (log_prob, _) = ac.log_prob_entropy(&mean, &actions);
-                (actions, log_prob, ac.value(&obs), mean)
-            });
+            let (actions, log_prob, value, mean) = ac.act(&obs);
             let flat: Vec<f32> = Vec::try_from(&actions.to_kind(Kind::Float).view([-1]))?;
             let step = env.step(&flat);
             let next = Tensor::from_slice(&step.observations).view([agents as i64, -1]);
@@ -233,12 +228,7 @@ fn bench(agents: usize) -> Result<()> {
     // Update: PPO epochs over one rollout.
     let mut rollout = Rollout::new();
     for _ in 0..config.ppo.steps_per_env {
-        let (actions, log_prob, value, mean) = tch::no_grad(|| {
-            let mean = ac.actor.forward(&obs);
-            let actions = &mean + ac.sigma() * mean.randn_like();
-            let (lp, _) = ac.log_prob_entropy(&mean, &actions);
-            (actions, lp, ac.value(&obs), mean)
-        });
+        let (actions, log_prob, value, mean) = ac.act(&obs);
         rollout.observations.push(obs.shallow_clone());
         rollout.actions.push(actions);
         rollout.log_probs.push(log_prob);

@@ -100,6 +100,16 @@ impl ActorCritic {
         }
     }
 
+    /// Sampled actions with their log-probability, the value and the mean, without gradients.
+    pub fn act(&self, obs: &Tensor) -> (Tensor, Tensor, Tensor, Tensor) {
+        tch::no_grad(|| {
+            let mean = self.actor.forward(obs);
+            let actions = &mean + self.sigma() * mean.randn_like();
+            let (log_prob, _) = self.log_prob_entropy(&mean, &actions);
+            (actions, log_prob, self.value(obs), mean)
+        })
+    }
+
     pub fn value(&self, obs: &Tensor) -> Tensor {
         self.critic.forward(obs).squeeze_dim(-1)
     }
