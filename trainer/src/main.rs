@@ -56,6 +56,9 @@ enum Command {
         /// Every this many levels (1: all 20).
         #[arg(long, default_value_t = 2)]
         level_step: u32,
+        /// Commanded speed [m/s].
+        #[arg(long, default_value_t = 0.6)]
+        speed: f64,
     },
     /// Environment throughput (with batched inference) and update throughput.
     Bench {
@@ -265,6 +268,6 @@ fn main() -> Result<()> {
             Ok(())
         }
         Command::Bench { agents } => bench(agents),
-        Command::Skills { run, episodes, level_step } => acro_train::skills::evaluate(&run, episodes, level_step),
+        Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
     }
 }

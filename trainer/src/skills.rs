@@ -1,5 +1,5 @@
 //! The skills evaluation, like the paper's fundamental-skills figure: for
-//! every terrain category and level, episodes at 0.6 m/s with the policy's
+//! every terrain category and level, episodes at one commanded speed (0.6 m/s) with the policy's
 //! mean action; success is reaching the lane's last goal, or covering 80 %
 //! of v_cmd · 20 s (the curriculum's promotion distance), without falling. Table on stdout, skills.csv and
 //! skills.png in the run directory.
@@ -13,13 +13,13 @@ use std::fmt::Write;
 use std::path::Path;
 use tch::{Device, Tensor, nn};
 
-pub fn evaluate(run: &Path, episodes: usize, level_step: u32) -> Result<()> {
+pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Result<()> {
     let config = TrainConfig::from_file(&run.join("config.toml"))?;
     let levels: Vec<u32> = (0..LEVELS).step_by(level_step.max(1) as usize).collect();
     let lanes: Vec<(Category, u32)> = Category::ALL.iter().flat_map(|c| levels.iter().map(move |l| (*c, *l))).collect();
     let mut env_config = config.env.clone();
     env_config.agents = lanes.len();
-    env_config.command_range = [0.6, 0.6];
+    env_config.command_range = [speed, speed];
     env_config.noise.level = 0.0;
     env_config.domain.push_interval = 0.0;
     env_config.curriculum.categories = Category::ALL.iter().map(|c| c.name().to_string()).collect();
@@ -32,13 +32,17 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32) -> Result<()> {
     let mut results: BTreeMap<(usize, u32), Vec<bool>> = BTreeMap::new();
     let mut obs = Tensor::from_slice(&env.observe()).view([n as i64, -1]);
     let progress = indicatif::ProgressBar::new((n * episodes) as u64);
-    let expected = 0.8 * 0.6 * config.env.episode_length;
+    let expected = 0.8 * speed * config.env.episode_length;
+    let mut flat_speeds = Vec::new();
     while results.values().map(|v| v.len().min(episodes)).sum::<usize>() < n * episodes {
         let actions = tch::no_grad(|| ac.actor.forward(&obs));
         let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
         let step = env.step(&flat);
         for e in step.episodes {
             tracing::debug!("{} level {}: {:.1} s, {:.2} m, {}", e.category.name(), e.level, e.length, e.distance, if e.finished { "finished" } else if e.timeout { "timeout" } else { "fell" });
+            if e.category == Category::Flat && !e.is_fall() {
+                flat_speeds.push(e.distance / e.length);
+            }
             let key = (Category::ALL.iter().position(|c| *c == e.category).unwrap_or(0), e.level);
             let entry = results.entry(key).or_default();
             if entry.len() < episodes {
@@ -64,6 +68,8 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32) -> Result<()> {
         }
         table.push('\n');
     }
+    let mean_speed = flat_speeds.iter().sum::<f64>() / flat_speeds.len().max(1) as f64;
+    writeln!(table, "flat ground: mean forward speed {mean_speed:.2} m/s at a command of {speed:.2} m/s ({} episodes without a fall)", flat_speeds.len())?;
     print!("{table}");
     std::fs::write(run.join("skills.csv"), csv)?;
     std::fs::write(run.join("skills.txt"), &table)?;

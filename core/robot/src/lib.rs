@@ -18,6 +18,10 @@ pub const DEFAULT_JOINT_POSITIONS: [f64; 12] = [0.0, 0.4, -0.8, 0.0, 0.4, -0.8, 
 pub const KP: f64 = 80.0;
 pub const KD: f64 = 2.0;
 pub const ACTION_SCALE: f64 = 0.5;
+/// Actions are clipped to ±this before scaling, in training and on the
+/// robot alike (extreme-parkour's clip_actions): a policy trained with the
+/// clip may output larger means, which must not reach the joints.
+pub const ACTION_CLIP: f64 = 1.2;
 pub const PHYSICS_DT: f64 = 0.005;
 pub const DECIMATION: u32 = 4;
 /// 50 Hz.

@@ -79,7 +79,7 @@ impl Default for EnvConfig {
             command_range: [0.4, 0.8],
             max_roll: 1.0,
             max_pitch: 1.0,
-            clip_actions: 1.2,
+            clip_actions: acro_robot::ACTION_CLIP,
             seed: 1,
             domain: DomainConfig::default(),
             noise: NoiseConfig::default(),
@@ -200,6 +200,13 @@ pub struct Episode {
     /// Reached the lane's last goal.
     pub finished: bool,
     pub change: LevelChange,
+}
+
+impl Episode {
+    /// Ended by a fall (not by time or the last goal).
+    pub fn is_fall(&self) -> bool {
+        !self.timeout && !self.finished
+    }
 }
 
 /// The result of one control step of every agent.

@@ -48,7 +48,7 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
         goals.update(robot.base_position);
         let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], MAP_LENGTH, MAP_RESOLUTION) };
         let obs = builder.build(&robot, &goals, &grid);
-        let actions = runtime.infer(&obs)?;
+        let actions = runtime.act(&obs)?;
         builder.set_previous_action(actions);
         sim.set_targets(runtime.targets(&actions));
         for _ in 0..DECIMATION {

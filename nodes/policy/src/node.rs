@@ -58,7 +58,7 @@ impl PolicyState {
         let grid = self.inputs.elevation_map.as_ref().map(|s| GridHeights { grid: s.value.clone() }).ok_or_else(|| anyhow::anyhow!("no elevation map"))?;
         let obs = self.builder.build(&robot, &self.goals, &grid);
         let started = Instant::now();
-        let actions = self.runtime.infer(&obs)?;
+        let actions = self.runtime.act(&obs)?;
         self.last_inference = started.elapsed();
         self.builder.set_previous_action(actions);
         self.steps += 1;

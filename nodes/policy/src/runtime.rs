@@ -97,6 +97,12 @@ impl PolicyRuntime {
         Ok(actions)
     }
 
+    /// The policy's action for an observation: the network's output clipped
+    /// to ±ACTION_CLIP, as in training (the previous-action input gets this too).
+    pub fn act(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
+        Ok(self.infer(obs)?.map(|a| a.clamp(-acro_robot::ACTION_CLIP, acro_robot::ACTION_CLIP)))
+    }
+
     /// Joint position targets for actions: q_default + scale · a.
     pub fn targets(&self, actions: &[f64; 12]) -> [f64; 12] {
         let mut targets = [0.0; 12];
