@@ -1,5 +1,5 @@
 //! Bags that survive what happens to recordings: kill -9, long runs split
-//! into files, damaged files, and 30 s of every sim topic at full rate.
+//! into files, damaged files (the 30 s full-rate test is tests/bag_no_loss.rs).
 
 mod support;
 
@@ -157,48 +157,4 @@ fn zero_length_truncated_and_corrupted_bags_give_clear_errors_and_no_panic() {
     } else {
         assert!(err.contains("holds no readable message"), "{err}");
     }
-}
-
-#[test]
-fn recording_every_sim_topic_at_full_rate_for_30_s_loses_nothing() {
-    let domain = 77;
-    let dir = scratch_dir("bag_no_loss");
-    let bag = dir.join("full_rate.mcap");
-    let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--duration", "30"]).env("ACRO_LOG", "info");
-    let sim = ChildGuard::spawn("acro sim", sim);
-    let mut record = command_in_domain(acro(), domain);
-    record.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
-    let recorder = ChildGuard::spawn("acro bag record", record);
-    let (ok, sim_out, sim_err) = sim.finish(Duration::from_secs(90));
-    assert!(ok, "{sim_err}");
-    std::thread::sleep(Duration::from_secs(1));
-    recorder.interrupt();
-    let (ok, out, err) = recorder.finish(Duration::from_secs(30));
-    assert!(ok, "{out}\n{err}");
-    // The sim's own count of what it published, per topic.
-    let logs = format!("{sim_out}{sim_err}");
-    let published: BTreeMap<String, u64> = logs
-        .lines()
-        .find_map(|l| l.split("published ").nth(1))
-        .unwrap_or_else(|| panic!("the sim reports its counts:\n{logs}"))
-        .split_whitespace()
-        .map(|kv| {
-            let (k, v) = kv.split_once('=').unwrap();
-            (k.to_string(), v.parse().unwrap())
-        })
-        .collect();
-    let table = recorder_table(&out);
-    for (topic, sent) in &published {
-        let (recorded, lost, first_seq) = table.get(topic).copied().unwrap_or_else(|| panic!("{topic} not recorded\n{out}"));
-        // Samples before the recorder subscribed carry sequence numbers
-        // 1..first_seq; everything from there on must be in the bag.
-        assert_eq!(lost, 0, "{topic}\n{out}");
-        assert_eq!(recorded, sent - (first_seq - 1), "{topic}: published {sent}, first recorded #{first_seq}\n{out}");
-        if topic == "/joint_states" {
-            assert!(recorded > 5000, "{recorded}");
-        }
-    }
-    let read = bag_read(&bag);
-    assert_eq!(read["counts"]["/joint_states"].as_u64().unwrap(), table["/joint_states"].0);
 }
