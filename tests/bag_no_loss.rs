@@ -5,28 +5,8 @@
 mod support;
 
 use std::collections::BTreeMap;
-use std::process::Command;
 use std::time::Duration;
 use support::*;
-
-fn bag_read(bag: &std::path::Path) -> serde_json::Value {
-    let mut read = Command::new(python());
-    read.arg(peer_script("bag_read.py")).arg(bag);
-    serde_json::from_str(run_ok("bag_read.py", read, Duration::from_secs(120)).trim()).unwrap()
-}
-
-/// The recorder's closing table: topic -> (messages, lost, first_seq).
-fn recorder_table(stdout: &str) -> BTreeMap<String, (u64, u64, u64)> {
-    stdout
-        .lines()
-        .skip_while(|l| !l.starts_with("topic "))
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            (f.len() == 5).then(|| (f[0].to_string(), (f[1].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap())))
-        })
-        .collect()
-}
 
 #[test]
 fn recording_every_sim_topic_at_full_rate_for_30_s_accounts_for_every_sample() {

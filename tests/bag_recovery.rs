@@ -3,33 +3,13 @@
 
 mod support;
 
-use std::collections::BTreeMap;
 use std::process::Command;
 use std::time::Duration;
 use support::*;
 
-fn bag_read(bag: &std::path::Path) -> serde_json::Value {
-    let mut read = Command::new(python());
-    read.arg(peer_script("bag_read.py")).arg(bag);
-    serde_json::from_str(run_ok("bag_read.py", read, Duration::from_secs(120)).trim()).unwrap()
-}
-
 fn acro_bag(args: &[&str]) -> (bool, String, String, Option<i32>) {
     let output = Command::new(acro()).arg("bag").args(args).output().expect("acro bag");
     (output.status.success(), String::from_utf8_lossy(&output.stdout).into(), String::from_utf8_lossy(&output.stderr).into(), output.status.code())
-}
-
-/// The recorder's closing table: topic → (messages, lost, first_seq).
-fn recorder_table(stdout: &str) -> BTreeMap<String, (u64, u64, u64)> {
-    stdout
-        .lines()
-        .skip_while(|l| !l.starts_with("topic "))
-        .skip(1)
-        .filter_map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            (f.len() == 5).then(|| (f[0].to_string(), (f[1].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap())))
-        })
-        .collect()
 }
 
 #[test]

@@ -131,3 +131,23 @@ pub fn run_ok(name: &str, command: Command, timeout: Duration) -> String {
     assert!(ok, "{name} failed\n--- stdout\n{stdout}\n--- stderr\n{stderr}");
     stdout
 }
+
+/// Reads a bag with the independent Python readers (tests/peers/bag_read.py).
+pub fn bag_read(bag: &Path) -> serde_json::Value {
+    let mut read = Command::new(python());
+    read.arg(peer_script("bag_read.py")).arg(bag);
+    serde_json::from_str(run_ok("bag_read.py", read, Duration::from_secs(120)).trim()).unwrap()
+}
+
+/// `acro bag record`'s closing table: topic -> (messages, lost, first_seq).
+pub fn recorder_table(stdout: &str) -> std::collections::BTreeMap<String, (u64, u64, u64)> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("topic "))
+        .skip(1)
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            (f.len() == 5).then(|| (f[0].to_string(), (f[1].parse().unwrap(), f[3].parse().unwrap(), f[4].parse().unwrap())))
+        })
+        .collect()
+}

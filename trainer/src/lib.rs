@@ -18,6 +18,21 @@ pub struct TrainState {
     pub levels: Vec<u32>,
 }
 
+/// The network a config describes, its variables in `vs`.
+pub fn model(vs: &tch::nn::VarStore, config: &config::TrainConfig) -> net::ActorCritic {
+    net::ActorCritic::new(vs, &acro_obs::Layout::standard(), config.network.init_std, config.network.std_clipping.then_some(1.0))
+}
+
+/// A run directory's config and its last checkpoint's network.
+pub fn load_run(run: &std::path::Path) -> anyhow::Result<(config::TrainConfig, tch::nn::VarStore, net::ActorCritic)> {
+    use anyhow::Context;
+    let config = config::TrainConfig::from_file(&run.join("config.toml"))?;
+    let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
+    let ac = model(&vs, &config);
+    vs.load(run.join("weights.ot")).with_context(|| format!("loading {}", run.join("weights.ot").display()))?;
+    Ok((config, vs, ac))
+}
+
 /// The actor of `vs` as an ONNX model with the policy node's metadata.
 pub fn export_bytes(vs: &tch::nn::VarStore) -> anyhow::Result<Vec<u8>> {
     let weights = net::actor_weights(vs);

@@ -7,11 +7,10 @@
 //!   acro-train export --run runs/cpu_small -o policy_models/cpu_small.onnx
 //!   acro-train bench
 
-use acro_train::{TrainState, config, net, ppo};
+use acro_train::{TrainState, config, ppo};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use config::TrainConfig;
-use net::ActorCritic;
 use ppo::{Ppo, Rollout};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -92,9 +91,6 @@ fn export(vs: &nn::VarStore, path: &Path) -> Result<()> {
     write_atomic(path, &acro_train::export_bytes(vs)?)
 }
 
-fn model(vs: &nn::VarStore, config: &TrainConfig, layout: &acro_obs::Layout) -> ActorCritic {
-    ActorCritic::new(vs, layout, config.network.init_std, config.network.std_clipping.then_some(1.0))
-}
 
 fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iterations: Option<usize>) -> Result<()> {
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
@@ -111,9 +107,8 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     threads(&config);
     tch::manual_seed(config.run.seed as i64);
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
-    let layout = env.layout().clone();
     let mut vs = nn::VarStore::new(Device::Cpu);
-    let ac = model(&vs, &config, &layout);
+    let ac = acro_train::model(&vs, &config);
     let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new() };
     if resume {
         vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
@@ -199,9 +194,8 @@ fn bench(agents: usize) -> Result<()> {
     let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
     threads(&config);
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
-    let layout = env.layout().clone();
     let vs = nn::VarStore::new(Device::Cpu);
-    let ac = model(&vs, &config, &layout);
+    let ac = acro_train::model(&vs, &config);
     let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
     let percentile = |v: &mut Vec<f64>, p: f64| {
         v.sort_by(f64::total_cmp);
@@ -259,10 +253,7 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train { config, run, resume, max_iterations } => train(config, run, resume, max_iterations),
         Command::Export { run, output } => {
-            let config = TrainConfig::from_file(&run.join("config.toml"))?;
-            let mut vs = nn::VarStore::new(Device::Cpu);
-            let _ac = model(&vs, &config, &acro_obs::Layout::standard());
-            vs.load(run.join("weights.ot"))?;
+            let (_, vs, _) = acro_train::load_run(&run)?;
             export(&vs, &output)?;
             println!("wrote {}", output.display());
             Ok(())

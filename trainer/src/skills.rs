@@ -4,17 +4,15 @@
 //! of v_cmd · 20 s (the curriculum's promotion distance), without falling. Table on stdout, skills.csv and
 //! skills.png in the run directory.
 
-use crate::config::TrainConfig;
-use crate::net::ActorCritic;
 use acro_terrain::lanes::{Category, LEVELS};
 use anyhow::Result;
 use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::path::Path;
-use tch::{Device, Tensor, nn};
+use tch::Tensor;
 
 pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Result<()> {
-    let config = TrainConfig::from_file(&run.join("config.toml"))?;
+    let (config, _vs, ac) = crate::load_run(run)?;
     let levels: Vec<u32> = (0..LEVELS).step_by(level_step.max(1) as usize).collect();
     let lanes: Vec<(Category, u32)> = Category::ALL.iter().flat_map(|c| levels.iter().map(move |l| (*c, *l))).collect();
     let mut env_config = config.env.clone();
@@ -25,9 +23,6 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Res
     env_config.curriculum.categories = Category::ALL.iter().map(|c| c.name().to_string()).collect();
     let mut env = acro_training::VecEnv::new(env_config).map_err(|e| anyhow::anyhow!(e))?;
     env.fix_lanes(&lanes);
-    let mut vs = nn::VarStore::new(Device::Cpu);
-    let ac = ActorCritic::new(&vs, env.layout(), config.network.init_std, config.network.std_clipping.then_some(1.0));
-    vs.load(run.join("weights.ot"))?;
     let n = lanes.len();
     let mut results: BTreeMap<(usize, u32), Vec<bool>> = BTreeMap::new();
     let mut obs = Tensor::from_slice(&env.observe()).view([n as i64, -1]);

@@ -470,33 +470,25 @@ impl Simulation {
         rb.set_linvel(v, true);
     }
 
-    fn contact_force(&self, collider: ColliderHandle) -> Option<f64> {
+    /// The terrain's contact on a collider, if it touches: the force
+    /// magnitude [N] and the force vector [N, world frame] from the normal
+    /// impulses (a foot against a riser shows as a horizontal force).
+    fn contact_force(&self, collider: ColliderHandle) -> Option<(f64, [f64; 3])> {
         let mut touching = false;
-        let mut impulse = 0.0;
+        let mut magnitude = 0.0;
+        let mut vector = [0.0; 3];
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
             let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
             if self.terrain_colliders.contains(&other) && pair.has_any_active_contact() {
                 touching = true;
-                impulse += pair.total_impulse_magnitude() as f64;
-            }
-        }
-        touching.then_some(impulse / self.config.dt)
-    }
-
-    /// The terrain's contact force on a collider [N, world frame], from the
-    /// normal impulses (a foot against a riser shows as a horizontal force).
-    fn contact_force_vector(&self, collider: ColliderHandle) -> [f64; 3] {
-        let mut total = [0.0; 3];
-        for pair in self.world.narrow_phase.contact_pairs_with(collider) {
-            let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
-            if self.terrain_colliders.contains(&other) && pair.has_any_active_contact() {
+                magnitude += pair.total_impulse_magnitude() as f64;
                 let impulse = a3(pair.total_impulse());
                 for k in 0..3 {
-                    total[k] += impulse[k] / self.config.dt;
+                    vector[k] += impulse[k];
                 }
             }
         }
-        total
+        touching.then(|| (magnitude / self.config.dt, vector.map(|v| v / self.config.dt)))
     }
 
     /// Robot 0's state.
@@ -526,10 +518,10 @@ impl Simulation {
         state.base_linear_velocity = state.world_to_base(state.base_linear_velocity_world);
         state.base_angular_velocity = state.world_to_base(state.base_angular_velocity_world);
         for (i, foot) in robot.feet.iter().enumerate() {
-            if let Some(force) = self.contact_force(*foot) {
+            if let Some((magnitude, vector)) = self.contact_force(*foot) {
                 state.foot_contact[i] = true;
-                state.foot_normal_force[i] = force;
-                state.foot_force[i] = self.contact_force_vector(*foot);
+                state.foot_normal_force[i] = magnitude;
+                state.foot_force[i] = vector;
             }
         }
         state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();

@@ -37,6 +37,21 @@ impl RobotState {
         [roll, pitch, yaw]
     }
 
+    /// What the observation builder takes from this state (the trainer's
+    /// environments and `acro eval` feed the policy this way).
+    pub fn robot_input(&self, velocity_command: f64) -> acro_obs::RobotInput {
+        acro_obs::RobotInput {
+            base_orientation: self.base_orientation,
+            base_position: self.base_position,
+            base_linear_velocity: self.base_linear_velocity,
+            base_angular_velocity: self.base_angular_velocity,
+            joint_positions: self.joint_positions,
+            joint_velocities: self.joint_velocities,
+            foot_contacts: self.foot_contact,
+            velocity_command,
+        }
+    }
+
     /// Rotates a world vector into the base frame.
     pub fn world_to_base(&self, v: [f64; 3]) -> [f64; 3] {
         let [x, y, z, w] = self.base_orientation;

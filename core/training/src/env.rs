@@ -7,7 +7,7 @@
 
 use crate::curriculum::{Curriculum, CurriculumConfig, LevelChange};
 use crate::rewards::{self, RewardConfig, StepData};
-use acro_obs::{GoalTracker, Layout, ObservationBuilder, RobotInput};
+use acro_obs::{GoalTracker, Layout, ObservationBuilder};
 use acro_physics::{RobotStart, SimConfig, Simulation};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_terrain::Terrain;
@@ -170,11 +170,10 @@ fn grid_terrain(tiles: &[Tile]) -> Terrain {
     Terrain { shapes }
 }
 
-/// What an agent carries between steps.
+/// What an agent carries between steps of an episode.
 struct Agent {
     tile: usize,
     goals: GoalTracker,
-    builder: ObservationBuilder,
     command: f64,
     time: f64,
     start: [f64; 3],
@@ -184,6 +183,25 @@ struct Agent {
     air_time: [f64; 4],
     next_push: f64,
     episode_return: f64,
+}
+
+impl Agent {
+    /// An agent at the start of an episode.
+    fn new(tile: usize, goals: GoalTracker, command: f64, start: [f64; 3], next_push: f64) -> Agent {
+        Agent {
+            tile,
+            goals,
+            command,
+            time: 0.0,
+            start,
+            previous_actions: [0.0; 12],
+            previous_velocities: [0.0; 12],
+            previous_torques: [0.0; 12],
+            air_time: [0.0; 4],
+            next_push,
+            episode_return: 0.0,
+        }
+    }
 }
 
 /// A finished episode, for the log.
@@ -225,6 +243,8 @@ pub struct StepResult {
 struct World {
     sim: Simulation,
     agents: Vec<Agent>,
+    /// One observation builder per agent (its history lives across steps).
+    builders: Vec<ObservationBuilder>,
     /// Global index of this world's first agent.
     first: usize,
     curriculum: Curriculum,
@@ -266,23 +286,10 @@ impl VecEnv {
                 })
                 .collect();
             let sim = Simulation::new_many(&model, &terrain, SimConfig::default(), &starts).map_err(|e| e.to_string())?;
-            let agents = (0..n)
-                .map(|_| Agent {
-                    tile: 0,
-                    goals: GoalTracker::default(),
-                    builder: ObservationBuilder::new(layout.clone()),
-                    command: 0.6,
-                    time: 0.0,
-                    start: [0.0; 3],
-                    previous_actions: [0.0; 12],
-                    previous_velocities: [0.0; 12],
-                    previous_torques: [0.0; 12],
-                    air_time: [0.0; 4],
-                    next_push: 0.0,
-                    episode_return: 0.0,
-                })
-                .collect();
-            worlds.push(World { sim, agents, first, curriculum, rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_mul(31).wrapping_add(w as u64)) });
+            // Placeholders: every agent is reset onto its lane below.
+            let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY)).collect();
+            let builders = (0..n).map(|_| ObservationBuilder::new(layout.clone())).collect();
+            worlds.push(World { sim, agents, builders, first, curriculum, rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_mul(31).wrapping_add(w as u64)) });
             first += n;
         }
         let mut env = VecEnv { config, tiles, worlds, layout, masked, pretraining: false };
@@ -435,16 +442,7 @@ fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig
 #[allow(clippy::too_many_arguments)]
 fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
     let agent = &mut world.agents[k];
-    let mut input = RobotInput {
-        base_orientation: state.base_orientation,
-        base_position: state.base_position,
-        base_linear_velocity: state.base_linear_velocity,
-        base_angular_velocity: state.base_angular_velocity,
-        joint_positions: state.joint_positions,
-        joint_velocities: state.joint_velocities,
-        foot_contacts: state.foot_contact,
-        velocity_command: agent.command,
-    };
+    let mut input = state.robot_input(agent.command);
     let n = &config.noise;
     if noisy && n.level > 0.0 {
         let mut noise = |values: &mut [f64], std: f64| {
@@ -460,7 +458,7 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
         noise(&mut input.joint_velocities, n.joint_velocity);
     }
     agent.goals.update(state.base_position);
-    let obs = agent.builder.build(&input, &agent.goals, &TileHeights(&tiles[agent.tile]));
+    let obs = world.builders[k].build(&input, &agent.goals, &TileHeights(&tiles[agent.tile]));
     row.copy_from_slice(&obs);
     for (offset, size) in masked {
         row[*offset..offset + size].fill(0.0);
@@ -561,7 +559,7 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
             timeouts[k] = timeout && !fell;
             reset_in_world(world, k, tiles, config);
         }
-        world.agents[k].builder.set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
+        world.builders[k].set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
         if dones[k] {
             observe_agent(world, k, tiles, config, masked, row, true);
         } else {
@@ -584,17 +582,8 @@ fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfi
     world.sim.reset_robot(k, RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS });
     let c = &config.command_range;
     let command = world.rng.random_range(c[0]..=c[1]);
-    let agent = &mut world.agents[k];
-    agent.tile = index;
-    agent.goals = GoalTracker::new(tile.lane.goals.iter().map(|g| [g[0] + tile.offset[0], g[1] + tile.offset[1], g[2]]).collect());
-    agent.builder.reset();
-    agent.command = command;
-    agent.time = 0.0;
-    agent.start = start;
-    agent.previous_actions = [0.0; 12];
-    agent.previous_velocities = [0.0; 12];
-    agent.previous_torques = [0.0; 12];
-    agent.air_time = [0.0; 4];
-    agent.next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
-    agent.episode_return = 0.0;
+    let goals = GoalTracker::new(tile.lane.goals.iter().map(|g| [g[0] + tile.offset[0], g[1] + tile.offset[1], g[2]]).collect());
+    let next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
+    world.builders[k].reset();
+    world.agents[k] = Agent::new(index, goals, command, start, next_push);
 }

@@ -1,7 +1,7 @@
 //! The vectorised environment on the real physics: resets, observations
 //! from the shared builder, rewards, terminations, curriculum moves.
 
-use acro_obs::{GoalTracker, ObservationBuilder, OBS_SIZE, RobotInput};
+use acro_obs::{GoalTracker, ObservationBuilder, OBS_SIZE};
 use acro_training::env::{EnvConfig, NoiseConfig};
 use acro_training::{CurriculumConfig, VecEnv};
 
@@ -46,16 +46,8 @@ fn the_observation_is_the_policy_nodes_builder_on_the_same_inputs() {
     let s = sim.state();
     let mut goals = GoalTracker::new(lane.goals.clone());
     goals.update(s.base_position);
-    let input = RobotInput {
-        base_orientation: s.base_orientation,
-        base_position: s.base_position,
-        base_linear_velocity: s.base_linear_velocity,
-        base_angular_velocity: s.base_angular_velocity,
-        joint_positions: s.joint_positions,
-        joint_velocities: s.joint_velocities,
-        foot_contacts: s.foot_contact,
-        velocity_command: obs[env.layout().block("velocity_command").unwrap().offset] as f64 / env.layout().block("velocity_command").unwrap().scale,
-    };
+    let command = env.layout().block("velocity_command").unwrap();
+    let input = s.robot_input(obs[command.offset] as f64 / command.scale);
     let expected = builder.build(&input, &goals, &lane.terrain);
     let differences = obs.iter().zip(&expected).filter(|(a, b)| (*a - *b).abs() > 1e-4).count();
     assert_eq!(differences, 0, "env and builder disagree on {differences} values");

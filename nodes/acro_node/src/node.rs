@@ -371,6 +371,16 @@ impl<M: RosMessage> Sub<M> {
         &self.stats
     }
 
+    /// Counts a message the node could not use and says why (at the 1st,
+    /// 2nd, 4th, ... such message, so a flood does not flood the log).
+    pub fn refuse(&self, reason: &str) {
+        self.stats.note_dropped();
+        let n = self.stats.snapshot().dropped;
+        if n.is_power_of_two() {
+            tracing::warn!("{}: refused a message that {reason} ({n} so far)", self.topic());
+        }
+    }
+
     /// Publishers discovered on this topic (other processes' included).
     pub fn publisher_count(&self, node: &AcroNode) -> usize {
         node.ros().publisher_count(&self.resolved)

@@ -44,14 +44,6 @@ fn targets_by_name(message: &JointState) -> Result<[f64; 12], String> {
     Ok(t)
 }
 
-fn refuse<M: acro_msgs::RosMessage>(sub: &Sub<M>, reason: &str) {
-    sub.stats().note_dropped();
-    let n = sub.stats().snapshot().dropped;
-    if n.is_power_of_two() {
-        tracing::warn!("{}: refused a message that {reason} ({n} so far)", sub.topic());
-    }
-}
-
 fn report(transition: &Transition) {
     if transition.to == "FAULT" {
         tracing::error!("{} -> {}: {}", transition.from, transition.to, transition.reason);
@@ -135,7 +127,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
                     to_policy_joints.publish(policy_joint_state(&m, &q, &qd));
                     joints = Some((q, qd, now));
                 }
-                Err(reason) => refuse(&robot_joints, &reason),
+                Err(reason) => robot_joints.refuse(&reason),
             }
         }
         while let Some((m, _)) = robot_imu.try_recv() {
@@ -156,7 +148,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
         while let Some((m, _)) = policy_targets.try_recv() {
             match targets_by_name(&m) {
                 Ok(targets) => latest_command = Some(PolicyCommand { targets, received: now }),
-                Err(reason) => refuse(&policy_targets, &reason),
+                Err(reason) => policy_targets.refuse(&reason),
             }
         }
         let state = match (joints, attitude) {

@@ -8,7 +8,7 @@
 use crate::config::CourseConfig;
 use crate::node::{RunRecord, progress_bar, report, run_line};
 use acro_model::ModelInfo;
-use acro_obs::{GoalTracker, GridHeights, ObservationBuilder, RobotInput};
+use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
 use acro_physics::{SimConfig, Simulation};
 use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_scoring::evaluation::EvaluationSummary;
@@ -35,16 +35,7 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
     let mut steps: u64 = 0;
     while !scorer.finished() {
         let state = sim.state();
-        let robot = RobotInput {
-            base_orientation: state.base_orientation,
-            base_position: state.base_position,
-            base_linear_velocity: state.base_linear_velocity,
-            base_angular_velocity: state.base_angular_velocity,
-            joint_positions: state.joint_positions,
-            joint_velocities: state.joint_velocities,
-            foot_contacts: state.foot_contact,
-            velocity_command: speed,
-        };
+        let robot = state.robot_input(speed);
         goals.update(robot.base_position);
         let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], MAP_LENGTH, MAP_RESOLUTION) };
         let obs = builder.build(&robot, &goals, &grid);

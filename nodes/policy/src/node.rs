@@ -29,15 +29,6 @@ struct Subscriptions {
     goals: Sub<PoseArray>,
 }
 
-/// Counted reasons a message was refused.
-fn refuse<M: acro_msgs::RosMessage>(sub: &Sub<M>, reason: &str) {
-    sub.stats().note_dropped();
-    let n = sub.stats().snapshot().dropped;
-    if n.is_power_of_two() {
-        tracing::warn!("{}: refused a message that {reason} ({n} so far)", sub.topic());
-    }
-}
-
 pub struct PolicyState {
     pub runtime: PolicyRuntime,
     pub builder: ObservationBuilder,
@@ -81,7 +72,7 @@ fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arri
     match arrival {
         Arrival::JointStates(m) => match joints_by_name(&m) {
             Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => refuse(&subs.joint_states, &reason),
+            Err(reason) => subs.joint_states.refuse(&reason),
         },
         Arrival::Imu(m) => {
             let o = m.orientation;
@@ -89,7 +80,7 @@ fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arri
                 let stamp = m.header.stamp;
                 state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
             } else {
-                refuse(&subs.imu, "has non-finite values");
+                subs.imu.refuse("has non-finite values");
             }
         }
         Arrival::Odometry(m) => {
@@ -98,17 +89,17 @@ fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arri
         }
         Arrival::FootContacts(m) => match feet_by_name(&m) {
             Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => refuse(&subs.foot_contacts, &reason),
+            Err(reason) => subs.foot_contacts.refuse(&reason),
         },
         Arrival::ElevationMap(m) => match grid_from_message(&m) {
             Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => refuse(&subs.elevation_map, &reason),
+            Err(reason) => subs.elevation_map.refuse(&reason),
         },
         Arrival::CmdVel(m) => {
             if m.linear.x.is_finite() {
                 state.velocity_command = m.linear.x;
             } else {
-                refuse(&subs.cmd_vel, "has a non-finite speed");
+                subs.cmd_vel.refuse("has a non-finite speed");
             }
         }
         Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),

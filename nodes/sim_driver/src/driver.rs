@@ -293,10 +293,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
                     while let Some((message, _)) = controller.try_recv() {
                         match controller_targets(&message, order) {
                             Ok(targets) => handle_target(&mut world, controller.stats(), &targets),
-                            Err(reason) => {
-                                controller.stats().note_dropped();
-                                tracing::warn!("{}: refused a command that {reason}", controller.topic());
-                            }
+                            Err(reason) => controller.refuse(&reason),
                         }
                     }
                 }
