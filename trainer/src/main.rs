@@ -112,6 +112,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new() };
     if resume {
         vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
+        ac.project_std();
         state = serde_json::from_str(&std::fs::read_to_string(run.join("state.json"))?)?;
         env.set_levels(&state.levels);
         tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);

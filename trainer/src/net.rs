@@ -100,6 +100,17 @@ impl ActorCritic {
         }
     }
 
+    /// Keep the learned std inside its clip after each optimiser step. Clipping
+    /// only in `sigma` is not enough: once the entropy bonus pushes the
+    /// parameter past the clip, the clamp passes no gradient and the std stays
+    /// at the clip for good (our first run sat at 0.99 for 1500 iterations).
+    pub fn project_std(&self) {
+        let max = self.std_clip.unwrap_or(f64::INFINITY);
+        tch::no_grad(|| {
+            let _ = self.std.shallow_clone().clamp_(1e-3, max);
+        });
+    }
+
     /// Sampled actions with their log-probability, the value and the mean, without gradients.
     pub fn act(&self, obs: &Tensor) -> (Tensor, Tensor, Tensor, Tensor) {
         tch::no_grad(|| {
@@ -137,4 +148,40 @@ pub fn actor_weights(vs: &nn::VarStore) -> ActorWeights {
         })
         .collect();
     ActorWeights { tensors }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::nn::OptimizerConfig;
+
+    fn model(init_std: f64) -> (nn::VarStore, ActorCritic) {
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let ac = ActorCritic::new(&vs, &Layout::standard(), init_std, Some(1.0));
+        (vs, ac)
+    }
+
+    #[test]
+    fn a_std_pushed_past_its_clip_is_projected_back_and_still_learns() {
+        let (vs, ac) = model(1.0);
+        let mut opt = nn::Adam::default().build(&vs, 0.1).unwrap();
+        // An entropy bonus alone pushes every std up: past the clip, then back to it.
+        for _ in 0..5 {
+            let (_, entropy) = ac.log_prob_entropy(&Tensor::zeros([4, 12], (Kind::Float, tch::Device::Cpu)), &Tensor::zeros([4, 12], (Kind::Float, tch::Device::Cpu)));
+            opt.zero_grad();
+            (-entropy.mean(Kind::Float)).backward();
+            opt.step();
+            ac.project_std();
+        }
+        assert!(ac.std.max().double_value(&[]) <= 1.0 + 1e-6);
+        // ... and a loss that wants a smaller std can still lower it (Adam's
+        // momentum from the push up takes a few steps to turn).
+        for _ in 0..20 {
+            opt.zero_grad();
+            ac.sigma().sum(Kind::Float).backward();
+            opt.step();
+            ac.project_std();
+        }
+        assert!(ac.std.max().double_value(&[]) < 0.5, "{}", ac.std.max().double_value(&[]));
+    }
 }

@@ -117,6 +117,7 @@ impl Ppo {
                 loss.backward();
                 self.optimizer.clip_grad_norm(self.config.max_grad_norm);
                 self.optimizer.step();
+                model.project_std();
                 stats.value_loss += value_loss.double_value(&[]);
                 stats.surrogate_loss += surrogate.double_value(&[]);
                 stats.entropy += entropy_mean.double_value(&[]);

@@ -5,14 +5,25 @@
 //! rate -0.1, torque variation -1e-7, torques -1e-5, joint acceleration
 //! -2.5e-7, DOF error -0.04, stumbling -1, trotting 0.001 on flat ground,
 //! all feet in the air -10), scaled by the control period as legged_gym does.
+//! One term of ours is off in the paper's set: `tracking_command_speed`,
+//! legged_gym's exp(-error^2 / sigma) on the speed toward the goal, because
+//! the goal-velocity term alone saturates at the command and never asks the
+//! robot to slow down to it (a trained actor walked 1.0 m/s at every command).
 
 use serde::Deserialize;
+
+/// How many reward terms there are.
+pub const TERMS: usize = 18;
+/// [(m/s)^2]: an error of 0.3 m/s keeps 41 % of the term, 0.6 m/s 3 %.
+pub const COMMAND_SPEED_SIGMA: f64 = 0.1;
 
 /// Weights per term (per second: multiplied by the control period).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     pub tracking_goal_velocity: f64,
+    /// exp(-(v_goal - v_cmd)^2 / COMMAND_SPEED_SIGMA): punishes too fast as well as too slow.
+    pub tracking_command_speed: f64,
     pub tracking_yaw: f64,
     pub linear_velocity_z: f64,
     pub base_angular_velocity: f64,
@@ -37,6 +48,7 @@ impl Default for RewardConfig {
     fn default() -> Self {
         RewardConfig {
             tracking_goal_velocity: 1.5,
+            tracking_command_speed: 0.0,
             tracking_yaw: 0.5,
             linear_velocity_z: -1.0,
             base_angular_velocity: -0.05,
@@ -60,9 +72,10 @@ impl Default for RewardConfig {
 
 impl RewardConfig {
     /// (name, weight) of every term, in a fixed order (the CSV log's columns).
-    pub fn weights(&self) -> [(&'static str, f64); 17] {
+    pub fn weights(&self) -> [(&'static str, f64); TERMS] {
         [
             ("tracking_goal_velocity", self.tracking_goal_velocity),
+            ("tracking_command_speed", self.tracking_command_speed),
             ("tracking_yaw", self.tracking_yaw),
             ("linear_velocity_z", self.linear_velocity_z),
             ("base_angular_velocity", self.base_angular_velocity),
@@ -126,7 +139,7 @@ pub struct StepData {
 /// Each term's contribution (weight applied), and the total.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RewardTerms {
-    pub terms: [f64; 17],
+    pub terms: [f64; TERMS],
     pub total: f64,
 }
 
@@ -135,7 +148,7 @@ fn sum_sq(v: &[f64]) -> f64 {
 }
 
 /// The unweighted value of every term, in `RewardConfig::weights` order.
-pub fn raw_terms(d: &StepData) -> [f64; 17] {
+pub fn raw_terms(d: &StepData) -> [f64; TERMS] {
     let default = acro_robot::DEFAULT_JOINT_POSITIONS;
     let speed_toward_goal = d.base_linear_velocity_world[0] * d.goal_direction[0] + d.base_linear_velocity_world[1] * d.goal_direction[1];
     let command = d.velocity_command.max(1e-6);
@@ -152,6 +165,7 @@ pub fn raw_terms(d: &StepData) -> [f64; 17] {
     let air_time: f64 = d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum();
     [
         (speed_toward_goal.min(command) / command).max(-1.0),
+        (-(speed_toward_goal - d.velocity_command).powi(2) / COMMAND_SPEED_SIGMA).exp(),
         (-d.yaw_error.abs()).exp(),
         d.base_linear_velocity[2].powi(2),
         d.base_angular_velocity[0].powi(2) + d.base_angular_velocity[1].powi(2),
@@ -174,8 +188,8 @@ pub fn raw_terms(d: &StepData) -> [f64; 17] {
 pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
     let raw = raw_terms(d);
     let weights = config.weights();
-    let mut terms = [0.0; 17];
-    for k in 0..17 {
+    let mut terms = [0.0; TERMS];
+    for k in 0..TERMS {
         terms[k] = if weights[k].1 == 0.0 { 0.0 } else { weights[k].1 * raw[k] * d.dt };
     }
     let sum: f64 = terms.iter().sum();
@@ -215,6 +229,21 @@ mod tests {
         assert_eq!(term("tracking_goal_velocity", &d), 0.0);
         d.base_linear_velocity_world = [-5.0, 0.0, 0.0];
         assert_eq!(term("tracking_goal_velocity", &d), -1.0, "bounded below");
+    }
+
+    #[test]
+    fn command_speed_tracking_peaks_at_the_command_and_falls_off_both_ways() {
+        let mut d = standing();
+        d.base_linear_velocity_world = [0.6, 0.0, 0.0];
+        assert!((term("tracking_command_speed", &d) - 1.0).abs() < 1e-12);
+        d.base_linear_velocity_world = [0.9, 0.0, 0.0];
+        let fast = term("tracking_command_speed", &d);
+        d.base_linear_velocity_world = [0.3, 0.0, 0.0];
+        let slow = term("tracking_command_speed", &d);
+        assert!((fast - (-0.9f64).exp()).abs() < 1e-12, "{fast}");
+        assert!((fast - slow).abs() < 1e-12, "symmetric: {fast} vs {slow}");
+        d.base_linear_velocity_world = [1.2, 0.0, 0.0];
+        assert!(term("tracking_command_speed", &d) < 0.03, "double the command earns almost nothing");
     }
 
     #[test]
@@ -269,9 +298,10 @@ mod tests {
         d.base_linear_velocity_world = [0.6, 0.0, 0.0];
         d.torques = [10.0; 12];
         let full = compute(&RewardConfig { only_positive: false, ..Default::default() }, &d);
-        assert!((full.terms[10] - (-1e-5 * 1200.0 * 0.02)).abs() < 1e-15);
+        let torques = RewardConfig::default().weights().iter().position(|(n, _)| *n == "torques").unwrap();
+        assert!((full.terms[torques] - (-1e-5 * 1200.0 * 0.02)).abs() < 1e-15);
         let without = compute(&RewardConfig { torques: 0.0, only_positive: false, ..Default::default() }, &d);
-        assert_eq!(without.terms[10], 0.0);
+        assert_eq!(without.terms[torques], 0.0);
         assert!(without.total > full.total);
         // Negative totals are clipped at zero unless asked not to.
         d.base_linear_velocity_world = [0.0; 3];
