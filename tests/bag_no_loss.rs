@@ -1,5 +1,5 @@
-//! Every sim topic at full rate for 30 s: the sim's publish counts
-//! against the bag. In a test binary of its own, so that no other test's sim
+//! Every sim topic at full rate for 30 s loses nothing: the sim's publish
+//! counts against the bag. In a test binary of its own, so that no other test's sim
 //! competes for the 2 cores (the sensor topics are best effort, as on a robot).
 
 mod support;
@@ -44,13 +44,11 @@ fn recording_every_sim_topic_at_full_rate_for_30_s_accounts_for_every_sample() {
         // 1..first_seq; from there on the bag holds every one that arrived,
         // and the gaps in the writer's sequence numbers are all that is missing.
         assert_eq!(recorded + lost, sent - (first_seq - 1), "{topic}: published {sent}, first recorded #{first_seq}, {lost} lost\n{out}");
-        // Best effort over loopback on this 2-core VM loses samples in its
-        // stalls (none in our first runs, up to 0.5 % in later ones): the
-        // figure is printed; only a gross loss (> 5 %) fails here, the
-        // accounting above must hold exactly.
-        let fraction = lost as f64 / (recorded + lost) as f64;
-        eprintln!("{topic}: {recorded} recorded, {lost} lost ({:.3} %)", fraction * 100.0);
-        assert!(fraction <= 0.05, "{topic}: {lost} of {} lost\n{out}", recorded + lost);
+        // Nothing lost. (At a sensor writer depth of 5 this lost 7 of 5900
+        // samples per 200 Hz topic while training shared the cores: samples
+        // evicted from the writer's history before its event loop sent them.)
+        eprintln!("{topic}: {recorded} recorded, {lost} lost");
+        assert_eq!(lost, 0, "{topic}: {lost} of {} lost\n{out}", recorded + lost);
         if topic == "/joint_states" {
             assert!(recorded > 5000, "{recorded}");
         }

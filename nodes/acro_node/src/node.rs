@@ -206,7 +206,7 @@ impl AcroNode {
     }
 
     pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Pub<M>, NodeError> {
-        self.publisher_with_profile(topic, qos.profile())
+        self.publisher_with_profile(topic, qos.publisher_profile())
     }
 
     pub fn publisher_with_profile<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Pub<M>, NodeError> {

@@ -4,6 +4,9 @@
 use ros2_client::QosProfile;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 
+/// A sensor writer's history: 500 ms at 200 Hz.
+pub const SENSOR_WRITER_DEPTH: usize = 100;
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QosPreset {
     /// Sensor streams: best effort, keep last 5, volatile (rmw "sensor data").
@@ -31,6 +34,20 @@ impl QosPreset {
                 base.reliability(reliable).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
             }
             QosPreset::Default => base.reliability(reliable).durability(Durability::Volatile).history(History::KeepLast { depth: 10 }),
+        }
+    }
+
+    /// The profile a publisher uses: the same, except that a sensor stream's
+    /// writer keeps SENSOR_WRITER_DEPTH samples. Its history is the only buffer between a
+    /// write and the DDS event loop's send, and a best-effort sample evicted
+    /// before it is sent is lost: recording the sim at full rate while
+    /// training shared the 2 cores lost 7 of 5900 samples per 200 Hz topic at
+    /// depth 5, none at 50 in 3 runs (tests/bag_no_loss.rs); 100 leaves room for
+    /// this VM's longer stalls. Readers keep 5.
+    pub fn publisher_profile(self) -> QosProfile {
+        match self {
+            QosPreset::SensorData => self.profile().history(History::KeepLast { depth: SENSOR_WRITER_DEPTH }),
+            _ => self.profile(),
         }
     }
 

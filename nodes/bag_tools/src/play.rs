@@ -55,7 +55,7 @@ pub(crate) fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::
         (_, Some("1")) => QosPreset::Latched,
         _ => QosPreset::Default,
     };
-    preset.profile()
+    preset.publisher_profile()
 }
 
 pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
