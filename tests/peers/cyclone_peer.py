@@ -209,8 +209,25 @@ class TFMessage(IdlStruct, typename="tf2_msgs::msg::dds_::TFMessage_"):
     transforms: sequence[TransformStamped] = None
 
 
+@dataclass
+class String(IdlStruct, typename="std_msgs::msg::dds_::String_"):
+    data: str = ""
+
+
+@dataclass
+class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
+    stamp: Time = None
+    level: uint8 = 0
+    name: str = ""
+    msg: str = ""
+    file: str = ""
+    function: str = ""
+    line: uint32 = 0
+
+
 TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap, "Imu": Imu, "Odometry": Odometry,
-         "FootContacts": FootContacts, "TFMessage": TFMessage, "Clock": Clock}
+         "FootContacts": FootContacts, "TFMessage": TFMessage, "Clock": Clock,
+         "String": String, "Log": Log}
 
 
 def rates(args, participant):

@@ -115,7 +115,7 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
     for (m, _) in &inputs {
         if !senders.contains_key(&m.channel) {
             let channel = &contents.channels[&m.channel];
-            senders.insert(m.channel, sender(node, &channel.schema_name, &channel.topic, recorded_qos(&channel.metadata))?);
+            senders.insert(m.channel, sender(node, &channel.schema_name, &channel.topic, recorded_qos(&channel.metadata), &m.data)?);
         }
     }
     let answers: Sub<JointState> = node.subscribe(&args.targets, QosPreset::Command)?;

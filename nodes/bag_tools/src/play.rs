@@ -1,7 +1,9 @@
 //! `acro bag play`: every message at its recorded time scaled by the rate,
 //! on absolute deadlines from the start of playback, with the QoS the bag
 //! recorded; optionally `/clock` from the bag's time. Plays any ros2-profile
-//! MCAP (ours or rosbag2's) whose types are registered.
+//! MCAP, ours or rosbag2's: registered types are decoded first (a malformed
+//! message is counted and not sent), any other type goes out as the CDR bytes
+//! the bag holds, under ROS 2's DDS name for it, as rosbag2 plays.
 
 use acro_msgs::registry::{self, MessageVisitor};
 use acro_msgs::{RosMessage, rosgraph_msgs::Clock};
@@ -35,8 +37,7 @@ pub struct PlayArgs {
     pub wait: f64,
 }
 
-/// Publishes CDR bytes of one channel's type (decoded to the registered
-/// type and published through a typed writer with the recorded QoS).
+/// Publishes CDR bytes of one channel's type with the recorded QoS.
 pub(crate) type Sender = Box<dyn Fn(&[u8]) -> Result<()>>;
 
 /// One message to play, with its channel.
@@ -58,7 +59,17 @@ pub(crate) fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::
     preset.publisher_profile()
 }
 
-pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
+/// A typed writer for a registered type, else a raw one (`first` is a
+/// message of the channel: it names the byte order).
+pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile, first: &[u8]) -> Result<Sender> {
+    if registry::definition(type_name).is_ok() {
+        typed_sender(node, type_name, topic, qos)
+    } else {
+        raw_sender(node, type_name, topic, qos, first)
+    }
+}
+
+fn typed_sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
     struct Make<'a> {
         node: &'a mut AcroNode,
         topic: &'a str,
@@ -75,6 +86,30 @@ pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros
         }
     }
     registry::dispatch(type_name, Make { node, topic, qos })?
+}
+
+/// A type we do not know: its bytes go out unchanged on a plain DDS writer.
+fn raw_sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile, first: &[u8]) -> Result<Sender> {
+    use crate::raw::{RawBigEndian, RawCdr, RawLittleEndian};
+    use ros2_client::dds::rustdds::{QosPolicies, TopicKind};
+    let dds_type = crate::raw::dds_type_name(type_name).ok_or_else(|| anyhow::anyhow!("'{type_name}' is not a ROS 2 message type name"))?;
+    let little_endian = crate::raw::is_little_endian(first).ok_or_else(|| anyhow::anyhow!("the first message is not CDR (encapsulation header {:02x?})", &first[..first.len().min(4)]))?;
+    let name = node.resolve(topic)?;
+    let qos: QosPolicies = qos.into();
+    let participant = node.context().domain_participant();
+    let dds = |e: &dyn std::fmt::Debug| anyhow::anyhow!("DDS writer for {name}: {e:?}");
+    let publisher = participant.create_publisher(&qos).map_err(|e| dds(&e))?;
+    let dds_topic = participant.create_topic(format!("rt{name}"), dds_type, &qos, TopicKind::NoKey).map_err(|e| dds(&e))?;
+    tracing::info!("{name}: type {type_name} is not registered; playing its CDR bytes as recorded");
+    // Fails on a message whose header names another byte order than the first one.
+    let write_failed = |e| anyhow::anyhow!("not written (not CDR in the channel's byte order?): {e:?}");
+    Ok(if little_endian {
+        let writer = publisher.create_datawriter_no_key::<RawCdr, RawLittleEndian>(&dds_topic, Some(qos)).map_err(|e| dds(&e))?;
+        Box::new(move |bytes: &[u8]| writer.write(RawCdr(bytes.to_vec()), None).map_err(write_failed))
+    } else {
+        let writer = publisher.create_datawriter_no_key::<RawCdr, RawBigEndian>(&dds_topic, Some(qos)).map_err(|e| dds(&e))?;
+        Box::new(move |bytes: &[u8]| writer.write(RawCdr(bytes.to_vec()), None).map_err(write_failed))
+    })
 }
 
 pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
@@ -107,7 +142,7 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
             tracing::warn!("{}: encoding {} is not cdr; skipped", m.channel.topic, m.channel.message_encoding);
             None
         } else {
-            match sender(node, &type_name, &m.channel.topic, recorded_qos(&m.channel.metadata)) {
+            match sender(node, &type_name, &m.channel.topic, recorded_qos(&m.channel.metadata), m.data) {
                 Ok(s) => Some(s),
                 Err(e) => {
                     tracing::warn!("{}: {e}; skipped", m.channel.topic);
@@ -144,7 +179,7 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
                 if let Err(e) = send(m.data) {
                     malformed += 1;
                     if malformed.is_power_of_two() {
-                        tracing::warn!("{}: message does not decode ({malformed} so far): {e}", m.channel.topic);
+                        tracing::warn!("{}: message not sent ({malformed} so far): {e}", m.channel.topic);
                     }
                 }
             }
