@@ -14,7 +14,7 @@ pub mod timer;
 pub use clock::Clock;
 pub use node::{AcroNode, NodeError, NodeSettings, Pub, Sub, domain_id_from_env};
 pub use params::{ParamError, Params};
-pub use qos::QosPreset;
+pub use qos::{QosPreset, SENSOR_WRITER_DEPTH};
 pub use stats::{SubscriptionStats, StatsSnapshot};
 pub use timer::{Rate, Tick};
 

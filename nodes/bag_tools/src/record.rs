@@ -87,6 +87,7 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
     let participant = node.context().domain_participant();
     let subscriber = participant.create_subscriber(&QosPolicyBuilder::new().build()).map_err(|e| anyhow::anyhow!("DDS subscriber: {e:?}"))?;
     let mut channels: BTreeMap<String, Channel> = BTreeMap::new();
+    let mut skipped: BTreeSet<String> = BTreeSet::new();
     let wanted: BTreeSet<String> = args.topics.iter().map(|t| node.resolve(t)).collect::<Result<_, _>>()?;
     let started = Instant::now();
     let stop_at = args.duration.map(|d| started + Duration::from_secs_f64(d));
@@ -107,8 +108,9 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
                     continue;
                 }
                 let Ok(def) = registry::definition(&topic.type_name) else {
-                    if wanted.contains(&topic.name) {
-                        tracing::warn!("{}: type {} is not registered; not recorded", topic.name, topic.type_name);
+                    // No schema to write for it: say so once.
+                    if skipped.insert(topic.name.clone()) {
+                        live.suspend(|| tracing::warn!("{}: type {} is not registered (no ros2msg schema to write); not recorded", topic.name, topic.type_name));
                     }
                     continue;
                 };
