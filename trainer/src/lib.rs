@@ -7,6 +7,7 @@ pub mod log;
 pub mod net;
 pub mod ppo;
 pub mod skills;
+pub mod speeds;
 
 /// What a checkpoint holds besides the weights.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]

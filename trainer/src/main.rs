@@ -5,6 +5,8 @@
 //!   acro-train train --config trainer/configs/cpu_small.toml --run runs/cpu_small
 //!   acro-train train --run runs/cpu_small --resume          (continues where it stopped)
 //!   acro-train export --run runs/cpu_small -o policy_models/cpu_small.onnx
+//!   acro-train skills --run runs/cpu_small                 (success per category and level)
+//!   acro-train speeds --run runs/cpu_small                 (speed tracking on flat ground)
 //!   acro-train bench
 
 use acro_train::{TrainState, config, ppo};
@@ -44,6 +46,17 @@ enum Command {
         run: PathBuf,
         #[arg(short, long)]
         output: PathBuf,
+    },
+    /// Speed tracking on flat ground: measured forward speed per commanded speed (table, CSV, PNG).
+    Speeds {
+        #[arg(long)]
+        run: PathBuf,
+        /// Commanded speeds [m/s].
+        #[arg(long, num_args = 1.., default_values_t = [0.4, 0.5, 0.6, 0.7, 0.8])]
+        commands: Vec<f64>,
+        /// Episodes per command.
+        #[arg(long, default_value_t = 8)]
+        episodes: usize,
     },
     /// The skills evaluation: success rate per terrain category against level (table, CSV, PNG).
     Skills {
@@ -261,5 +274,6 @@ fn main() -> Result<()> {
         }
         Command::Bench { agents } => bench(agents),
         Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
+        Command::Speeds { run, commands, episodes } => acro_train::speeds::evaluate(&run, &commands, episodes).map(|_| ()),
     }
 }

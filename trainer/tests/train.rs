@@ -36,6 +36,20 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     let info = acro_model::writer::read_metadata(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap();
     acro_model::ModelInfo::from_props(&info).unwrap().check_against(&acro_model::ModelInfo::standard()).unwrap();
 
+    // The evaluations of a run: skills (category x level) and speed tracking.
+    let out = train(&["skills", "--run", run.to_str().unwrap(), "--episodes", "1", "--level-step", "10"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let skills = std::fs::read_to_string(run.join("skills.csv")).unwrap();
+    assert_eq!(skills.lines().count(), 1 + 8 * 2, "8 categories x levels 0 and 10:\n{skills}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("weave_poles"));
+    let out = train(&["speeds", "--run", run.to_str().unwrap(), "--commands", "0.4", "0.8", "--episodes", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let speeds = std::fs::read_to_string(run.join("speeds.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = speeds.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 2, "{speeds}");
+    assert_eq!((rows[0][0], rows[1][0], rows[0][4]), (0.4, 0.8, 2.0), "{speeds}");
+    assert!(rows.iter().all(|r| r[3] <= 2.0 && r[1].is_finite()), "{speeds}");
+
     // Longer, interrupted: SIGINT finishes the iteration and checkpoints.
     let raised = std::fs::read_to_string(run.join("config.toml")).unwrap().replace("iterations = 4", "iterations = 400");
     std::fs::write(run.join("config.toml"), raised).unwrap();
