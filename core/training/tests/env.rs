@@ -109,3 +109,20 @@ fn masked_blocks_are_zero() {
     assert!(VecEnv::new(EnvConfig { mask: vec!["eyes".into()], ..quiet(1, &["flat"]) }).is_err());
 }
 
+
+#[test]
+fn an_agent_on_a_lane_away_from_the_grid_origin_sees_its_own_lanes_obstacles() {
+    // Steps level 19 lies at a non-zero grid offset; at the lane's start the
+    // scan (1.3 m ahead) reaches its first 0.8 m platform at x = 2.0 m.
+    use acro_terrain::lanes::Category;
+    let mut env = VecEnv::new(quiet(2, &["flat", "steps"])).unwrap();
+    env.fix_lanes(&[(Category::Flat, 0), (Category::Steps, 19)]);
+    let obs = env.observe();
+    let heights = env.layout().block("heights").unwrap().clone();
+    let block = |agent: usize| obs[agent * OBS_SIZE + heights.offset..agent * OBS_SIZE + heights.offset + heights.size].to_vec();
+    let (flat, steps) = (block(0), block(1));
+    let raised = steps.iter().zip(&flat).filter(|(s, f)| (*s - *f).abs() > 1.0).count();
+    // The scan's forward rows past x = 2.0 m, every lateral point of them.
+    assert!(raised >= acro_terrain::scan::SCAN_LATERAL_POINTS, "{raised} scan points see the platform");
+    assert!(flat.iter().all(|h| (h - flat[0]).abs() < 1e-3), "flat ground reads flat");
+}
