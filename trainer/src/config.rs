@@ -50,6 +50,13 @@ pub struct RunConfig {
     /// libtorch threads (0: one per core).
     pub threads: usize,
     pub seed: u64,
+    /// Start the actor from this ONNX actor (path from the working
+    /// directory) instead of random weights; the critic starts fresh.
+    pub init_actor: Option<std::path::PathBuf>,
+    /// Iterations at the start of a run that train only the critic (the
+    /// actor and std frozen), so that a warm-started actor is not pushed
+    /// around by a critic that knows nothing yet.
+    pub critic_warmup_iterations: usize,
 }
 
 impl Default for PpoConfig {
@@ -78,7 +85,7 @@ impl Default for NetworkConfig {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        RunConfig { iterations: 1000, pretrain_iterations: 0, checkpoint_every: 10, threads: 0, seed: 1 }
+        RunConfig { iterations: 1000, pretrain_iterations: 0, checkpoint_every: 10, threads: 0, seed: 1, init_actor: None, critic_warmup_iterations: 0 }
     }
 }
 

@@ -129,6 +129,11 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         state = serde_json::from_str(&std::fs::read_to_string(run.join("state.json"))?)?;
         env.set_levels(&state.levels);
         tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
+    } else if let Some(path) = &config.run.init_actor {
+        let bytes = std::fs::read(path).with_context(|| format!("run.init_actor: cannot read {}", path.display()))?;
+        let weights = acro_model::read_weights(&bytes).with_context(|| format!("run.init_actor: {}", path.display()))?;
+        acro_train::net::load_actor(&vs, &weights)?;
+        tracing::info!("actor initialised from {}", path.display());
     }
     let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate)?;
     let mut log = acro_train::log::TrainLog::open(&run, resume, state.iteration)?;
@@ -178,7 +183,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         let collected = started.elapsed().as_secs_f64();
         let last_value = tch::no_grad(|| ac.value(&obs));
         let update_started = Instant::now();
-        let stats = ppo.update(&ac, &rollout, &last_value);
+        let stats = ppo.update(&ac, &rollout, &last_value, state.iteration < config.run.critic_warmup_iterations);
         let updated = update_started.elapsed().as_secs_f64();
         state.iteration += 1;
         let steps = (agents * config.ppo.steps_per_env) as u64;
@@ -253,7 +258,7 @@ fn bench(agents: usize) -> Result<()> {
     let mut times = Vec::new();
     for _ in 0..3 {
         let t = Instant::now();
-        ppo.update(&ac, &rollout, &last);
+        ppo.update(&ac, &rollout, &last, false);
         times.push(t.elapsed().as_secs_f64());
     }
     let samples = (agents * config.ppo.steps_per_env * config.ppo.epochs) as f64;

@@ -150,6 +150,20 @@ pub fn actor_weights(vs: &nn::VarStore) -> ActorWeights {
     ActorWeights { tensors }
 }
 
+/// Copies `weights` (an exported actor) into the actor's variables.
+pub fn load_actor(vs: &nn::VarStore, weights: &ActorWeights) -> anyhow::Result<()> {
+    let vars = vs.variables();
+    for t in &weights.tensors {
+        let mut var = vars.get(&format!("actor.{}", t.name)).ok_or_else(|| anyhow::anyhow!("the actor has no variable {}", t.name))?.shallow_clone();
+        let shape: Vec<i64> = t.shape.iter().map(|d| *d as i64).collect();
+        if var.size() != shape {
+            anyhow::bail!("{}: the actor's variable is {:?}, the weights are {:?}", t.name, var.size(), shape);
+        }
+        tch::no_grad(|| var.copy_(&Tensor::from_slice(&t.data).view(shape.as_slice())));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -183,5 +197,14 @@ mod tests {
             ac.project_std();
         }
         assert!(ac.std.max().double_value(&[]) < 0.5, "{}", ac.std.max().double_value(&[]));
+    }
+
+    #[test]
+    fn an_exported_actor_loads_back_into_a_fresh_model() {
+        let weights = ActorWeights::random(3);
+        let (vs, _) = model(1.0);
+        assert_ne!(actor_weights(&vs), weights);
+        load_actor(&vs, &weights).unwrap();
+        assert_eq!(actor_weights(&vs), weights);
     }
 }

@@ -62,7 +62,9 @@ impl Ppo {
         (advantages, returns)
     }
 
-    pub fn update(&mut self, model: &ActorCritic, rollout: &Rollout, last_value: &Tensor) -> UpdateStats {
+    /// One PPO update on `rollout`. With `critic_only` the loss is the value
+    /// loss alone and the learning rate is not adapted (critic warm-up).
+    pub fn update(&mut self, model: &ActorCritic, rollout: &Rollout, last_value: &Tensor, critic_only: bool) -> UpdateStats {
         let (advantages, returns) = tch::no_grad(|| self.advantages(rollout, last_value));
         let flat = |v: &[Tensor]| Tensor::cat(v, 0);
         let observations = flat(&rollout.observations);
@@ -87,7 +89,7 @@ impl Ppo {
                 let (log_prob, entropy) = model.log_prob_entropy(&mean, &actions.index_select(0, &index));
                 let value = model.value(&obs);
                 // KL between the rollout's policy and the current one (adaptive rate).
-                if self.config.desired_kl > 0.0 {
+                if self.config.desired_kl > 0.0 && !critic_only {
                     let kl = tch::no_grad(|| {
                         let sigma = model.sigma();
                         let old_mean = old_means.index_select(0, &index);
@@ -112,7 +114,11 @@ impl Ppo {
                 let clipped_value = &old_value + (&value - &old_value).clamp(-self.config.clip, self.config.clip);
                 let value_loss = (&value - &ret).pow_tensor_scalar(2).max_other(&(&clipped_value - &ret).pow_tensor_scalar(2)).mean(Kind::Float);
                 let entropy_mean = entropy.mean(Kind::Float);
-                let loss = &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef;
+                let loss = if critic_only {
+                    &value_loss * self.config.value_loss_coef
+                } else {
+                    &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef
+                };
                 self.optimizer.zero_grad();
                 loss.backward();
                 self.optimizer.clip_grad_norm(self.config.max_grad_norm);

@@ -72,6 +72,35 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     let _ = std::fs::remove_dir_all(&run);
 }
 
+#[test]
+fn a_run_can_start_from_an_exported_actor_and_warm_up_its_critic_first() {
+    let run = std::env::temp_dir().join(format!("acro_train_warm_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&run);
+    std::fs::create_dir_all(&run).unwrap();
+    let start = acro_model::ActorWeights::random(11);
+    let start_file = run.join("start.onnx");
+    acro_model::writer::save(&start, &acro_model::ModelInfo::standard(), &start_file).unwrap();
+    let smoke = std::fs::read_to_string(repo().join("trainer/configs/smoke.toml")).unwrap();
+    let with = |warmup: usize| smoke.replace("[run]", &format!("[run]\ninit_actor = {:?}\ncritic_warmup_iterations = {warmup}", start_file.to_str().unwrap()));
+    let config = run.join("warm.toml");
+    let exported = |config_text: String, name: &str| {
+        std::fs::write(&config, config_text).unwrap();
+        let out = train(&["train", "--config", config.to_str().unwrap(), "--run", run.join(name).to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        acro_model::read_weights(&std::fs::read(run.join(name).join("policy.onnx")).unwrap()).unwrap()
+    };
+    // Four iterations, all of them critic warm-up: the actor is the one it started from.
+    assert_eq!(exported(with(4), "frozen"), start);
+    // One warm-up iteration, then PPO moves the actor.
+    assert_ne!(exported(with(1), "moved"), start);
+    // A missing start file is refused by name.
+    std::fs::write(&config, smoke.replace("[run]", "[run]\ninit_actor = \"no/such.onnx\"")).unwrap();
+    let out = train(&["train", "--config", config.to_str().unwrap(), "--run", run.join("missing").to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such.onnx"), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&run);
+}
+
 unsafe extern "C" {
     fn kill(pid: i32, signal: i32) -> i32;
 }

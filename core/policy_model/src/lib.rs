@@ -8,6 +8,7 @@
 
 pub mod metadata;
 pub mod network;
+pub mod reader;
 pub mod writer;
 
 /// Generated from `proto/onnx.proto`.
@@ -18,4 +19,5 @@ pub mod onnx {
 
 pub use metadata::{MetadataError, ModelInfo};
 pub use network::{ActorWeights, Tensor};
+pub use reader::read_weights;
 pub use writer::write_onnx;
