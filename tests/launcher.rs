@@ -21,10 +21,15 @@ fn pid_alive(pid: i32) -> bool {
 
 #[test]
 fn barkour_sim_launch_runs_one_scored_run_and_exits_0() {
-    let (ok, stdout, stderr) = ChildGuard::spawn("acro launch", launch(66, &repo_root().join("launch_configs/barkour_sim.toml"))).finish(Duration::from_secs(180));
+    let file = repo_root().join("launch_configs/barkour_sim.toml");
+    let (ok, stdout, stderr) = ChildGuard::spawn("acro launch", launch(66, &file)).finish(Duration::from_secs(180));
     assert!(ok, "{stdout}\n{stderr}");
     assert!(stdout.contains("[course] run                      | Completion (%)"), "{stdout}");
-    assert!(stdout.contains("stand_still"), "{stdout}");
+    // The score table's row is the shipped model's label from the launch file.
+    let launch_file: toml::Value = toml::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let course = launch_file["node"].as_array().unwrap().iter().find(|n| n["node"].as_str() == Some("course")).unwrap();
+    let label = course["config"]["label"].as_str().unwrap();
+    assert!(stdout.contains(&format!("[course] {label} ")), "{label}: {stdout}");
     assert!(stderr.contains("required node course exited with 0"), "{stderr}");
 }
 
