@@ -30,7 +30,16 @@ pub fn load_run(run: &std::path::Path) -> anyhow::Result<(config::TrainConfig, t
     let config = config::TrainConfig::from_file(&run.join("config.toml"))?;
     let mut vs = tch::nn::VarStore::new(tch::Device::Cpu);
     let ac = model(&vs, &config);
-    vs.load(run.join("weights.ot")).with_context(|| format!("loading {}", run.join("weights.ot").display()))?;
+    let checkpoint = run.join("weights.ot");
+    if checkpoint.exists() {
+        vs.load(&checkpoint).with_context(|| format!("loading {}", checkpoint.display()))?;
+    } else {
+        // A shipped model directory holds the exported actor, not the
+        // checkpoint: the evaluations only need the actor.
+        let onnx = run.join("policy.onnx");
+        let bytes = std::fs::read(&onnx).with_context(|| format!("{} has neither weights.ot nor policy.onnx", run.display()))?;
+        net::load_actor(&vs, &acro_model::read_weights(&bytes).with_context(|| format!("reading {}", onnx.display()))?)?;
+    }
     Ok((config, vs, ac))
 }
 

@@ -91,6 +91,11 @@ fn a_run_can_start_from_an_exported_actor_and_warm_up_its_critic_first() {
     };
     // Four iterations, all of them critic warm-up: the actor is the one it started from.
     assert_eq!(exported(with(4), "frozen"), start);
+    // A directory with only the config and the exported actor (as shipped in
+    // policy_models/) is evaluated from the actor.
+    std::fs::remove_file(run.join("frozen/weights.ot")).unwrap();
+    let out = train(&["speeds", "--run", run.join("frozen").to_str().unwrap(), "--commands", "0.6", "--episodes", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     // One warm-up iteration, then PPO moves the actor.
     assert_ne!(exported(with(1), "moved"), start);
     // A missing start file is refused by name.
