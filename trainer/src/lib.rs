@@ -36,9 +36,7 @@ pub fn load_run(run: &std::path::Path) -> anyhow::Result<(config::TrainConfig, t
     } else {
         // A shipped model directory holds the exported actor, not the
         // checkpoint: the evaluations only need the actor.
-        let onnx = run.join("policy.onnx");
-        let bytes = std::fs::read(&onnx).with_context(|| format!("{} has neither weights.ot nor policy.onnx", run.display()))?;
-        net::load_actor(&vs, &acro_model::read_weights(&bytes).with_context(|| format!("reading {}", onnx.display()))?)?;
+        net::load_actor_file(&vs, &run.join("policy.onnx")).with_context(|| format!("{} has no weights.ot, and its policy.onnx", run.display()))?;
     }
     Ok((config, vs, ac))
 }

@@ -130,9 +130,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         env.set_levels(&state.levels);
         tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
     } else if let Some(path) = &config.run.init_actor {
-        let bytes = std::fs::read(path).with_context(|| format!("run.init_actor: cannot read {}", path.display()))?;
-        let weights = acro_model::read_weights(&bytes).with_context(|| format!("run.init_actor: {}", path.display()))?;
-        acro_train::net::load_actor(&vs, &weights)?;
+        acro_train::net::load_actor_file(&vs, path).context("run.init_actor")?;
         tracing::info!("actor initialised from {}", path.display());
     }
     let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate)?;

@@ -150,6 +150,14 @@ pub fn actor_weights(vs: &nn::VarStore) -> ActorWeights {
     ActorWeights { tensors }
 }
 
+/// Loads the actor of an exported ONNX file into the actor's variables.
+pub fn load_actor_file(vs: &nn::VarStore, path: &std::path::Path) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let weights = acro_model::read_weights(&bytes).with_context(|| format!("reading {}", path.display()))?;
+    load_actor(vs, &weights)
+}
+
 /// Copies `weights` (an exported actor) into the actor's variables.
 pub fn load_actor(vs: &nn::VarStore, weights: &ActorWeights) -> anyhow::Result<()> {
     let vars = vs.variables();

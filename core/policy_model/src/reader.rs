@@ -4,6 +4,7 @@
 
 use crate::network::{ActorWeights, Tensor};
 use crate::onnx::{ModelProto, TensorProto, tensor_proto::DataType};
+use crate::writer::{HISTORY_STEP_WEIGHT, HISTORY_STEP_WEIGHT_STORED, transpose};
 use prost::Message;
 
 #[derive(Debug, thiserror::Error)]
@@ -43,8 +44,8 @@ pub fn read_weights(bytes: &[u8]) -> Result<ActorWeights, ReadError> {
     let find = |name: &str| graph.initializer.iter().find(|t| t.name.as_deref() == Some(name));
     let mut tensors = Vec::new();
     for (name, expected) in ActorWeights::expected_shapes() {
-        let transposed = name == "history.step.weight";
-        let stored_name = if transposed { "history.step.weight_t".to_string() } else { name.to_string() };
+        let transposed = name == HISTORY_STEP_WEIGHT;
+        let stored_name = if transposed { HISTORY_STEP_WEIGHT_STORED.to_string() } else { name.to_string() };
         let t = find(&stored_name).ok_or_else(|| ReadError::MissingTensor(stored_name.clone()))?;
         let found: Vec<usize> = t.dims.iter().map(|d| *d as usize).collect();
         let stored_shape = if transposed { vec![expected[1], expected[0]] } else { expected.clone() };
@@ -55,19 +56,8 @@ pub fn read_weights(bytes: &[u8]) -> Result<ActorWeights, ReadError> {
         if data.len() != expected.iter().product::<usize>() {
             return Err(ReadError::Data { name: stored_name, reason: format!("{} values for shape {found:?}", data.len()) });
         }
-        let data = if transposed {
-            // Stored [in, out]; the network's linear weights are [out, in].
-            let (out_n, in_n) = (expected[0], expected[1]);
-            let mut back = vec![0f32; data.len()];
-            for i in 0..in_n {
-                for o in 0..out_n {
-                    back[o * in_n + i] = data[i * out_n + o];
-                }
-            }
-            back
-        } else {
-            data
-        };
+        // Stored [in, out]; the network's linear weights are [out, in].
+        let data = if transposed { transpose(&data, expected[1], expected[0]) } else { data };
         tensors.push(Tensor { name: name.to_string(), shape: expected, data });
     }
     Ok(ActorWeights { tensors })

@@ -14,6 +14,20 @@ use prost::Message;
 
 pub const INPUT: &str = "obs";
 pub const OUTPUT: &str = "actions";
+/// The one weight stored transposed ([in, out], for MatMul), and its name in the file.
+pub(crate) const HISTORY_STEP_WEIGHT: &str = "history.step.weight";
+pub(crate) const HISTORY_STEP_WEIGHT_STORED: &str = "history.step.weight_t";
+
+/// `data` as a row-major [rows, cols] matrix, transposed to [cols, rows].
+pub(crate) fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    let mut out = vec![0f32; data.len()];
+    for r in 0..rows {
+        for c in 0..cols {
+            out[c * rows + r] = data[r * cols + c];
+        }
+    }
+    out
+}
 
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
@@ -113,16 +127,10 @@ pub fn write_onnx(weights: &ActorWeights, info: &ModelInfo) -> Result<Vec<u8>, W
     let block = |name: &str| layout.block(name).map(|b| (b.offset, b.offset + b.size)).expect("standard layout block");
     let mut g = Graph { nodes: Vec::new(), initializers: Vec::new() };
     for t in &weights.tensors {
-        if t.name == "history.step.weight" {
+        if t.name == HISTORY_STEP_WEIGHT {
             // Applied with MatMul on [batch, 10, 51]: store it as [in, out].
             let (out_n, in_n) = (t.shape[0], t.shape[1]);
-            let mut transposed = vec![0f32; t.data.len()];
-            for o in 0..out_n {
-                for i in 0..in_n {
-                    transposed[i * out_n + o] = t.data[o * in_n + i];
-                }
-            }
-            g.initializers.push(float_tensor("history.step.weight_t", &[in_n, out_n], &transposed));
+            g.initializers.push(float_tensor(HISTORY_STEP_WEIGHT_STORED, &[in_n, out_n], &transpose(&t.data, out_n, in_n)));
         } else {
             g.initializers.push(float_tensor(&t.name, &t.shape, &t.data));
         }
@@ -148,7 +156,7 @@ pub fn write_onnx(weights: &ActorWeights, info: &ModelInfo) -> Result<Vec<u8>, W
     let (r0, r1) = block("history");
     let history = g.slice(INPUT, r0, r1, "history");
     let steps = g.reshape(&history, &[-1, acro_obs::HISTORY_LENGTH as i64, acro_obs::PROPRIO_SIZE as i64], "history.steps");
-    let projected = g.node("MatMul", &[&steps, "history.step.weight_t"], "history.step.matmul", vec![]);
+    let projected = g.node("MatMul", &[&steps, HISTORY_STEP_WEIGHT_STORED], "history.step.matmul", vec![]);
     let projected = g.node("Add", &[&projected, "history.step.bias"], "history.step.out", vec![]);
     let projected = g.node("Elu", &[&projected], "history.step.act", vec![]);
     let channels = g.node("Transpose", &[&projected], "history.channels", vec![ints("perm", &[0, 2, 1])]);
