@@ -29,7 +29,7 @@ fn float_data(t: &TensorProto, name: &str) -> Result<Vec<f32>, ReadError> {
         return Ok(t.float_data.clone());
     }
     let raw = t.raw_data.as_deref().unwrap_or_default();
-    if raw.len() % 4 != 0 {
+    if !raw.len().is_multiple_of(4) {
         return Err(ReadError::Data { name: name.into(), reason: format!("{} raw bytes", raw.len()) });
     }
     Ok(raw.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect())
