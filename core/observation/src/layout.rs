@@ -57,7 +57,12 @@ impl Layout {
     /// The input for one height sample (`None`: unknown, read as nominal
     /// ground, i.e. 0 — a hole in a real elevation map must not look like a cliff).
     pub fn height_value(&self, relative_height: Option<f64>) -> f64 {
-        let scale = self.block("heights").map(|b| b.scale).unwrap_or(1.0);
+        self.height_value_scaled(relative_height, self.block("heights").map(|b| b.scale).unwrap_or(1.0))
+    }
+
+    /// `height_value` with the heights block's scale looked up by the caller
+    /// (once per scan, not once per point).
+    pub(crate) fn height_value_scaled(&self, relative_height: Option<f64>, scale: f64) -> f64 {
         match relative_height {
             Some(h) => (-h - self.height_offset).clamp(-self.height_clip, self.height_clip) * scale,
             None => 0.0,

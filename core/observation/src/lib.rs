@@ -11,7 +11,7 @@ pub use goals::GoalTracker;
 pub use heights::GridHeights;
 pub use layout::{Block, Layout};
 
-use acro_terrain::scan::{HeightSource, scan};
+use acro_terrain::scan::{HeightSource, scan_each};
 use std::collections::VecDeque;
 
 pub const PROPRIO_SIZE: usize = 51;
@@ -108,15 +108,22 @@ impl ObservationBuilder {
 
     /// One full observation (OBS_SIZE values); shifts the history by one step.
     pub fn build<S: HeightSource + ?Sized>(&mut self, robot: &RobotInput, goals: &GoalTracker, heights: &S) -> Vec<f32> {
+        let mut obs = vec![0f32; self.layout.size];
+        self.build_into(robot, goals, heights, &mut obs);
+        obs
+    }
+
+    /// `build`, written into `obs` (layout.size values): the trainer's rows
+    /// of the batch, without a vector per agent per step.
+    pub fn build_into<S: HeightSource + ?Sized>(&mut self, robot: &RobotInput, goals: &GoalTracker, heights: &S, obs: &mut [f32]) {
         let l = &self.layout;
+        assert_eq!(obs.len(), l.size, "observation row: {} values for a layout of {}", obs.len(), l.size);
+        obs.fill(0.0);
         let proprio = self.proprioception(robot, goals);
-        let mut obs = vec![0f32; l.size];
         obs[..PROPRIO_SIZE].copy_from_slice(&proprio);
         let [_, _, yaw] = roll_pitch_yaw(robot.base_orientation);
         let block = l.block("heights").expect("layout has heights");
-        for (k, h) in scan(heights, robot.base_position, yaw).into_iter().enumerate() {
-            obs[block.offset + k] = l.height_value(h) as f32;
-        }
+        scan_each(heights, robot.base_position, yaw, |k, h| obs[block.offset + k] = l.height_value_scaled(h, block.scale) as f32);
         // History: the previous 10 proprioception vectors, oldest first; at
         // the start of an episode it is filled with the current one.
         if self.history.is_empty() {
@@ -128,7 +135,6 @@ impl ObservationBuilder {
         }
         self.history.pop_front();
         self.history.push_back(proprio);
-        obs
     }
 }
 

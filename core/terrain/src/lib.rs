@@ -4,10 +4,12 @@
 
 pub mod course;
 pub mod grid_map;
+pub mod height_index;
 pub mod lanes;
 pub mod scan;
 pub mod shape;
 
+pub use height_index::HeightIndex;
 pub use shape::Shape;
 
 /// A terrain: primitives standing on the ground plane z = 0 (which is always present).

@@ -35,18 +35,29 @@ pub fn scan_point_local(k: usize) -> [f64; 2] {
 /// World (x, y) of every scan point for a base at `base` with heading `yaw`.
 pub fn scan_points_world(base: [f64; 3], yaw: f64) -> Vec<[f64; 2]> {
     let (s, c) = yaw.sin_cos();
-    (0..SCAN_POINTS)
-        .map(|k| {
-            let [x, y] = scan_point_local(k);
-            [base[0] + c * x - s * y, base[1] + s * x + c * y]
-        })
-        .collect()
+    (0..SCAN_POINTS).map(|k| to_world(base, s, c, scan_point_local(k))).collect()
+}
+
+fn to_world(base: [f64; 3], sin_yaw: f64, cos_yaw: f64, [x, y]: [f64; 2]) -> [f64; 2] {
+    [base[0] + cos_yaw * x - sin_yaw * y, base[1] + sin_yaw * x + cos_yaw * y]
 }
 
 /// Terrain height minus base height at each scan point; `None` where the
 /// source does not know.
 pub fn scan<S: HeightSource + ?Sized>(source: &S, base: [f64; 3], yaw: f64) -> Vec<Option<f64>> {
-    scan_points_world(base, yaw).into_iter().map(|[x, y]| source.height(x, y).map(|h| h - base[2])).collect()
+    let mut heights = Vec::with_capacity(SCAN_POINTS);
+    scan_each(source, base, yaw, |_, h| heights.push(h));
+    heights
+}
+
+/// `scan`, handing each point's value to `visit(k, value)` instead of
+/// collecting them (the trainer scans every agent every step).
+pub fn scan_each<S: HeightSource + ?Sized>(source: &S, base: [f64; 3], yaw: f64, mut visit: impl FnMut(usize, Option<f64>)) {
+    let (s, c) = yaw.sin_cos();
+    for k in 0..SCAN_POINTS {
+        let [x, y] = to_world(base, s, c, scan_point_local(k));
+        visit(k, source.height(x, y).map(|h| h - base[2]));
+    }
 }
 
 #[cfg(test)]

@@ -30,6 +30,30 @@ impl Shape {
     /// The highest point of this shape above (x, y), if the vertical line
     /// through (x, y) meets it.
     pub fn top_at(&self, x: f64, y: f64) -> Option<f64> {
+        self.top_at_with(x, y, None)
+    }
+
+    /// Half the side of the square in plan, centred on the shape, outside
+    /// which `top_at` is always None.
+    pub fn plan_reach(&self) -> f64 {
+        match self {
+            Shape::Cylinder { radius, .. } => *radius,
+            Shape::Box { half_extents, .. } => (half_extents[0] * half_extents[0] + half_extents[1] * half_extents[1] + half_extents[2] * half_extents[2]).sqrt(),
+        }
+    }
+
+    /// The box's rotation matrix (identity for a cylinder), for callers that
+    /// ask the same shape many times (`crate::HeightIndex`).
+    pub fn rotation_matrix(&self) -> [[f64; 3]; 3] {
+        match self {
+            Shape::Box { rpy, .. } => rotation(*rpy),
+            Shape::Cylinder { .. } => [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        }
+    }
+
+    /// `top_at`, with the box's rotation matrix given when the caller has it
+    /// already (the same numbers either way).
+    pub(crate) fn top_at_with(&self, x: f64, y: f64, cached_rotation: Option<&[[f64; 3]; 3]>) -> Option<f64> {
         match self {
             Shape::Cylinder { center, radius, half_height } => {
                 let (dx, dy) = (x - center[0], y - center[1]);
@@ -38,13 +62,13 @@ impl Shape {
             Shape::Box { center, half_extents, rpy } => {
                 // Far from the box in plan: no trigonometry (this runs for
                 // every scan point against every shape of a lane).
-                let reach = (half_extents[0] * half_extents[0] + half_extents[1] * half_extents[1] + half_extents[2] * half_extents[2]).sqrt();
+                let reach = self.plan_reach();
                 if (x - center[0]).abs() > reach || (y - center[1]).abs() > reach {
                     return None;
                 }
                 // Intersect the vertical line with the box in its own frame
                 // (slab method); the exit point is the top surface.
-                let r = rotation(*rpy);
+                let r = cached_rotation.copied().unwrap_or_else(|| rotation(*rpy));
                 // World direction (0,0,1) and origin (x,y,0) in box coordinates.
                 let origin = [x - center[0], y - center[1], -center[2]];
                 let local_origin: [f64; 3] = std::array::from_fn(|i| (0..3).map(|j| r[j][i] * origin[j]).sum());

@@ -1,14 +1,94 @@
 //! Environment throughput: policy steps per second (physics, observation,
 //! rewards; random actions) on this machine's cores, against a baseline of
-//! physics alone for the same robots in the same run.
+//! physics alone (the same robots, the same threads, the same control step of
+//! DECIMATION physics steps, flat ground) in the same run.
 //!
 //!   cargo bench -p acro_training --bench env_throughput
 
+use acro_physics::{RobotStart, SimConfig, Simulation};
+use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel};
+use acro_terrain::Terrain;
 use acro_training::{CurriculumConfig, EnvConfig, VecEnv};
 use std::time::Instant;
 
+const STEPS: usize = 60;
+const WARM_UP: usize = 10;
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() as f64 - 1.0) * p).round() as usize]
+}
+
+struct Actions(u64);
+
+impl Actions {
+    fn next(&mut self, agents: usize) -> Vec<f32> {
+        (0..agents * 12)
+            .map(|_| {
+                self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                ((self.0 >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.6
+            })
+            .collect()
+    }
+}
+
+/// Median and p99 of a control step in seconds.
+fn summarise(mut times: Vec<f64>) -> (f64, f64) {
+    times.drain(..WARM_UP);
+    times.sort_by(f64::total_cmp);
+    (percentile(&times, 0.5), percentile(&times, 0.99))
+}
+
+fn environment(agents: usize, worlds: usize) -> (f64, f64) {
+    let config = EnvConfig { agents, worlds, curriculum: CurriculumConfig::default(), ..Default::default() };
+    let mut env = VecEnv::new(config).unwrap();
+    let mut actions = Actions(1);
+    let times = (0..STEPS)
+        .map(|_| {
+            let a = actions.next(agents);
+            let t = Instant::now();
+            env.step(&a);
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    summarise(times)
+}
+
+/// Physics alone: one simulation per world, each on its own thread, stepped
+/// DECIMATION times per control step towards random targets.
+fn physics_only(agents: usize, worlds: usize) -> (f64, f64) {
+    let model = RobotModel::anymal_c();
+    let mut sims: Vec<Simulation> = (0..worlds)
+        .map(|w| {
+            let n = agents / worlds + usize::from(w < agents % worlds);
+            let starts: Vec<RobotStart> = (0..n).map(|k| RobotStart { base_position: [k as f64 * 2.0, 0.0, 0.62], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }).collect();
+            Simulation::new_many(&model, &Terrain::flat(), SimConfig::default(), &starts).unwrap()
+        })
+        .collect();
+    let mut actions = Actions(1);
+    let times = (0..STEPS)
+        .map(|_| {
+            let a = actions.next(agents);
+            let t = Instant::now();
+            std::thread::scope(|scope| {
+                let mut first = 0;
+                for sim in &mut sims {
+                    let n = sim.robot_count();
+                    let mine = &a[first * 12..(first + n) * 12];
+                    first += n;
+                    scope.spawn(move || {
+                        for k in 0..n {
+                            sim.set_robot_targets(k, std::array::from_fn(|i| DEFAULT_JOINT_POSITIONS[i] + ACTION_SCALE * mine[k * 12 + i] as f64));
+                        }
+                        for _ in 0..DECIMATION {
+                            sim.step();
+                        }
+                    });
+                }
+            });
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    summarise(times)
 }
 
 fn main() {
@@ -16,31 +96,18 @@ fn main() {
         return;
     }
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    println!("VecEnv throughput, {cores} cores, all 8 categories, random actions");
+    println!("VecEnv throughput, {cores} cores, all 8 categories, random actions; baseline: physics alone, flat");
     for (agents, worlds) in [(64, 1), (64, cores), (256, cores)] {
-        let config = EnvConfig { agents, worlds, curriculum: CurriculumConfig::default(), ..Default::default() };
-        let mut env = VecEnv::new(config).unwrap();
-        let mut seed = 1u64;
-        let mut times = Vec::new();
-        for _ in 0..60 {
-            let actions: Vec<f32> = (0..agents * 12)
-                .map(|_| {
-                    seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                    ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.6
-                })
-                .collect();
-            let t = Instant::now();
-            env.step(&actions);
-            times.push(t.elapsed().as_secs_f64());
-        }
-        times.drain(..10);
-        times.sort_by(f64::total_cmp);
-        let median = percentile(&times, 0.5);
+        let (median, p99) = environment(agents, worlds);
+        let (physics_median, physics_p99) = physics_only(agents, worlds);
         println!(
-            "  {agents:>4} agents on {worlds} worlds: step median {:.2} ms, p99 {:.2} ms -> {:.0} policy steps/s",
+            "  {agents:>4} agents on {worlds} worlds: step median {:.2} ms, p99 {:.2} ms -> {:.0} policy steps/s | physics alone median {:.2} ms, p99 {:.2} ms ({:.0} % of the step)",
             median * 1e3,
-            percentile(&times, 0.99) * 1e3,
-            agents as f64 / median
+            p99 * 1e3,
+            agents as f64 / median,
+            physics_median * 1e3,
+            physics_p99 * 1e3,
+            100.0 * physics_median / median
         );
     }
 }

@@ -10,7 +10,7 @@ use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
 use acro_physics::{RobotStart, SimConfig, Simulation};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
-use acro_terrain::Terrain;
+use acro_terrain::{HeightIndex, Terrain};
 use acro_terrain::lanes::{Category, LEVELS, Lane, build_lane};
 use acro_terrain::scan::HeightSource;
 use rand::{Rng, SeedableRng};
@@ -134,15 +134,17 @@ impl EnvConfig {
 struct Tile {
     lane: Lane,
     offset: [f64; 2],
+    /// The lane's shapes bucketed for the height scan (same heights).
+    heights: HeightIndex,
 }
 
-/// The lane's own terrain, seen at its place in the grid: a handful of
-/// shapes to test per scan point instead of the whole grid's.
+/// The lane's own terrain, seen at its place in the grid: the few shapes
+/// near each scan point instead of the whole grid's.
 struct TileHeights<'a>(&'a Tile);
 
 impl HeightSource for TileHeights<'_> {
     fn height(&self, x: f64, y: f64) -> Option<f64> {
-        Some(self.0.lane.terrain.height_at(x - self.0.offset[0], y - self.0.offset[1]))
+        Some(self.0.heights.height_at(x - self.0.offset[0], y - self.0.offset[1]))
     }
 }
 
@@ -150,7 +152,9 @@ fn grid(seed: u64) -> Vec<Tile> {
     let mut tiles = Vec::with_capacity(Category::ALL.len() * LEVELS as usize);
     for (c, category) in Category::ALL.iter().enumerate() {
         for level in 0..LEVELS {
-            tiles.push(Tile { lane: build_lane(*category, level, seed), offset: [level as f64 * TILE_X, c as f64 * TILE_Y] });
+            let lane = build_lane(*category, level, seed);
+            let heights = HeightIndex::new(&lane.terrain);
+            tiles.push(Tile { lane, offset: [level as f64 * TILE_X, c as f64 * TILE_Y], heights });
         }
     }
     tiles
@@ -458,8 +462,7 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
         noise(&mut input.joint_velocities, n.joint_velocity);
     }
     agent.goals.update(state.base_position);
-    let obs = world.builders[k].build(&input, &agent.goals, &TileHeights(&tiles[agent.tile]));
-    row.copy_from_slice(&obs);
+    world.builders[k].build_into(&input, &agent.goals, &TileHeights(&tiles[agent.tile]), row);
     for (offset, size) in masked {
         row[*offset..offset + size].fill(0.0);
     }
