@@ -258,10 +258,10 @@ impl Simulation {
         // rapier's set_additional_mass would replace the imported inertial
         // (the colliders have no density): scale the description's instead.
         let base_mass = base_mass_properties(model);
-        if let Some(rb) = world.bodies.get_mut(base) {
-            if config.added_base_mass != 0.0 {
-                rb.set_additional_mass_properties(with_added_mass(&base_mass, config.added_base_mass), true);
-            }
+        if let Some(rb) = world.bodies.get_mut(base)
+            && config.added_base_mass != 0.0
+        {
+            rb.set_additional_mass_properties(with_added_mass(&base_mass, config.added_base_mass), true);
         }
 
         Ok(Robot {
