@@ -1,5 +1,5 @@
 //! Environment throughput: policy steps per second (physics, observation,
-//! rewards; random actions) on this machine's cores, against a baseline of
+//! rewards; random actions as a fresh policy samples them) on this machine's cores, against a baseline of
 //! physics alone (the same robots, the same threads, the same control step of
 //! DECIMATION physics steps, flat ground) in the same run.
 //!
@@ -18,16 +18,19 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() as f64 - 1.0) * p).round() as usize]
 }
 
+/// Actions as a freshly initialised policy samples them: N(0, 1) per joint
+/// (init_std 1.0 around a mean near zero), which is what training steps.
 struct Actions(u64);
 
 impl Actions {
+    fn uniform(&mut self) -> f32 {
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32 + 0.5) / (1u64 << 24) as f32
+    }
+
     fn next(&mut self, agents: usize) -> Vec<f32> {
-        (0..agents * 12)
-            .map(|_| {
-                self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                ((self.0 >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.6
-            })
-            .collect()
+        // Box-Muller.
+        (0..agents * 12).map(|_| (-2.0 * self.uniform().ln()).sqrt() * (std::f32::consts::TAU * self.uniform()).cos()).collect()
     }
 }
 
@@ -96,7 +99,7 @@ fn main() {
         return;
     }
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    println!("VecEnv throughput, {cores} cores, all 8 categories, random actions; baseline: physics alone, flat");
+    println!("VecEnv throughput, {cores} cores, all 8 categories, actions N(0, 1); baseline: physics alone, flat");
     for (agents, worlds) in [(64, 1), (64, cores), (256, cores)] {
         let (median, p99) = environment(agents, worlds);
         let (physics_median, physics_p99) = physics_only(agents, worlds);
