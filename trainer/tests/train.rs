@@ -42,6 +42,14 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     let skills = std::fs::read_to_string(run.join("skills.csv")).unwrap();
     assert_eq!(skills.lines().count(), 1 + 8 * 2, "8 categories x levels 0 and 10:\n{skills}");
     assert!(String::from_utf8_lossy(&out.stdout).contains("weave_poles"));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("falls %"));
+    assert!(skills.starts_with("category,level,difficulty,success_rate,fall_rate,episodes\n"), "{skills}");
+    for row in skills.lines().skip(1) {
+        let fields: Vec<&str> = row.split(',').collect();
+        let (success, falls): (f64, f64) = (fields[3].parse().unwrap(), fields[4].parse().unwrap());
+        // An episode that fell did not succeed.
+        assert!((0.0..=1.0).contains(&falls) && success + falls <= 1.0 + 1e-9, "{row}");
+    }
     let out = train(&["speeds", "--run", run.to_str().unwrap(), "--commands", "0.4", "0.8", "--episodes", "2"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let speeds = std::fs::read_to_string(run.join("speeds.csv")).unwrap();
