@@ -148,10 +148,10 @@ fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
             assert!((x - y).abs() <= tolerance * x.abs().max(1.0), "column {column}: DDS {x} vs eval {y}");
         };
         close(3, 0.002); // run time (one 5 ms step)
-        // Mean torque squared: the DDS path reads it from best-effort joint
-        // states; over 8 runs it read 0.3-1.3 % above acro eval (settling
-        // torques after each reset weigh heavily in these 3 s runs).
-        close(11, 0.03);
+        // Mean torque squared: the DDS path pairs each odometry with the
+        // joint state of the same step; only a lost best-effort sample can
+        // move it.
+        close(11, 0.01);
         close(12, 0.05); // trajectory length (best-effort samples may be missed)
     }
 }

@@ -3,6 +3,7 @@
 //! JSON report per run, and for evaluations the paper's table, CSV and a
 //! PNG of every trajectory.
 
+mod aligned;
 pub mod config;
 pub mod eval;
 pub mod node;

@@ -1,6 +1,7 @@
 //! The course node's loop: reset, goals and speed out, samples in, events
 //! and scores out, reports on disk.
 
+use crate::aligned::Aligned;
 use crate::config::CourseConfig;
 use acro_msgs::acrobotics_msgs::{BarkourScore, CourseEvent, FootContacts};
 use acro_msgs::builtin_interfaces::Time;
@@ -92,7 +93,9 @@ fn score_message(run: u32, seed: u64, m: &RunMetrics, stamp: Time) -> BarkourSco
 }
 
 /// Resets the sim with `seed` and waits until its time has restarted.
-async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<()> {
+/// Asks the sim to restart with `seed`; returns its first odometry after the
+/// restart (the run's first sample: it is scored, not dropped).
+async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<Odometry> {
     let deadline = Instant::now() + Duration::from_secs_f64(input_timeout);
     let mut last_request = Instant::now() - Duration::from_secs(10);
     loop {
@@ -100,12 +103,10 @@ async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<()> {
             io.reset.publish(StringMsg { data: seed.to_string() });
             last_request = Instant::now();
         }
+        // What was published before the reset took effect is skipped here:
+        // the restarted clock reads at most 50 ms on the first samples.
         match tokio::time::timeout(Duration::from_millis(100), io.odometry.recv()).await {
-            Ok((odometry, _)) if odometry.header.stamp.to_nanos() <= 50_000_000 && last_request.elapsed() < Duration::from_secs(1) => {
-                // Skip what was published before the reset took effect.
-                while io.odometry.try_recv().is_some() {}
-                return Ok(());
-            }
+            Ok((odometry, _)) if odometry.header.stamp.to_nanos() <= 50_000_000 && last_request.elapsed() < Duration::from_secs(1) => return Ok(odometry),
             _ if Instant::now() > deadline => anyhow::bail!("the sim did not restart after /sim/reset within {input_timeout} s (is `acro sim` running?)"),
             _ => {}
         }
@@ -113,13 +114,13 @@ async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<()> {
 }
 
 async fn one_run(io: &Io, course: &Course, config: &CourseConfig, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
-    reset_sim(io, seed, config.input_timeout).await?;
+    let mut next = Some(reset_sim(io, seed, config.input_timeout).await?);
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
     // The sim restarts its clock at the reset: the run starts at sim time 0.
     let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
     io.events.publish(event_message(run, &Event::Start { time: 0.0 }, Time::ZERO, course.start));
-    let mut body_contacts: Vec<String> = Vec::new();
-    let mut torques: Vec<f64> = Vec::new();
+    let mut feet: Aligned<Vec<String>> = Aligned::default();
+    let mut joints: Aligned<Vec<f64>> = Aligned::default();
     let mut last_command = Instant::now() - Duration::from_secs(10);
     let mut last_input = Instant::now();
     io.goals.publish(goals_message(course));
@@ -129,36 +130,52 @@ async fn one_run(io: &Io, course: &Course, config: &CourseConfig, run: u32, seed
             io.cmd_vel.publish(Twist { linear: Vector3 { x: speed, y: 0.0, z: 0.0 }, angular: Vector3::default() });
             last_command = Instant::now();
         }
-        tokio::select! {
-            (odometry, _) = io.odometry.recv() => {
-                last_input = Instant::now();
-                while let Some((f, _)) = io.feet.try_recv() {
-                    body_contacts = f.body_contacts;
-                }
-                while let Some((j, _)) = io.joints.try_recv() {
-                    torques = j.effort;
-                }
-                let p = odometry.pose.pose.position;
-                let q = odometry.pose.pose.orientation;
-                let [roll, pitch, _] = acro_obs::roll_pitch_yaw([q.x, q.y, q.z, q.w]);
-                let sample = Sample { time: odometry.header.stamp.as_secs_f64(), base_position: [p.x, p.y, p.z], roll, pitch, body_contacts: body_contacts.clone(), joint_torques: torques.clone() };
-                for event in scorer.update(sample) {
-                    if matches!(event, Event::Trip { .. } | Event::ObstacleFailed { .. } | Event::Fall { .. }) {
-                        tracing::info!("run {run}: {event:?}");
+        let odometry = match next.take() {
+            Some(odometry) => odometry,
+            None => tokio::select! {
+                (odometry, _) = io.odometry.recv() => odometry,
+                _ = tokio::time::sleep(Duration::from_millis(200)) => {
+                    if last_input.elapsed().as_secs_f64() > config.input_timeout {
+                        scorer.abort("no /odometry: the sim stopped");
+                        anyhow::bail!("run {run}: no /odometry for {} s", config.input_timeout);
                     }
-                    io.events.publish(event_message(run, &event, odometry.header.stamp, [p.x, p.y, p.z]));
+                    continue;
                 }
-            }
-            _ = tokio::time::sleep(Duration::from_millis(200)) => {
-                if last_input.elapsed().as_secs_f64() > config.input_timeout {
-                    scorer.abort("no /odometry: the sim stopped");
-                    anyhow::bail!("run {run}: no /odometry for {} s", config.input_timeout);
+                _ = acro_node::shutdown_signal() => {
+                    scorer.abort("interrupted");
+                    anyhow::bail!("interrupted during run {run}");
                 }
+            },
+        };
+        last_input = Instant::now();
+        while let Some((f, _)) = io.feet.try_recv() {
+            feet.push(f.header.stamp.to_nanos(), f.body_contacts);
+        }
+        while let Some((j, _)) = io.joints.try_recv() {
+            joints.push(j.header.stamp.to_nanos(), j.effort);
+        }
+        let stamp = odometry.header.stamp.to_nanos();
+        // The state at the restart, before any step: the run is scored from
+        // its first step on, as `acro eval` scores it.
+        if stamp == 0 {
+            continue;
+        }
+        let p = odometry.pose.pose.position;
+        let q = odometry.pose.pose.orientation;
+        let [roll, pitch, _] = acro_obs::roll_pitch_yaw([q.x, q.y, q.z, q.w]);
+        let sample = Sample {
+            time: odometry.header.stamp.as_secs_f64(),
+            base_position: [p.x, p.y, p.z],
+            roll,
+            pitch,
+            body_contacts: feet.at(stamp).cloned().unwrap_or_default(),
+            joint_torques: joints.at(stamp).cloned().unwrap_or_default(),
+        };
+        for event in scorer.update(sample) {
+            if matches!(event, Event::Trip { .. } | Event::ObstacleFailed { .. } | Event::Fall { .. }) {
+                tracing::info!("run {run}: {event:?}");
             }
-            _ = acro_node::shutdown_signal() => {
-                scorer.abort("interrupted");
-                anyhow::bail!("interrupted during run {run}");
-            }
+            io.events.publish(event_message(run, &event, odometry.header.stamp, [p.x, p.y, p.z]));
         }
     }
     let metrics = scorer.metrics();
