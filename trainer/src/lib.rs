@@ -17,7 +17,15 @@ pub struct TrainState {
     pub learning_rate: f64,
     pub elapsed_s: f64,
     pub levels: Vec<u32>,
+    /// The log's window of the last episodes, (return, length in s), so that
+    /// a resumed run's curves go on where they stopped instead of dropping
+    /// to zero while the window refills (absent in older checkpoints).
+    #[serde(default)]
+    pub recent_episodes: Vec<(f64, f64)>,
 }
+
+/// How many finished episodes the log's mean return and length cover.
+pub const EPISODE_WINDOW: usize = 200;
 
 /// The network a config describes, its variables in `vs`.
 pub fn model(vs: &tch::nn::VarStore, config: &config::TrainConfig) -> net::ActorCritic {

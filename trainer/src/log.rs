@@ -4,7 +4,7 @@
 use crate::TrainState;
 use crate::ppo::UpdateStats;
 use acro_terrain::lanes::Category;
-use acro_training::{Episode, VecEnv};
+use acro_training::VecEnv;
 use anyhow::{Context, Result};
 use std::collections::VecDeque;
 use std::io::Write;
@@ -24,13 +24,13 @@ pub struct Row {
 }
 
 impl Row {
-    pub fn new(state: &TrainState, recent: &VecDeque<Episode>, env: &VecEnv, stats: &UpdateStats, steps_per_s: f64, samples_per_s: f64, std: f64) -> Row {
+    pub fn new(state: &TrainState, recent: &VecDeque<(f64, f64)>, env: &VecEnv, stats: &UpdateStats, steps_per_s: f64, samples_per_s: f64, std: f64) -> Row {
         let n = recent.len().max(1) as f64;
         Row {
             iteration: state.iteration,
             steps: state.total_steps,
-            mean_return: recent.iter().map(|e| e.episode_return).sum::<f64>() / n,
-            mean_length: recent.iter().map(|e| e.length).sum::<f64>() / n,
+            mean_return: recent.iter().map(|e| e.0).sum::<f64>() / n,
+            mean_length: recent.iter().map(|e| e.1).sum::<f64>() / n,
             levels: env.mean_levels(),
             steps_per_s,
             samples_per_s,

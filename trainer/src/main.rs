@@ -122,7 +122,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let mut vs = nn::VarStore::new(Device::Cpu);
     let ac = acro_train::model(&vs, &config);
-    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new() };
+    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Vec::new() };
     if resume {
         vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
         ac.project_std();
@@ -142,7 +142,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} it {pos}/{len} {msg} (eta {eta})").expect("template"));
     bar.set_position(state.iteration as u64);
     let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
-    let mut recent: std::collections::VecDeque<acro_training::Episode> = std::collections::VecDeque::new();
+    let mut recent: std::collections::VecDeque<(f64, f64)> = state.recent_episodes.iter().copied().collect();
     let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         // SIGINT / SIGTERM: finish the iteration, checkpoint, stop.
@@ -171,8 +171,8 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
             rollout.rewards.push(rewards);
             rollout.dones.push(dones);
             for e in step.episodes {
-                recent.push_back(e);
-                if recent.len() > 200 {
+                recent.push_back((e.episode_return, e.length));
+                if recent.len() > acro_train::EPISODE_WINDOW {
                     recent.pop_front();
                 }
             }
@@ -194,11 +194,13 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         log.append(&row)?;
         if state.iteration % config.run.checkpoint_every == 0 || state.iteration == stop_at {
             state.levels = env.levels();
+            state.recent_episodes = recent.iter().copied().collect();
             save_checkpoint(&run, &vs, &state)?;
             log.plot(&run)?;
         }
     }
     state.levels = env.levels();
+    state.recent_episodes = recent.iter().copied().collect();
     save_checkpoint(&run, &vs, &state)?;
     log.plot(&run)?;
     bar.finish();

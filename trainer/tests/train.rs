@@ -59,7 +59,8 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     assert!(rows.iter().all(|r| r[3] <= 2.0 && r[1].is_finite()), "{speeds}");
 
     // Longer, interrupted: SIGINT finishes the iteration and checkpoints.
-    let raised = std::fs::read_to_string(run.join("config.toml")).unwrap().replace("iterations = 4", "iterations = 400");
+    // Episodes of 0.5 s, so that some end and fill the log's episode window.
+    let raised = std::fs::read_to_string(run.join("config.toml")).unwrap().replace("iterations = 4", "iterations = 400").replace("[env]\n", "[env]\nepisode_length = 0.5\n");
     std::fs::write(run.join("config.toml"), raised).unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_acro-train")).args(["train", "--run", run.to_str().unwrap(), "--resume"]).env("ACRO_LOG", "warn").spawn().unwrap();
     let started = Instant::now();
@@ -73,10 +74,19 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     assert!((8..400).contains(&stopped_at), "{stopped_at}");
     let rows = std::fs::read_to_string(run.join("log.csv")).unwrap().lines().count() as u64 - 1;
     assert_eq!(rows, stopped_at, "one log row per iteration, none lost or repeated");
-    // And it continues from there.
+    // And it continues from there, with the log's episode window.
+    let window = |run: &std::path::Path| -> Vec<serde_json::Value> {
+        let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("state.json")).unwrap()).unwrap();
+        state["recent_episodes"].as_array().cloned().unwrap_or_default()
+    };
+    let before = window(&run);
+    assert!(!before.is_empty() && before.len() <= 200, "{} episodes in the window", before.len());
     let out = train(&["train", "--run", run.to_str().unwrap(), "--resume", "--max-iterations", "2"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(state_iteration(&run), stopped_at + 2);
+    let after = window(&run);
+    // Far from the 200 the window holds: nothing was evicted.
+    assert!(after.len() < 200 && after.starts_with(&before), "the resumed window starts with the saved one ({} saved, {} after)", before.len(), after.len());
     let _ = std::fs::remove_dir_all(&run);
 }
 
