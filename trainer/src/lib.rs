@@ -21,7 +21,7 @@ pub struct TrainState {
     /// a resumed run's curves go on where they stopped instead of dropping
     /// to zero while the window refills (absent in older checkpoints).
     #[serde(default)]
-    pub recent_episodes: Vec<(f64, f64)>,
+    pub recent_episodes: std::collections::VecDeque<(f64, f64)>,
 }
 
 /// How many finished episodes the log's mean return and length cover.

@@ -6,7 +6,6 @@ use crate::ppo::UpdateStats;
 use acro_terrain::lanes::Category;
 use acro_training::VecEnv;
 use anyhow::{Context, Result};
-use std::collections::VecDeque;
 use std::io::Write;
 use std::path::Path;
 
@@ -24,7 +23,8 @@ pub struct Row {
 }
 
 impl Row {
-    pub fn new(state: &TrainState, recent: &VecDeque<(f64, f64)>, env: &VecEnv, stats: &UpdateStats, steps_per_s: f64, samples_per_s: f64, std: f64) -> Row {
+    pub fn new(state: &TrainState, env: &VecEnv, stats: &UpdateStats, steps_per_s: f64, samples_per_s: f64, std: f64) -> Row {
+        let recent = &state.recent_episodes;
         let n = recent.len().max(1) as f64;
         Row {
             iteration: state.iteration,

@@ -122,7 +122,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let mut vs = nn::VarStore::new(Device::Cpu);
     let ac = acro_train::model(&vs, &config);
-    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Vec::new() };
+    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Default::default() };
     if resume {
         vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
         ac.project_std();
@@ -142,7 +142,6 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} it {pos}/{len} {msg} (eta {eta})").expect("template"));
     bar.set_position(state.iteration as u64);
     let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
-    let mut recent: std::collections::VecDeque<(f64, f64)> = state.recent_episodes.iter().copied().collect();
     let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         // SIGINT / SIGTERM: finish the iteration, checkpoint, stop.
@@ -171,9 +170,9 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
             rollout.rewards.push(rewards);
             rollout.dones.push(dones);
             for e in step.episodes {
-                recent.push_back((e.episode_return, e.length));
-                if recent.len() > acro_train::EPISODE_WINDOW {
-                    recent.pop_front();
+                state.recent_episodes.push_back((e.episode_return, e.length));
+                if state.recent_episodes.len() > acro_train::EPISODE_WINDOW {
+                    state.recent_episodes.pop_front();
                 }
             }
             obs = next;
@@ -188,19 +187,17 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         state.total_steps += steps;
         state.learning_rate = ppo.learning_rate;
         state.elapsed_s += started.elapsed().as_secs_f64();
-        let row = acro_train::log::Row::new(&state, &recent, &env, &stats, steps as f64 / collected, steps as f64 * config.ppo.epochs as f64 / updated, ac.sigma().mean(Kind::Float).double_value(&[]));
+        let row = acro_train::log::Row::new(&state, &env, &stats, steps as f64 / collected, steps as f64 * config.ppo.epochs as f64 / updated, ac.sigma().mean(Kind::Float).double_value(&[]));
         bar.set_position(state.iteration as u64);
         bar.set_message(row.summary());
         log.append(&row)?;
         if state.iteration % config.run.checkpoint_every == 0 || state.iteration == stop_at {
             state.levels = env.levels();
-            state.recent_episodes = recent.iter().copied().collect();
             save_checkpoint(&run, &vs, &state)?;
             log.plot(&run)?;
         }
     }
     state.levels = env.levels();
-    state.recent_episodes = recent.iter().copied().collect();
     save_checkpoint(&run, &vs, &state)?;
     log.plot(&run)?;
     bar.finish();

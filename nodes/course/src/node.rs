@@ -92,7 +92,6 @@ fn score_message(run: u32, seed: u64, m: &RunMetrics, stamp: Time) -> BarkourSco
     }
 }
 
-/// Resets the sim with `seed` and waits until its time has restarted.
 /// Asks the sim to restart with `seed`; returns its first odometry after the
 /// restart (the run's first sample: it is scored, not dropped).
 async fn reset_sim(io: &Io, seed: u64, input_timeout: f64) -> Result<Odometry> {
