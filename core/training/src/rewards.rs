@@ -14,16 +14,20 @@ use serde::Deserialize;
 
 /// How many reward terms there are.
 pub const TERMS: usize = 18;
-/// [(m/s)^2]: an error of 0.3 m/s keeps 41 % of the term, 0.6 m/s 3 %.
-pub const COMMAND_SPEED_SIGMA: f64 = 0.1;
+/// [(m/s)^2]: the default width of `tracking_command_speed`: an error of
+/// 0.3 m/s keeps 41 % of the term, 0.6 m/s 3 %.
+pub const DEFAULT_COMMAND_SPEED_SIGMA: f64 = 0.1;
 
 /// Weights per term (per second: multiplied by the control period).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     pub tracking_goal_velocity: f64,
-    /// exp(-(v_goal - v_cmd)^2 / COMMAND_SPEED_SIGMA): punishes too fast as well as too slow.
+    /// exp(-(v_goal - v_cmd)^2 / command_speed_sigma): punishes too fast as well as too slow.
     pub tracking_command_speed: f64,
+    /// [(m/s)^2] The width of `tracking_command_speed` (not a weight): smaller
+    /// asks for closer tracking; the term's pull on a 0.1 m/s error grows as 1/sigma.
+    pub command_speed_sigma: f64,
     pub tracking_yaw: f64,
     pub linear_velocity_z: f64,
     pub base_angular_velocity: f64,
@@ -49,6 +53,7 @@ impl Default for RewardConfig {
         RewardConfig {
             tracking_goal_velocity: 1.5,
             tracking_command_speed: 0.0,
+            command_speed_sigma: DEFAULT_COMMAND_SPEED_SIGMA,
             tracking_yaw: 0.5,
             linear_velocity_z: -1.0,
             base_angular_velocity: -0.05,
@@ -96,10 +101,13 @@ impl RewardConfig {
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        match self.weights().iter().find(|(_, w)| !w.is_finite()) {
-            Some((name, w)) => Err(format!("rewards.{name}: {w} is not a finite weight")),
-            None => Ok(()),
+        if let Some((name, w)) = self.weights().iter().find(|(_, w)| !w.is_finite()) {
+            return Err(format!("rewards.{name}: {w} is not a finite weight"));
         }
+        if !(self.command_speed_sigma.is_finite() && self.command_speed_sigma > 0.0) {
+            return Err(format!("rewards.command_speed_sigma: {} must be a positive number of (m/s)^2", self.command_speed_sigma));
+        }
+        Ok(())
     }
 }
 
@@ -148,7 +156,7 @@ fn sum_sq(v: &[f64]) -> f64 {
 }
 
 /// The unweighted value of every term, in `RewardConfig::weights` order.
-pub fn raw_terms(d: &StepData) -> [f64; TERMS] {
+pub fn raw_terms(d: &StepData, command_speed_sigma: f64) -> [f64; TERMS] {
     let default = acro_robot::DEFAULT_JOINT_POSITIONS;
     let speed_toward_goal = d.base_linear_velocity_world[0] * d.goal_direction[0] + d.base_linear_velocity_world[1] * d.goal_direction[1];
     let command = d.velocity_command.max(1e-6);
@@ -165,7 +173,7 @@ pub fn raw_terms(d: &StepData) -> [f64; TERMS] {
     let air_time: f64 = d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum();
     [
         (speed_toward_goal.min(command) / command).max(-1.0),
-        (-(speed_toward_goal - d.velocity_command).powi(2) / COMMAND_SPEED_SIGMA).exp(),
+        (-(speed_toward_goal - d.velocity_command).powi(2) / command_speed_sigma).exp(),
         (-d.yaw_error.abs()).exp(),
         d.base_linear_velocity[2].powi(2),
         d.base_angular_velocity[0].powi(2) + d.base_angular_velocity[1].powi(2),
@@ -186,7 +194,7 @@ pub fn raw_terms(d: &StepData) -> [f64; TERMS] {
 }
 
 pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
-    let raw = raw_terms(d);
+    let raw = raw_terms(d, config.command_speed_sigma);
     let weights = config.weights();
     let mut terms = [0.0; TERMS];
     for k in 0..TERMS {
@@ -215,7 +223,7 @@ mod tests {
 
     fn term(name: &str, d: &StepData) -> f64 {
         let k = RewardConfig::default().weights().iter().position(|(n, _)| *n == name).unwrap();
-        raw_terms(d)[k]
+        raw_terms(d, DEFAULT_COMMAND_SPEED_SIGMA)[k]
     }
 
     #[test]
@@ -317,5 +325,21 @@ mod tests {
         assert!(e.contains("torqes"), "{e}");
         let config: RewardConfig = toml::from_str("torques = 0.0\naction_rate = -0.2").unwrap();
         assert_eq!((config.torques, config.action_rate, config.collision), (0.0, -0.2, -10.0));
+    }
+
+    #[test]
+    fn a_narrower_command_speed_sigma_asks_for_closer_tracking_and_a_bad_one_is_refused() {
+        let mut d = standing();
+        d.base_linear_velocity_world = [0.7, 0.0, 0.0];
+        let k = RewardConfig::default().weights().iter().position(|(n, _)| *n == "tracking_command_speed").unwrap();
+        let wide = compute(&RewardConfig { tracking_command_speed: 1.0, ..Default::default() }, &d).terms[k];
+        let narrow = compute(&RewardConfig { tracking_command_speed: 1.0, command_speed_sigma: 0.02, ..Default::default() }, &d).terms[k];
+        assert!((wide - (-0.1f64).exp() * 0.02).abs() < 1e-12, "{wide}");
+        assert!((narrow - (-0.5f64).exp() * 0.02).abs() < 1e-12, "{narrow}");
+        for bad in ["command_speed_sigma = 0.0", "command_speed_sigma = -0.1", "command_speed_sigma = nan"] {
+            let config: RewardConfig = toml::from_str(bad).unwrap();
+            let e = config.validate().unwrap_err();
+            assert!(e.contains("command_speed_sigma"), "{bad}: {e}");
+        }
     }
 }
