@@ -57,6 +57,9 @@ enum Command {
         /// Episodes per command.
         #[arg(long, default_value_t = 8)]
         episodes: usize,
+        /// Draw the actions as training does (mean + std·N(0, 1); needs the checkpoint) instead of the mean.
+        #[arg(long)]
+        sampled: bool,
     },
     /// The skills evaluation: success rate per terrain category against level (table, CSV, PNG).
     Skills {
@@ -276,6 +279,6 @@ fn main() -> Result<()> {
         }
         Command::Bench { agents } => bench(agents),
         Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
-        Command::Speeds { run, commands, episodes } => acro_train::speeds::evaluate(&run, &commands, episodes).map(|_| ()),
+        Command::Speeds { run, commands, episodes, sampled } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled).map(|_| ()),
     }
 }

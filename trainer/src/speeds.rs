@@ -2,6 +2,9 @@
 //! lanes with the policy's mean action; the mean forward speed (distance
 //! along the lane over the episode's length) against the command, and the
 //! falls. Table on stdout, speeds.csv and speeds.png in the run directory.
+//! With `sampled`, the actions are drawn as in training (mean plus the
+//! learned std times N(0, 1)), which shows how far the exploration noise
+//! alone moves the speed the actor was trained to hold.
 
 use acro_terrain::lanes::Category;
 use anyhow::Result;
@@ -21,8 +24,11 @@ impl SpeedRow {
     }
 }
 
-pub fn evaluate(run: &Path, commands: &[f64], episodes: usize) -> Result<Vec<SpeedRow>> {
+pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) -> Result<Vec<SpeedRow>> {
     let (config, _vs, ac) = crate::load_run(run)?;
+    if sampled && !run.join("weights.ot").exists() {
+        anyhow::bail!("{}: sampled actions need the learned std, which is in the checkpoint (weights.ot), not in policy.onnx", run.display());
+    }
     let mut rows = Vec::new();
     let progress = indicatif::ProgressBar::new((commands.len() * episodes) as u64);
     for &command in commands {
@@ -37,7 +43,7 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize) -> Result<Vec<Spe
         let mut done = vec![false; episodes];
         let mut obs = Tensor::from_slice(&env.observe()).view([episodes as i64, -1]);
         while done.iter().any(|d| !d) {
-            let actions = tch::no_grad(|| ac.actor.forward(&obs));
+            let actions = if sampled { ac.act(&obs).0 } else { tch::no_grad(|| ac.actor.forward(&obs)) };
             let step = env.step(&Vec::<f32>::try_from(&actions.view([-1]))?);
             for e in step.episodes {
                 if std::mem::replace(&mut done[e.agent], true) {
@@ -63,20 +69,20 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize) -> Result<Vec<Spe
         writeln!(csv, "{:.2},{:.4},{:.4},{},{episodes}", r.command, r.mean(), error, r.falls)?;
     }
     print!("{table}");
-    std::fs::write(run.join("speeds.csv"), csv)?;
-    std::fs::write(run.join("speeds.txt"), &table)?;
-    plot(run, &rows)?;
-    println!("wrote speeds.csv, speeds.txt and speeds.png in {}", run.display());
+    let stem = if sampled { "speeds_sampled" } else { "speeds" };
+    std::fs::write(run.join(format!("{stem}.csv")), csv)?;
+    std::fs::write(run.join(format!("{stem}.txt")), &table)?;
+    plot(&run.join(format!("{stem}.png")), &rows)?;
+    println!("wrote {stem}.csv, {stem}.txt and {stem}.png in {}", run.display());
     Ok(rows)
 }
 
-fn plot(run: &Path, rows: &[SpeedRow]) -> Result<()> {
+fn plot(path: &Path, rows: &[SpeedRow]) -> Result<()> {
     use plotters::prelude::*;
     if !crate::log::font_available() {
         return Ok(());
     }
-    let path = run.join("speeds.png");
-    let root = BitMapBackend::new(&path, (700, 600)).into_drawing_area();
+    let root = BitMapBackend::new(path, (700, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let top = rows.iter().flat_map(|r| r.speeds.iter().copied().chain([r.command])).fold(1.0f64, f64::max) * 1.1;
     let mut chart = ChartBuilder::on(&root)

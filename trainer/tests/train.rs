@@ -57,6 +57,13 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     assert_eq!(rows.len(), 2, "{speeds}");
     assert_eq!((rows[0][0], rows[1][0], rows[0][4]), (0.4, 0.8, 2.0), "{speeds}");
     assert!(rows.iter().all(|r| r[3] <= 2.0 && r[1].is_finite()), "{speeds}");
+    // With the training's exploration noise: its own files, the mean-action ones kept.
+    let out = train(&["speeds", "--run", run.to_str().unwrap(), "--commands", "0.6", "--episodes", "2", "--sampled"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sampled = std::fs::read_to_string(run.join("speeds_sampled.csv")).unwrap();
+    assert_eq!(sampled.lines().count(), 2, "{sampled}");
+    assert!(sampled.lines().nth(1).unwrap().starts_with("0.60,"), "{sampled}");
+    assert_eq!(std::fs::read_to_string(run.join("speeds.csv")).unwrap(), speeds);
 
     // Longer, interrupted: SIGINT finishes the iteration and checkpoints.
     // Episodes of 0.5 s, so that some end and fill the log's episode window.
@@ -114,6 +121,10 @@ fn a_run_can_start_from_an_exported_actor_and_warm_up_its_critic_first() {
     std::fs::remove_file(run.join("frozen/weights.ot")).unwrap();
     let out = train(&["speeds", "--run", run.join("frozen").to_str().unwrap(), "--commands", "0.6", "--episodes", "1"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // ... but sampling needs the learned std, which only the checkpoint has.
+    let out = train(&["speeds", "--run", run.join("frozen").to_str().unwrap(), "--commands", "0.6", "--episodes", "1", "--sampled"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("weights.ot"), "{}", String::from_utf8_lossy(&out.stderr));
     // One warm-up iteration, then PPO moves the actor.
     assert_ne!(exported(with(1), "moved"), start);
     // A missing start file is refused by name.
