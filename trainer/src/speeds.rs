@@ -4,7 +4,8 @@
 //! falls. Table on stdout, speeds.csv and speeds.png in the run directory.
 //! With `sampled`, the actions are drawn as in training (mean plus the
 //! learned std times N(0, 1)), which shows how far the exploration noise
-//! alone moves the speed the actor was trained to hold.
+//! alone moves the speed the actor was trained to hold (seeded from
+//! `run.seed`: the same table at every call).
 
 use acro_terrain::lanes::Category;
 use anyhow::Result;
@@ -29,6 +30,8 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) ->
     if sampled && !run.join("weights.ot").exists() {
         anyhow::bail!("{}: sampled actions need the learned std, which is in the checkpoint (weights.ot), not in policy.onnx", run.display());
     }
+    // The same draws at every call, so that a table can be reproduced.
+    tch::manual_seed(config.run.seed as i64);
     let mut rows = Vec::new();
     let progress = indicatif::ProgressBar::new((commands.len() * episodes) as u64);
     for &command in commands {
@@ -72,12 +75,13 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) ->
     let stem = if sampled { "speeds_sampled" } else { "speeds" };
     std::fs::write(run.join(format!("{stem}.csv")), csv)?;
     std::fs::write(run.join(format!("{stem}.txt")), &table)?;
-    plot(&run.join(format!("{stem}.png")), &rows)?;
+    let title = if sampled { "forward speed on flat ground against the command (sampled actions)" } else { "forward speed on flat ground against the command" };
+    plot(&run.join(format!("{stem}.png")), title, &rows)?;
     println!("wrote {stem}.csv, {stem}.txt and {stem}.png in {}", run.display());
     Ok(rows)
 }
 
-fn plot(path: &Path, rows: &[SpeedRow]) -> Result<()> {
+fn plot(path: &Path, title: &str, rows: &[SpeedRow]) -> Result<()> {
     use plotters::prelude::*;
     if !crate::log::font_available() {
         return Ok(());
@@ -86,7 +90,7 @@ fn plot(path: &Path, rows: &[SpeedRow]) -> Result<()> {
     root.fill(&WHITE)?;
     let top = rows.iter().flat_map(|r| r.speeds.iter().copied().chain([r.command])).fold(1.0f64, f64::max) * 1.1;
     let mut chart = ChartBuilder::on(&root)
-        .caption("forward speed on flat ground against the command", ("sans-serif", 22))
+        .caption(title, ("sans-serif", 22))
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(50)

@@ -63,6 +63,10 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     let sampled = std::fs::read_to_string(run.join("speeds_sampled.csv")).unwrap();
     assert_eq!(sampled.lines().count(), 2, "{sampled}");
     assert!(sampled.lines().nth(1).unwrap().starts_with("0.60,"), "{sampled}");
+    // ... drawn from the run's seed: the same table again.
+    let out = train(&["speeds", "--run", run.to_str().unwrap(), "--commands", "0.6", "--episodes", "2", "--sampled"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_to_string(run.join("speeds_sampled.csv")).unwrap(), sampled);
     assert_eq!(std::fs::read_to_string(run.join("speeds.csv")).unwrap(), speeds);
 
     // Longer, interrupted: SIGINT finishes the iteration and checkpoints.
