@@ -26,7 +26,7 @@ pub struct RewardConfig {
     /// exp(-(v_goal - v_cmd)^2 / command_speed_sigma): punishes too fast as well as too slow.
     pub tracking_command_speed: f64,
     /// [(m/s)^2] The width of `tracking_command_speed` (not a weight): smaller
-    /// asks for closer tracking; the term's pull on a 0.1 m/s error grows as 1/sigma.
+    /// asks for closer tracking; the pull on a small error grows about as 1/sigma.
     pub command_speed_sigma: f64,
     pub tracking_yaw: f64,
     pub linear_velocity_z: f64,
