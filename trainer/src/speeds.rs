@@ -26,10 +26,11 @@ impl SpeedRow {
 }
 
 pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) -> Result<Vec<SpeedRow>> {
-    let (config, _vs, ac) = crate::load_run(run)?;
+    // Refused before the model is loaded: load_run falls back to policy.onnx, which has no std.
     if sampled && !run.join("weights.ot").exists() {
         anyhow::bail!("{}: sampled actions need the learned std, which is in the checkpoint (weights.ot), not in policy.onnx", run.display());
     }
+    let (config, _vs, ac) = crate::load_run(run)?;
     // The same draws at every call, so that a table can be reproduced.
     tch::manual_seed(config.run.seed as i64);
     let mut rows = Vec::new();
@@ -72,11 +73,11 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) ->
         writeln!(csv, "{:.2},{:.4},{:.4},{},{episodes}", r.command, r.mean(), error, r.falls)?;
     }
     print!("{table}");
-    let stem = if sampled { "speeds_sampled" } else { "speeds" };
+    let title = "forward speed on flat ground against the command";
+    let (stem, title) = if sampled { ("speeds_sampled", format!("{title} (sampled actions)")) } else { ("speeds", title.to_string()) };
     std::fs::write(run.join(format!("{stem}.csv")), csv)?;
     std::fs::write(run.join(format!("{stem}.txt")), &table)?;
-    let title = if sampled { "forward speed on flat ground against the command (sampled actions)" } else { "forward speed on flat ground against the command" };
-    plot(&run.join(format!("{stem}.png")), title, &rows)?;
+    plot(&run.join(format!("{stem}.png")), &title, &rows)?;
     println!("wrote {stem}.csv, {stem}.txt and {stem}.png in {}", run.display());
     Ok(rows)
 }
