@@ -26,6 +26,21 @@ pub struct SimConfig {
     pub solver_iterations: usize,
     /// Added to the base mass (domain randomisation) [kg].
     pub added_base_mass: f64,
+    /// Contacts between one robot's own links. Off by default, as in
+    /// legged_gym's ANYmal C config (`self_collisions = 1`); on, each
+    /// link pair not joined directly is tested every step (~6 % of it).
+    pub self_collisions: bool,
+    /// Collide with capsules where the description has a cylinder at least
+    /// as long as it is wide (same radius, same overall length), as
+    /// legged_gym does by default (`replace_cylinder_with_capsule`):
+    /// parry has a closed-form capsule contact but only GJK for
+    /// cylinders (~12 % of a step).
+    pub capsules_for_cylinders: bool,
+    /// rapier's continuous collision detection of fast bodies. Off by
+    /// default: at the 5 ms step a foot (3 cm ball) would need 6 m/s to
+    /// cross its own radius, and the thin shanks set off the sweep on
+    /// ordinary swings (~14 % of a step).
+    pub ccd: bool,
 }
 
 impl Default for SimConfig {
@@ -38,14 +53,15 @@ impl Default for SimConfig {
             friction: 1.0,
             solver_iterations: 4,
             added_base_mass: 0.0,
+            self_collisions: false,
+            capsules_for_cylinders: true,
+            ccd: false,
         }
     }
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
-    #[error("robot description: {0}")]
-    Urdf(String),
     #[error("link {0} of the description did not become a body")]
     MissingBody(String),
     #[error("invalid start state: {0}")]
@@ -121,10 +137,29 @@ pub struct Simulation {
     time: f64,
 }
 
-/// Collision groups: group 1 is the terrain; robot k is in group 2 + k mod 31.
-fn robot_groups(index: usize) -> InteractionGroups {
+/// Collision groups: group 1 is the terrain; robot k is in group 2 + k mod 31
+/// and touches the terrain, and itself only with `self_collisions`.
+fn robot_groups(index: usize, self_collisions: bool) -> InteractionGroups {
     let own = Group::from_bits_truncate(1 << (1 + index % 31));
-    InteractionGroups::new(own, Group::GROUP_1 | own, InteractionTestMode::And)
+    let filter = if self_collisions { Group::GROUP_1 | own } else { Group::GROUP_1 };
+    InteractionGroups::new(own, filter, InteractionTestMode::And)
+}
+
+/// `urdf` with each collision cylinder at least as long as its diameter
+/// replaced by the capsule of the same radius and overall length (URDF's
+/// capsule length excludes the caps). Squat cylinders (the knee drives)
+/// stay: as capsules they would grow into balls wider than the part.
+fn with_capsules_for_cylinders(urdf: &rapier3d_urdf::urdf_rs::Robot) -> rapier3d_urdf::urdf_rs::Robot {
+    use rapier3d_urdf::urdf_rs::Geometry;
+    let mut urdf = urdf.clone();
+    for collision in urdf.links.iter_mut().flat_map(|l| l.collision.iter_mut()) {
+        if let Geometry::Cylinder { radius, length } = collision.geometry
+            && length >= 2.0 * radius
+        {
+            collision.geometry = Geometry::Capsule { radius, length: length - 2.0 * radius };
+        }
+    }
+    urdf
 }
 
 fn v3(a: [f64; 3]) -> Vector {
@@ -173,10 +208,14 @@ impl Simulation {
         world.gravity = Vector::new(0.0, 0.0, -crate::imu::GRAVITY as Real);
         world.integration_parameters.dt = config.dt as Real;
         world.integration_parameters.num_solver_iterations = config.solver_iterations.max(1);
+        if !config.ccd {
+            world.integration_parameters.max_ccd_substeps = 0;
+        }
 
-        // Terrain: the ground plane (a thick slab whose top is z = 0) and the shapes.
+        // Terrain: the ground plane z = 0 (a half-space: parry's contact with
+        // it is closed-form, with a box slab it was GJK) and the shapes.
         let terrain_groups = InteractionGroups::new(Group::GROUP_1, Group::ALL, InteractionTestMode::And);
-        let ground = ColliderBuilder::cuboid(500.0, 500.0, 1.0).translation(Vector::new(0.0, 0.0, -1.0)).friction(config.friction as Real);
+        let ground = ColliderBuilder::halfspace(rapier3d::na::Unit::new_unchecked(Vector::Z)).friction(config.friction as Real);
         world.colliders.insert(ground.collision_groups(terrain_groups));
         for shape in &terrain.shapes {
             let collider = match shape {
@@ -202,14 +241,17 @@ impl Simulation {
     fn insert_robot(&mut self, model: &RobotModel, index: usize) -> Result<Robot, SimError> {
         let config = &self.config;
         let world = &mut self.world;
-        // The robot, from the same URDF text the model was checked on.
+        // The robot, from the description the model was checked on.
         let options = UrdfLoaderOptions {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            collider_blueprint: ColliderBuilder::default().density(0.0).friction(config.friction as Real).collision_groups(robot_groups(index)),
+            collider_blueprint: ColliderBuilder::default()
+                .density(0.0)
+                .friction(config.friction as Real)
+                .collision_groups(robot_groups(index, config.self_collisions)),
             ..Default::default()
         };
-        let (robot, urdf) = UrdfRobot::from_str(&model.source, options, std::path::Path::new("."))
-            .map_err(|e| SimError::Urdf(e.to_string()))?;
+        let urdf = if config.capsules_for_cylinders { with_capsules_for_cylinders(&model.urdf) } else { model.urdf.clone() };
+        let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
         let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
         let collider_names: Vec<Vec<String>> = robot
             .links
@@ -552,5 +594,47 @@ impl Simulation {
                 (name.clone(), a3(p.translation), [r.x as f64, r.y as f64, r.z as f64, r.w as f64])
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rapier3d_urdf::urdf_rs::Geometry;
+
+    fn collision_geometry(urdf: &rapier3d_urdf::urdf_rs::Robot, name: &str) -> Geometry {
+        let collision = urdf.links.iter().flat_map(|l| &l.collision).find(|c| c.name.as_deref() == Some(name));
+        collision.unwrap_or_else(|| panic!("no collision {name}")).geometry.clone()
+    }
+
+    #[test]
+    fn long_cylinders_become_capsules_of_the_same_extent_and_squat_ones_stay() {
+        let model = RobotModel::anymal_c();
+        let converted = with_capsules_for_cylinders(&model.urdf);
+        for name in ["base", "LF_SHANK", "RH_SHANK"] {
+            let Geometry::Cylinder { radius, length } = collision_geometry(&model.urdf, name) else { panic!("{name} is not a cylinder") };
+            match collision_geometry(&converted, name) {
+                Geometry::Capsule { radius: r, length: l } => {
+                    assert_eq!(r, radius, "{name}");
+                    assert!((l + 2.0 * r - length).abs() < 1e-12, "{name}: overall {} vs {length}", l + 2.0 * r);
+                }
+                other => panic!("{name}: {other:?}"),
+            }
+        }
+        for name in ["LF_KFE", "RH_KFE"] {
+            assert!(matches!(collision_geometry(&converted, name), Geometry::Cylinder { .. }), "{name}");
+        }
+        assert!(matches!(collision_geometry(&converted, "LF_FOOT"), Geometry::Sphere { .. }));
+    }
+
+    #[test]
+    fn robots_touch_themselves_only_with_self_collisions_and_never_each_other() {
+        let terrain = InteractionGroups::new(Group::GROUP_1, Group::ALL, InteractionTestMode::And);
+        for self_collisions in [false, true] {
+            let (a, b) = (robot_groups(3, self_collisions), robot_groups(4, self_collisions));
+            assert!(a.test(terrain) && terrain.test(a));
+            assert_eq!(a.test(a), self_collisions);
+            assert!(!a.test(b) && !b.test(a));
+        }
     }
 }

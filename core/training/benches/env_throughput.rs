@@ -1,7 +1,9 @@
 //! Environment throughput: policy steps per second (physics, observation,
 //! rewards; random actions as a fresh policy samples them) on this machine's cores, against a baseline of
 //! physics alone (the same robots, the same threads, the same control step of
-//! DECIMATION physics steps, flat ground) in the same run.
+//! DECIMATION physics steps, flat ground) in the same run, with today's
+//! collision settings and with the earlier ones (cylinders, self-contacts,
+//! CCD; see `SimConfig`) to show what they cost.
 //!
 //!   cargo bench -p acro_training --bench env_throughput
 
@@ -58,13 +60,13 @@ fn environment(agents: usize, worlds: usize) -> (f64, f64) {
 
 /// Physics alone: one simulation per world, each on its own thread, stepped
 /// DECIMATION times per control step towards random targets.
-fn physics_only(agents: usize, worlds: usize) -> (f64, f64) {
+fn physics_only(agents: usize, worlds: usize, config: &SimConfig) -> (f64, f64) {
     let model = RobotModel::anymal_c();
     let mut sims: Vec<Simulation> = (0..worlds)
         .map(|w| {
             let n = agents / worlds + usize::from(w < agents % worlds);
             let starts: Vec<RobotStart> = (0..n).map(|k| RobotStart { base_position: [k as f64 * 2.0, 0.0, 0.62], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }).collect();
-            Simulation::new_many(&model, &Terrain::flat(), SimConfig::default(), &starts).unwrap()
+            Simulation::new_many(&model, &Terrain::flat(), config.clone(), &starts).unwrap()
         })
         .collect();
     let mut actions = Actions(1);
@@ -102,15 +104,19 @@ fn main() {
     println!("VecEnv throughput, {cores} cores, all 8 categories, actions N(0, 1); baseline: physics alone, flat");
     for (agents, worlds) in [(64, 1), (64, cores), (256, cores)] {
         let (median, p99) = environment(agents, worlds);
-        let (physics_median, physics_p99) = physics_only(agents, worlds);
+        let (physics_median, physics_p99) = physics_only(agents, worlds, &SimConfig::default());
+        let earlier = SimConfig { self_collisions: true, capsules_for_cylinders: false, ccd: true, ..Default::default() };
+        let (earlier_median, earlier_p99) = physics_only(agents, worlds, &earlier);
         println!(
-            "  {agents:>4} agents on {worlds} worlds: step median {:.2} ms, p99 {:.2} ms -> {:.0} policy steps/s | physics alone median {:.2} ms, p99 {:.2} ms ({:.0} % of the step)",
+            "  {agents:>4} agents on {worlds} worlds: step median {:.2} ms, p99 {:.2} ms -> {:.0} policy steps/s | physics alone median {:.2} ms, p99 {:.2} ms ({:.0} % of the step) | with cylinders, self-contacts, CCD median {:.2} ms, p99 {:.2} ms",
             median * 1e3,
             p99 * 1e3,
             agents as f64 / median,
             physics_median * 1e3,
             physics_p99 * 1e3,
-            100.0 * physics_median / median
+            100.0 * physics_median / median,
+            earlier_median * 1e3,
+            earlier_p99 * 1e3,
         );
     }
 }
