@@ -1,7 +1,7 @@
 //! Environment throughput: policy steps per second (physics, observation,
 //! rewards; random actions as a fresh policy samples them) on this machine's cores, against a baseline of
 //! physics alone (the same robots, the same threads, the same control step of
-//! DECIMATION physics steps, flat ground) in the same run, with today's
+//! DECIMATION physics steps, flat ground) in the same run, with the default
 //! collision settings and with the earlier ones (cylinders, self-contacts,
 //! CCD; see `SimConfig`) to show what they cost.
 //!
