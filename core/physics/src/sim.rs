@@ -227,9 +227,11 @@ impl Simulation {
             };
             world.colliders.insert(collider.friction(config.friction as Real).collision_groups(terrain_groups));
         }
+        // The description as it collides, made once for all the robots.
+        let urdf = if config.capsules_for_cylinders { with_capsules_for_cylinders(&model.urdf) } else { model.urdf.clone() };
         let mut sim = Simulation { world, config, robots: Vec::with_capacity(starts.len()), time: 0.0 };
         for (index, start) in starts.iter().enumerate() {
-            let robot = sim.insert_robot(model, index)?;
+            let robot = sim.insert_robot(model, &urdf, index)?;
             sim.robots.push(robot);
             sim.place(index, start.base_position, start.yaw, start.joint_positions);
         }
@@ -238,10 +240,11 @@ impl Simulation {
         Ok(sim)
     }
 
-    fn insert_robot(&mut self, model: &RobotModel, index: usize) -> Result<Robot, SimError> {
+    /// Robot `index` from `urdf` (`model`'s description, with the collision
+    /// shapes the config asks for).
+    fn insert_robot(&mut self, model: &RobotModel, urdf: &rapier3d_urdf::urdf_rs::Robot, index: usize) -> Result<Robot, SimError> {
         let config = &self.config;
         let world = &mut self.world;
-        // The robot, from the description the model was checked on.
         let options = UrdfLoaderOptions {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
             collider_blueprint: ColliderBuilder::default()
@@ -250,8 +253,7 @@ impl Simulation {
                 .collision_groups(robot_groups(index, config.self_collisions)),
             ..Default::default()
         };
-        let urdf = if config.capsules_for_cylinders { with_capsules_for_cylinders(&model.urdf) } else { model.urdf.clone() };
-        let robot = UrdfRobot::from_robot(&urdf, options, std::path::Path::new("."));
+        let robot = UrdfRobot::from_robot(urdf, options, std::path::Path::new("."));
         let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
         let collider_names: Vec<Vec<String>> = robot
             .links
