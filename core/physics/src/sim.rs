@@ -228,7 +228,7 @@ impl Simulation {
             world.colliders.insert(collider.friction(config.friction as Real).collision_groups(terrain_groups));
         }
         // The description as it collides, made once for all the robots.
-        let urdf = if config.capsules_for_cylinders { with_capsules_for_cylinders(&model.urdf) } else { model.urdf.clone() };
+        let urdf = if config.capsules_for_cylinders { std::borrow::Cow::Owned(with_capsules_for_cylinders(&model.urdf)) } else { std::borrow::Cow::Borrowed(&model.urdf) };
         let mut sim = Simulation { world, config, robots: Vec::with_capacity(starts.len()), time: 0.0 };
         for (index, start) in starts.iter().enumerate() {
             let robot = sim.insert_robot(model, &urdf, index)?;
