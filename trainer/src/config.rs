@@ -1,9 +1,12 @@
 //! The trainer's TOML config: the environments, PPO, the network and the
-//! run. Unknown keys are errors. Each row of the paper's ablation tables is
-//! one config (see configs/).
+//! run. Unknown keys are errors. A config may start from another with
+//! `extends = "other.toml"` (relative to its own folder) and change a few
+//! keys: each row of the paper's ablation tables is one file of
+//! configs/paper/ that extends its base model.
 
 use acro_training::EnvConfig;
 use serde::Deserialize;
+use std::path::{Path, PathBuf};
 
 #[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -90,10 +93,9 @@ impl Default for RunConfig {
 }
 
 impl TrainConfig {
-    pub fn from_file(path: &std::path::Path) -> anyhow::Result<TrainConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let config: TrainConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        config.validate()?;
+    pub fn from_file(path: &Path) -> anyhow::Result<TrainConfig> {
+        let config = parse(resolve(path)?).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        config.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         Ok(config)
     }
 
@@ -118,5 +120,152 @@ impl TrainConfig {
             anyhow::bail!("run.checkpoint_every must be at least 1");
         }
         Ok(())
+    }
+}
+
+/// How deep `extends` may chain (a guard against runaway chains; cycles
+/// are refused by name before this).
+const MAX_EXTENDS_DEPTH: usize = 16;
+
+/// The config at `path` with its `extends` chain merged in, the file's own
+/// keys over its base's (tables key by key, anything else replaced), as
+/// one TOML table without `extends`. Each file is checked on its own for
+/// unknown keys, so the error names the file that has the typo.
+pub fn resolve(path: &Path) -> anyhow::Result<toml::Table> {
+    resolve_chain(path, &mut Vec::new())
+}
+
+fn resolve_chain(path: &Path, chain: &mut Vec<PathBuf>) -> anyhow::Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+    let mut table: toml::Table = text.parse().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let base = match table.remove("extends") {
+        None => None,
+        Some(toml::Value::String(base)) => Some(path.parent().unwrap_or(Path::new(".")).join(base)),
+        Some(other) => anyhow::bail!("{}: extends must be a file name (a string), not {}", path.display(), other.type_str()),
+    };
+    parse(table.clone()).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let Some(base) = base else { return Ok(table) };
+    // Compare canonical paths, so that "./a.toml" and "a.toml" are one file.
+    let me = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+    chain.push(me);
+    let base_id = base.canonicalize().unwrap_or_else(|_| base.clone());
+    if chain.contains(&base_id) {
+        let names: Vec<String> = chain.iter().map(|p| p.display().to_string()).collect();
+        anyhow::bail!("{}: extends {} again (the chain: {})", path.display(), base.display(), names.join(" -> "));
+    }
+    if chain.len() > MAX_EXTENDS_DEPTH {
+        anyhow::bail!("{}: more than {MAX_EXTENDS_DEPTH} configs deep in extends", path.display());
+    }
+    let mut merged = resolve_chain(&base, chain).map_err(|e| anyhow::anyhow!("{e} (extended by {})", path.display()))?;
+    chain.pop();
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+fn parse(table: toml::Table) -> Result<TrainConfig, toml::de::Error> {
+    toml::Value::Table(table).try_into()
+}
+
+/// `over`'s keys onto `base`: tables merge key by key, other values replace.
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, value) => {
+                base.insert(key, value);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeMap;
+
+    fn paper() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper")
+    }
+
+    /// Every leaf of a table as "a.b.c" -> value.
+    fn leaves(table: &toml::Table, prefix: &str, out: &mut BTreeMap<String, toml::Value>) {
+        for (key, value) in table {
+            let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+            match value {
+                toml::Value::Table(t) => leaves(t, &path, out),
+                v => {
+                    out.insert(path, v.clone());
+                }
+            }
+        }
+    }
+
+    fn flat(path: &Path) -> BTreeMap<String, toml::Value> {
+        let mut out = BTreeMap::new();
+        leaves(&resolve(path).unwrap(), "", &mut out);
+        out
+    }
+
+    #[test]
+    fn each_row_of_the_papers_ablation_tables_is_its_base_with_one_thing_changed() {
+        let base = TrainConfig::from_file(&paper().join("base.toml")).unwrap();
+        assert_eq!((base.env.agents, base.run.iterations, base.run.pretrain_iterations, base.network.std_clipping), (1024, 5000, 1000, true));
+        let base_leaves = flat(&paper().join("base.toml"));
+        let rewards = base.env.rewards.weights();
+        let mut rows: Vec<(String, String, toml::Value)> = Vec::new();
+        for block in ["base_lin_vel", "base_ang_vel", "roll_pitch", "joint_pos", "joint_vel", "previous_action", "foot_contacts", "history"] {
+            rows.push((format!("mask_{block}"), "env.mask".into(), toml::Value::Array(vec![block.into()])));
+        }
+        for term in ["base_angular_velocity", "joint_acceleration", "collision", "action_rate", "torque_variation", "torques", "dof_error", "stumbling", "trotting", "all_feet_in_air", "feet_air_time"] {
+            let weight = rewards.iter().find(|(name, _)| *name == term).unwrap_or_else(|| panic!("no reward term {term}")).1;
+            assert_ne!(weight, 0.0, "the base model uses {term}, or dropping it ablates nothing");
+            rows.push((format!("no_{term}"), format!("env.rewards.{term}"), toml::Value::Float(0.0)));
+        }
+        rows.push(("no_std_clipping".into(), "network.std_clipping".into(), false.into()));
+        rows.push(("no_pretraining".into(), "run.pretrain_iterations".into(), 0.into()));
+        rows.push(("batch_512".into(), "env.agents".into(), 512.into()));
+        rows.push(("base_20k".into(), "run.iterations".into(), 20000.into()));
+        assert_eq!(rows.len(), 8 + 11 + 3 + 1, "Tables 3, 2 and 4 and Table 1's 20k model");
+
+        for (name, key, value) in &rows {
+            let path = paper().join(format!("{name}.toml"));
+            TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let mut row = flat(&path);
+            assert_eq!(row.get(key), Some(value), "{name}: {key}");
+            row.remove(key);
+            let mut others = base_leaves.clone();
+            others.remove(key);
+            assert_eq!(row, others, "{name} changes only {key}");
+        }
+        let mut files: Vec<String> = std::fs::read_dir(paper()).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        files.sort();
+        let mut expected: Vec<String> = rows.iter().map(|(name, _, _)| format!("{name}.toml")).chain(["base.toml".to_string()]).collect();
+        expected.sort();
+        assert_eq!(files, expected, "every file of configs/paper is a row checked here");
+    }
+
+    #[test]
+    fn extends_merges_key_by_key_and_refuses_cycles_and_missing_files_by_name() {
+        let dir = std::env::temp_dir().join(format!("acro_config_extends_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("sub")).unwrap();
+        std::fs::write(dir.join("a.toml"), "[env]\nagents = 16\nworlds = 2\n[env.rewards]\ntorques = -2.0\n").unwrap();
+        std::fs::write(dir.join("sub/b.toml"), "extends = \"../a.toml\"\n[env]\nagents = 32\n[run]\nseed = 9\n").unwrap();
+        let b = TrainConfig::from_file(&dir.join("sub/b.toml")).unwrap();
+        assert_eq!((b.env.agents, b.env.worlds, b.env.rewards.torques, b.run.seed), (32, 2, -2.0, 9));
+
+        std::fs::write(dir.join("c.toml"), "extends = \"d.toml\"\n").unwrap();
+        std::fs::write(dir.join("d.toml"), "extends = \"./c.toml\"\n").unwrap();
+        let err = TrainConfig::from_file(&dir.join("c.toml")).unwrap_err().to_string();
+        assert!(err.contains("again") && err.contains("c.toml"), "{err}");
+
+        std::fs::write(dir.join("e.toml"), "extends = \"nowhere.toml\"\n").unwrap();
+        let err = TrainConfig::from_file(&dir.join("e.toml")).unwrap_err().to_string();
+        assert!(err.contains("nowhere.toml") && err.contains("extended by"), "{err}");
+
+        std::fs::write(dir.join("f.toml"), "extends = 3\n").unwrap();
+        let err = TrainConfig::from_file(&dir.join("f.toml")).unwrap_err().to_string();
+        assert!(err.contains("extends must be a file name"), "{err}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

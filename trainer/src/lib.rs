@@ -49,8 +49,12 @@ pub fn load_run(run: &std::path::Path) -> anyhow::Result<(config::TrainConfig, t
     Ok((config, vs, ac))
 }
 
-/// The actor of `vs` as an ONNX model with the policy node's metadata.
-pub fn export_bytes(vs: &tch::nn::VarStore) -> anyhow::Result<Vec<u8>> {
+/// The actor of `vs` as an ONNX model with the policy node's metadata;
+/// `masked`: the observation blocks it was trained with as zeros
+/// (`env.mask`), which whoever runs it must zero too.
+pub fn export_bytes(vs: &tch::nn::VarStore, masked: &[String]) -> anyhow::Result<Vec<u8>> {
     let weights = net::actor_weights(vs);
-    Ok(acro_model::write_onnx(&weights, &acro_model::ModelInfo::standard())?)
+    let mut info = acro_model::ModelInfo::standard();
+    info.layout = info.layout.with_masked(masked).map_err(|e| anyhow::anyhow!("env.mask: {e}"))?;
+    Ok(acro_model::write_onnx(&weights, &info)?)
 }

@@ -7,6 +7,7 @@
 //!   acro-train export --run runs/cpu_small -o policy_models/cpu_small.onnx
 //!   acro-train skills --run runs/cpu_small                 (success per category and level)
 //!   acro-train speeds --run runs/cpu_small                 (speed tracking on flat ground)
+//!   acro-train config trainer/configs/paper/no_torques.toml   (what a config resolves to)
 //!   acro-train bench
 
 use acro_train::{TrainState, config, ppo};
@@ -40,6 +41,8 @@ enum Command {
         #[arg(long)]
         max_iterations: Option<usize>,
     },
+    /// Check a config and print it with what it extends merged in (keys not shown take their defaults).
+    Config { config: PathBuf },
     /// Write the run's actor as ONNX (with the policy node's metadata).
     Export {
         #[arg(long)]
@@ -95,16 +98,28 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     Ok(())
 }
 
-fn save_checkpoint(run: &Path, vs: &nn::VarStore, state: &TrainState) -> Result<()> {
+/// The run keeps its config: the file itself (with its comments), or,
+/// where it extends another, the merged keys, so that `--resume` needs
+/// nothing outside the run.
+fn save_config(path: &Path, saved: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path)?;
+    if !text.parse::<toml::Table>()?.contains_key("extends") {
+        return write_atomic(saved, text.as_bytes());
+    }
+    let resolved = toml::to_string(&acro_train::config::resolve(path)?)?;
+    write_atomic(saved, format!("# {} with what it extends merged in (acro-train config {0})\n\n{resolved}", path.display()).as_bytes())
+}
+
+fn save_checkpoint(run: &Path, vs: &nn::VarStore, state: &TrainState, config: &TrainConfig) -> Result<()> {
     let tmp = run.join("weights.ot.tmp");
     vs.save(&tmp)?;
     std::fs::rename(&tmp, run.join("weights.ot"))?;
     write_atomic(&run.join("state.json"), serde_json::to_string_pretty(state)?.as_bytes())?;
-    export(vs, &run.join("policy.onnx"))
+    export(vs, config, &run.join("policy.onnx"))
 }
 
-fn export(vs: &nn::VarStore, path: &Path) -> Result<()> {
-    write_atomic(path, &acro_train::export_bytes(vs)?)
+fn export(vs: &nn::VarStore, config: &TrainConfig, path: &Path) -> Result<()> {
+    write_atomic(path, &acro_train::export_bytes(vs, &config.env.mask)?)
 }
 
 
@@ -115,7 +130,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         (_, true) => TrainConfig::from_file(&saved_config).with_context(|| format!("--resume needs {}", saved_config.display()))?,
         (Some(path), false) => {
             let config = TrainConfig::from_file(path)?;
-            std::fs::copy(path, &saved_config)?;
+            save_config(path, &saved_config)?;
             config
         }
         (None, false) => anyhow::bail!("name a --config, or --resume a run"),
@@ -196,12 +211,12 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         log.append(&row)?;
         if state.iteration % config.run.checkpoint_every == 0 || state.iteration == stop_at {
             state.levels = env.levels();
-            save_checkpoint(&run, &vs, &state)?;
+            save_checkpoint(&run, &vs, &state, &config)?;
             log.plot(&run)?;
         }
     }
     state.levels = env.levels();
-    save_checkpoint(&run, &vs, &state)?;
+    save_checkpoint(&run, &vs, &state, &config)?;
     log.plot(&run)?;
     bar.finish();
     println!("{}: iteration {} of {total}, {} steps, {:.0} s; checkpoint, log.csv, curves.png and policy.onnx in {}", run.display(), state.iteration, state.total_steps, state.elapsed_s, run.display());
@@ -272,9 +287,14 @@ fn main() -> Result<()> {
     match Cli::parse().command {
         Command::Train { config, run, resume, max_iterations } => train(config, run, resume, max_iterations),
         Command::Export { run, output } => {
-            let (_, vs, _) = acro_train::load_run(&run)?;
-            export(&vs, &output)?;
+            let (config, vs, _) = acro_train::load_run(&run)?;
+            export(&vs, &config, &output)?;
             println!("wrote {}", output.display());
+            Ok(())
+        }
+        Command::Config { config } => {
+            TrainConfig::from_file(&config)?;
+            print!("{}", toml::to_string(&acro_train::config::resolve(&config)?)?);
             Ok(())
         }
         Command::Bench { agents } => bench(agents),

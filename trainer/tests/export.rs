@@ -29,7 +29,7 @@ fn exported_actor_matches_the_tch_forward_within_1e_5() {
     let dir = std::env::temp_dir().join(format!("acro_train_export_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("actor.onnx");
-    std::fs::write(&model, acro_train::export_bytes(&vs).unwrap()).unwrap();
+    std::fs::write(&model, acro_train::export_bytes(&vs, &[]).unwrap()).unwrap();
     let rows: Vec<Vec<f32>> = (0..16).map(|i| Vec::<f32>::try_from(&obs.get(i)).unwrap()).collect();
     let csv: String = rows.iter().map(|r| r.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(",") + "\n").collect();
     let obs_file = dir.join("obs.csv");

@@ -142,3 +142,47 @@ fn a_run_can_start_from_an_exported_actor_and_warm_up_its_critic_first() {
 unsafe extern "C" {
     fn kill(pid: i32, signal: i32) -> i32;
 }
+
+#[test]
+fn an_ablation_config_extends_its_base_and_its_model_carries_the_mask() {
+    let dir = std::env::temp_dir().join(format!("acro_train_ablation_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("mask_joint_pos.toml");
+    let smoke = repo().join("trainer/configs/smoke.toml");
+    std::fs::write(&config, format!("extends = {:?}\n[env]\nmask = [\"joint_pos\"]\n[run]\niterations = 2\n", smoke.to_str().unwrap())).unwrap();
+    let shown = train(&["config", config.to_str().unwrap()]);
+    assert!(shown.status.success(), "{}", String::from_utf8_lossy(&shown.stderr));
+    let shown = String::from_utf8_lossy(&shown.stdout).to_string();
+    assert!(shown.contains("agents = 8") && shown.contains("joint_pos") && shown.contains("iterations = 2") && !shown.contains("extends"), "{shown}");
+
+    let run = dir.join("run");
+    let out = train(&["train", "--config", config.to_str().unwrap(), "--run", run.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(state_iteration(&run), 2);
+    // The run keeps the merged config, so --resume needs nothing outside it.
+    let saved = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(!saved.lines().any(|l| l.starts_with("extends")) && saved.contains("agents = 8"), "{saved}");
+
+    // Whoever runs the exported actor builds its input with the mask.
+    let props = acro_model::writer::read_metadata(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap();
+    let info = acro_model::ModelInfo::from_props(&props).unwrap();
+    info.check_against(&acro_model::ModelInfo::standard()).unwrap();
+    assert_eq!(info.layout.masked, ["joint_pos"]);
+    let mut builder = acro_obs::ObservationBuilder::new(info.layout.clone());
+    let mut robot = acro_obs::RobotInput { base_orientation: [0.0, 0.0, 0.0, 1.0], joint_positions: acro_robot::DEFAULT_JOINT_POSITIONS, ..Default::default() };
+    robot.joint_positions[0] += 0.3;
+    let obs = builder.build(&robot, &acro_obs::GoalTracker::default(), &acro_terrain::Terrain::flat());
+    let j = info.layout.block("joint_pos").unwrap();
+    assert!(obs[j.offset..j.offset + j.size].iter().all(|v| *v == 0.0));
+    let full = acro_obs::ObservationBuilder::new(acro_obs::Layout::standard()).build(&robot, &acro_obs::GoalTracker::default(), &acro_terrain::Terrain::flat());
+    assert!((full[j.offset] - 0.3).abs() < 1e-6, "without the mask the offset shows");
+
+    // A typo in the file it extends is refused naming that file.
+    std::fs::write(dir.join("base.toml"), "[env]\nagnets = 8\n").unwrap();
+    std::fs::write(&config, "extends = \"base.toml\"\n").unwrap();
+    let out = train(&["config", config.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!out.status.success() && err.contains("base.toml") && err.contains("agnets"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

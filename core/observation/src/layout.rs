@@ -21,6 +21,12 @@ pub struct Layout {
     /// Height input = clip(base_z − height_offset − ground, ±height_clip) · scale.
     pub height_offset: f64,
     pub height_clip: f64,
+    /// Blocks fed as zeros: the paper's input ablations (Table 3). A
+    /// proprioception block is zeroed before it enters the history, so the
+    /// history does not hand it back one step late. Empty for a full model
+    /// (and then absent from the JSON, which stays as it was).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub masked: Vec<String>,
 }
 
 impl Layout {
@@ -47,7 +53,26 @@ impl Layout {
             blocks.push(Block { name: name.into(), offset, size, scale });
             offset += size;
         }
-        Layout { blocks, size: offset, clip: 100.0, height_offset: 0.5, height_clip: 1.0 }
+        Layout { blocks, size: offset, clip: 100.0, height_offset: 0.5, height_clip: 1.0, masked: Vec::new() }
+    }
+
+    /// This layout with `names` fed as zeros; refused, naming it, where a
+    /// name is no block of the layout.
+    pub fn with_masked(mut self, names: &[String]) -> Result<Layout, String> {
+        self.masked = names.to_vec();
+        self.masked_ranges()?;
+        Ok(self)
+    }
+
+    /// Where the masked blocks sit in the observation.
+    pub fn masked_ranges(&self) -> Result<Vec<std::ops::Range<usize>>, String> {
+        self.masked
+            .iter()
+            .map(|name| match self.block(name) {
+                Some(b) => Ok(b.offset..b.offset + b.size),
+                None => Err(format!("masked input '{name}' is none of the blocks {:?}", self.blocks.iter().map(|b| b.name.as_str()).collect::<Vec<_>>())),
+            })
+            .collect()
     }
 
     pub fn block(&self, name: &str) -> Option<&Block> {
@@ -77,7 +102,9 @@ impl Layout {
         serde_json::from_str(text)
     }
 
-    /// The first way `other` differs from this layout, in words.
+    /// The first way `other` differs from this layout, in words. The masks
+    /// are not compared: they say which inputs to feed as zeros, which any
+    /// builder does, not where the inputs sit.
     pub fn first_difference(&self, other: &Layout) -> Option<String> {
         if self.size != other.size {
             return Some(format!("observation size {} (expected {})", other.size, self.size));

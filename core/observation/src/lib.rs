@@ -55,13 +55,17 @@ pub fn wrap_angle(a: f64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct ObservationBuilder {
     layout: Layout,
+    /// The layout's masked blocks (checked where the layout was made or read:
+    /// `Layout::masked_ranges`; a name it does not know is not masked here).
+    masked: Vec<std::ops::Range<usize>>,
     history: VecDeque<[f32; PROPRIO_SIZE]>,
     previous_action: [f64; 12],
 }
 
 impl ObservationBuilder {
     pub fn new(layout: Layout) -> ObservationBuilder {
-        ObservationBuilder { layout, history: VecDeque::with_capacity(HISTORY_LENGTH), previous_action: [0.0; 12] }
+        let masked = layout.masked.iter().filter_map(|name| layout.block(name)).map(|b| b.offset..b.offset + b.size).collect();
+        ObservationBuilder { layout, masked, history: VecDeque::with_capacity(HISTORY_LENGTH), previous_action: [0.0; 12] }
     }
 
     pub fn layout(&self) -> &Layout {
@@ -103,6 +107,9 @@ impl ObservationBuilder {
         put("previous_action", &self.previous_action);
         let contacts: Vec<f64> = robot.foot_contacts.iter().map(|c| if *c { 1.0 } else { 0.0 }).collect();
         put("foot_contacts", &contacts);
+        for range in self.masked.iter().filter(|r| r.end <= PROPRIO_SIZE) {
+            out[range.clone()].fill(0.0);
+        }
         out
     }
 
@@ -135,6 +142,9 @@ impl ObservationBuilder {
         }
         self.history.pop_front();
         self.history.push_back(proprio);
+        for range in &self.masked {
+            obs[range.clone()].fill(0.0);
+        }
     }
 }
 

@@ -179,3 +179,36 @@ fn goals_advance_when_reached_or_passed() {
     goals.update([3.0, 0.9, 0.5]);
     assert!(goals.finished());
 }
+
+#[test]
+fn masked_blocks_are_zero_now_and_in_the_history_and_the_rest_is_unchanged() {
+    let masked = Layout::standard().with_masked(&["foot_contacts".into(), "heights".into()]).unwrap();
+    let mut full = ObservationBuilder::new(Layout::standard());
+    let mut ablated = ObservationBuilder::new(masked.clone());
+    let goals = GoalTracker::new(vec![[2.0, 0.0, 0.0]]);
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for step in 0..3 {
+        let mut robot = standing();
+        robot.base_linear_velocity = [0.1 * step as f64, 0.0, 0.0];
+        a = full.build(&robot, &goals, &Terrain::flat());
+        b = ablated.build(&robot, &goals, &Terrain::flat());
+    }
+    let zeroed: Vec<std::ops::Range<usize>> = masked.masked_ranges().unwrap();
+    let contacts = masked.block("foot_contacts").unwrap().offset;
+    let history = masked.block("history").unwrap().offset;
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        let in_history_contacts = i >= history && (i - history) % PROPRIO_SIZE >= contacts && (i - history) % PROPRIO_SIZE < contacts + 4;
+        if zeroed.iter().any(|r| r.contains(&i)) || in_history_contacts {
+            assert_eq!(*y, 0.0, "entry {i} is masked");
+        } else {
+            assert_eq!(x, y, "entry {i} is not masked");
+        }
+    }
+    assert!(a[contacts..contacts + 4].iter().all(|c| *c == 1.0), "the full builder sees the contacts");
+    // A mask travels with the layout's JSON; an unmasked layout's JSON is as it was.
+    assert_eq!(Layout::from_json(&masked.to_json()).unwrap(), masked);
+    assert!(!Layout::standard().to_json().contains("masked"));
+    assert_eq!(Layout::standard().first_difference(&masked), None, "a mask is not a different input layout");
+    let err = Layout::standard().with_masked(&["eyes".into()]).unwrap_err();
+    assert!(err.contains("'eyes'") && err.contains("joint_pos"), "{err}");
+}

@@ -81,6 +81,7 @@ impl ModelInfo {
             .parse()
             .map_err(|e: std::num::ParseIntError| MetadataError::Malformed { key: keys::FORMAT_VERSION, reason: e.to_string() })?;
         let layout = Layout::from_json(get(keys::LAYOUT)?).map_err(|e| MetadataError::Malformed { key: keys::LAYOUT, reason: e.to_string() })?;
+        layout.masked_ranges().map_err(|reason| MetadataError::Malformed { key: keys::LAYOUT, reason })?;
         let joint_names: Vec<String> = serde_json::from_value(json(keys::JOINT_NAMES)?)
             .map_err(|e| MetadataError::Malformed { key: keys::JOINT_NAMES, reason: e.to_string() })?;
         let default_joint_positions: Vec<f64> = serde_json::from_value(json(keys::DEFAULT_JOINT_POSITIONS)?)
@@ -157,6 +158,19 @@ mod tests {
         let mut missing = props.clone();
         missing.remove(keys::KD);
         assert_eq!(ModelInfo::from_props(&missing), Err(MetadataError::Missing(keys::KD)));
+
+        // A masked model (an input ablation) reads back with its mask; an
+        // unknown block in the mask is refused by name.
+        let mut masked = standard.clone();
+        masked.layout = masked.layout.with_masked(&["history".into()]).unwrap();
+        let masked_props: BTreeMap<String, String> = masked.to_props().into_iter().collect();
+        let back = ModelInfo::from_props(&masked_props).unwrap();
+        assert_eq!(back.layout.masked, ["history"]);
+        back.check_against(&standard).unwrap();
+        let mut bad = masked_props.clone();
+        bad.insert(keys::LAYOUT.into(), bad[keys::LAYOUT].replace("\"history\"]", "\"eyes\"]"));
+        let err = ModelInfo::from_props(&bad).unwrap_err().to_string();
+        assert!(err.contains("'eyes'"), "{err}");
 
         let mut resized = standard.clone();
         resized.layout.blocks[9].size = 1000;

@@ -102,8 +102,6 @@ impl Default for NoiseConfig {
     }
 }
 
-const MASKABLE: [&str; 11] = ["base_lin_vel", "base_ang_vel", "roll_pitch", "heading", "velocity_command", "joint_pos", "joint_vel", "previous_action", "foot_contacts", "heights", "history"];
-
 impl EnvConfig {
     pub fn validate(&self) -> Result<(), String> {
         if self.agents == 0 {
@@ -116,9 +114,7 @@ impl EnvConfig {
         if d.friction[0] > d.friction[1] || d.friction[0] <= 0.0 || d.added_mass[0] > d.added_mass[1] || d.push_interval < 0.0 || d.max_push_velocity < 0.0 {
             return Err("env.domain: ranges must be increasing, friction positive, push settings not negative".into());
         }
-        if let Some(m) = self.mask.iter().find(|m| !MASKABLE.contains(&m.as_str())) {
-            return Err(format!("env.mask: '{m}' is none of {MASKABLE:?}"));
-        }
+        Layout::standard().with_masked(&self.mask).map_err(|e| format!("env.mask: {e}"))?;
         self.rewards.validate()?;
         self.curriculum.validate()
     }
@@ -260,7 +256,6 @@ pub struct VecEnv {
     tiles: Arc<Vec<Tile>>,
     worlds: Vec<World>,
     layout: Layout,
-    masked: Vec<(usize, usize)>,
     pretraining: bool,
 }
 
@@ -270,12 +265,9 @@ impl VecEnv {
         let model = RobotModel::anymal_c();
         let tiles = Arc::new(grid(config.seed));
         let terrain = grid_terrain(&tiles);
-        let layout = Layout::standard();
-        let masked = config
-            .mask
-            .iter()
-            .map(|name| layout.block(name).map(|b| (b.offset, b.size)).ok_or_else(|| format!("env.mask: the layout has no block '{name}'")))
-            .collect::<Result<Vec<_>, _>>()?;
+        // The masked blocks travel in the layout: the builders zero them, and
+        // the exported model carries them to whoever runs it.
+        let layout = Layout::standard().with_masked(&config.mask).map_err(|e| format!("env.mask: {e}"))?;
         let count = config.world_count();
         let mut worlds = Vec::with_capacity(count);
         let mut first = 0;
@@ -296,7 +288,7 @@ impl VecEnv {
             worlds.push(World { sim, agents, builders, first, curriculum, rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_mul(31).wrapping_add(w as u64)) });
             first += n;
         }
-        let mut env = VecEnv { config, tiles, worlds, layout, masked, pretraining: false };
+        let mut env = VecEnv { config, tiles, worlds, layout, pretraining: false };
         for w in 0..env.worlds.len() {
             for k in 0..env.worlds[w].agents.len() {
                 env.reset_agent(w, k);
@@ -386,11 +378,11 @@ impl VecEnv {
     pub fn observe(&mut self) -> Vec<f32> {
         let size = self.layout.size;
         let mut out = vec![0f32; self.config.agents * size];
-        let (tiles, config, masked) = (&self.tiles, &self.config, &self.masked);
+        let (tiles, config) = (&self.tiles, &self.config);
         for world in &mut self.worlds {
             for k in 0..world.agents.len() {
                 let row = &mut out[(world.first + k) * size..(world.first + k + 1) * size];
-                observe_agent(world, k, tiles, config, masked, row, false);
+                observe_agent(world, k, tiles, config, row, false);
             }
         }
         out
@@ -402,7 +394,7 @@ impl VecEnv {
         let size = self.layout.size;
         let agents = self.config.agents;
         let mut result = StepResult { observations: vec![0f32; agents * size], rewards: vec![0f32; agents], dones: vec![false; agents], timeouts: vec![false; agents], episodes: Vec::new() };
-        let (tiles, config, masked, pretraining) = (&self.tiles, &self.config, &self.masked, self.pretraining);
+        let (tiles, config, pretraining) = (&self.tiles, &self.config, self.pretraining);
         let mut obs_rest: &mut [f32] = &mut result.observations;
         let mut rew_rest: &mut [f32] = &mut result.rewards;
         let mut done_rest: &mut [bool] = &mut result.dones;
@@ -421,7 +413,7 @@ impl VecEnv {
                 let (timeout, rest) = std::mem::take(&mut timeout_rest).split_at_mut(n);
                 timeout_rest = rest;
                 let world_actions = &actions[world.first * 12..(world.first + n) * 12];
-                handles.push(scope.spawn(move || step_world(world, world_actions, tiles, config, masked, pretraining, obs, rew, done, timeout)));
+                handles.push(scope.spawn(move || step_world(world, world_actions, tiles, config, pretraining, obs, rew, done, timeout)));
             }
             for h in handles {
                 episodes.push(h.join().expect("a world's step panicked"));
@@ -437,14 +429,13 @@ fn start_of(tile: &Tile) -> [f64; 3] {
     [s[0] + tile.offset[0], s[1] + tile.offset[1], s[2] + SPAWN_HEIGHT]
 }
 
-fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
+fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig, row: &mut [f32], noisy: bool) {
     let state = world.sim.robot_state(k);
-    observe_state(world, k, &state, tiles, config, masked, row, noisy);
+    observe_state(world, k, &state, tiles, config, row, noisy);
 }
 
 /// The observation of agent `k` in `state` (one builder: acro_obs).
-#[allow(clippy::too_many_arguments)]
-fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], row: &mut [f32], noisy: bool) {
+fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, tiles: &[Tile], config: &EnvConfig, row: &mut [f32], noisy: bool) {
     let agent = &mut world.agents[k];
     let mut input = state.robot_input(agent.command);
     let n = &config.noise;
@@ -463,13 +454,10 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
     }
     agent.goals.update(state.base_position);
     world.builders[k].build_into(&input, &agent.goals, &TileHeights(&tiles[agent.tile]), row);
-    for (offset, size) in masked {
-        row[*offset..offset + size].fill(0.0);
-    }
 }
 
 #[allow(clippy::too_many_arguments)]
-fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvConfig, masked: &[(usize, usize)], pretraining: bool, obs: &mut [f32], rewards_out: &mut [f32], dones: &mut [bool], timeouts: &mut [bool]) -> Vec<Episode> {
+fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvConfig, pretraining: bool, obs: &mut [f32], rewards_out: &mut [f32], dones: &mut [bool], timeouts: &mut [bool]) -> Vec<Episode> {
     let n = world.agents.len();
     let size = obs.len() / n.max(1);
     let mut clipped = vec![[0f64; 12]; n];
@@ -564,9 +552,9 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
         }
         world.builders[k].set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
         if dones[k] {
-            observe_agent(world, k, tiles, config, masked, row, true);
+            observe_agent(world, k, tiles, config, row, true);
         } else {
-            observe_state(world, k, &state, tiles, config, masked, row, true);
+            observe_state(world, k, &state, tiles, config, row, true);
         }
     }
     episodes

@@ -106,7 +106,30 @@ fn masked_blocks_are_zero() {
     }
     let j = env.layout().block("joint_pos").unwrap().clone();
     assert!(obs[j.offset..j.offset + j.size].iter().any(|v| *v != 0.0));
-    assert!(VecEnv::new(EnvConfig { mask: vec!["eyes".into()], ..quiet(1, &["flat"]) }).is_err());
+    let err = VecEnv::new(EnvConfig { mask: vec!["eyes".into()], ..quiet(1, &["flat"]) }).err().unwrap();
+    assert!(err.contains("env.mask") && err.contains("'eyes'"), "{err}");
+}
+
+#[test]
+fn a_masked_proprioception_block_is_zero_in_the_history_too() {
+    let mut config = quiet(1, &["flat"]);
+    config.mask = vec!["joint_pos".into()];
+    let mut env = VecEnv::new(config).unwrap();
+    assert_eq!(env.layout().masked, ["joint_pos"], "the layout the model is exported with carries the mask");
+    let mut obs = Vec::new();
+    for _ in 0..12 {
+        obs = env.step(&[0.3f32; 12]).observations;
+    }
+    let j = env.layout().block("joint_pos").unwrap().clone();
+    let history = env.layout().block("history").unwrap().clone();
+    assert!(obs[j.offset..j.offset + j.size].iter().all(|v| *v == 0.0));
+    for k in 0..acro_obs::HISTORY_LENGTH {
+        let slot = history.offset + k * acro_obs::PROPRIO_SIZE + j.offset;
+        assert!(obs[slot..slot + j.size].iter().all(|v| *v == 0.0), "history slot {k}");
+        let v = env.layout().block("joint_vel").unwrap().offset;
+        let slot = history.offset + k * acro_obs::PROPRIO_SIZE + v;
+        assert!(obs[slot..slot + 12].iter().any(|x| *x != 0.0), "joint velocities stay in history slot {k}");
+    }
 }
 
 

@@ -182,6 +182,10 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     let targets_pub: Pub<JointState> = node.publisher("joint_targets", QosPreset::Command)?;
     let status_pub: Pub<PolicyStatus> = node.publisher("/policy/status", QosPreset::Latched)?;
     let layout = runtime.info.layout.clone();
+    if !layout.masked.is_empty() {
+        // An input ablation's model: it was trained with these inputs as zeros.
+        tracing::info!("policy: the model takes {:?} as zeros", layout.masked);
+    }
     let mut state = PolicyState {
         runtime,
         builder: ObservationBuilder::new(layout),
