@@ -155,3 +155,50 @@ fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
         close(12, 0.05); // trajectory length (best-effort samples may be missed)
     }
 }
+
+#[test]
+fn several_models_run_the_same_runs_and_give_one_table_row_each() {
+    let out = scratch_dir("course_eval_compare");
+    let stand_still = repo_root().join("policy_models/stand_still.onnx");
+    let shipped = repo_root().join("policy_models/cpu_small/policy.onnx");
+    let mut eval = Command::new(acro());
+    eval.args(["eval", "--model", stand_still.to_str().unwrap(), shipped.to_str().unwrap(), "--course", course_file().to_str().unwrap()]);
+    eval.args(["--runs", "2", "--timeout-factor", "0.1", "--output-dir", out.to_str().unwrap()]);
+    let stdout = run_ok("acro eval, two models", eval, Duration::from_secs(180));
+    let table: Vec<&str> = stdout.lines().filter(|l| l.starts_with("stand_still ") || l.starts_with("cpu_small ")).collect();
+    assert!(table.len() >= 2, "one row per model in the printed table:\n{stdout}");
+
+    let csv = std::fs::read_to_string(out.join("comparison.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), ["\"stand_still\"", "\"cpu_small\""], "{csv}");
+    let png = std::fs::read(out.join("comparison.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "comparison.png");
+    let runs = |label: &str| -> Vec<Vec<String>> {
+        std::fs::read_to_string(out.join(label).join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+    };
+    let (a, b) = (runs("stand_still"), runs("cpu_small"));
+    assert_eq!((a.len(), b.len()), (2, 2));
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x[5], y[5], "the same commanded speed for both models in each run");
+    }
+    // Each model's row is its own summary, not a copy of the other's.
+    for (row, label) in rows.iter().zip(["stand_still", "cpu_small"]) {
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(label).join("summary.json")).unwrap()).unwrap();
+        assert_eq!(row[1].parse::<u64>().unwrap(), summary["runs"].as_u64().unwrap());
+        assert!((row[3].parse::<f64>().unwrap() - summary["mean_score"].as_f64().unwrap()).abs() < 1e-4, "{label}");
+        assert!((row[7].parse::<f64>().unwrap() - summary["mean_trips"].as_f64().unwrap()).abs() < 1e-3, "{label}");
+        assert!((row[8].parse::<f64>().unwrap() - summary["mean_trajectory_length"].as_f64().unwrap()).abs() < 1e-3, "{label}");
+    }
+    // Neither completes, but the walking actor goes further than the one that stands.
+    let path = |row: &Vec<&str>| row[8].parse::<f64>().unwrap();
+    assert!(path(&rows[1]) > path(&rows[0]) + 0.2, "{csv}");
+
+    // A model that cannot be loaded is refused by name before any run.
+    let bad = scratch_dir("course_eval_compare_bad");
+    let mut eval = Command::new(acro());
+    eval.args(["eval", "--model", stand_still.to_str().unwrap(), "/nowhere/model.onnx", "--course", course_file().to_str().unwrap(), "--runs", "1", "--output-dir", bad.to_str().unwrap()]);
+    let output = eval.output().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success() && stderr.contains("/nowhere/model.onnx"), "{stderr}");
+    assert!(!bad.join("stand_still").exists(), "no run before every model loaded");
+}

@@ -158,9 +158,10 @@ impl CourseArgs {
 
 #[derive(Debug, Clone, clap::Args)]
 struct EvalArgs {
-    /// The ONNX model to evaluate.
-    #[arg(long)]
-    model: std::path::PathBuf,
+    /// The ONNX model to evaluate; several (`--model a.onnx b.onnx`, or the
+    /// flag repeated) run the same runs each and give one table row per model.
+    #[arg(long, required = true, num_args = 1..)]
+    model: Vec<std::path::PathBuf>,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -308,7 +309,10 @@ async fn main() -> Result<()> {
         }
         Command::Eval(ref args) => {
             let config = args.course.config()?;
-            course_node::eval::evaluate(&config, &args.model).map(|_| ())
+            match args.model.as_slice() {
+                [model] => course_node::eval::evaluate(&config, model).map(|_| ()),
+                models => course_node::eval::compare(&config, models).map(|_| ()),
+            }
         }
         Command::Course(ref args) => {
             let config = args.config()?;

@@ -14,6 +14,9 @@ pub struct EvaluationSummary {
     /// Mean over successful runs of the mean Σ τ² [N² m²]; None without success.
     pub mean_torque_squared: Option<f64>,
     pub mean_trips: f64,
+    /// Mean length of the base's path [m]: how far the runs went, which
+    /// tells models apart where none completes.
+    pub mean_trajectory_length: f64,
 }
 
 /// Student's t quantile at 0.95 for `dof` degrees of freedom (table; the
@@ -45,26 +48,39 @@ pub fn summarize(runs: &[RunMetrics]) -> EvaluationSummary {
         score_interval: interval,
         mean_torque_squared: (!successes.is_empty()).then(|| successes.iter().map(|r| r.mean_torque_squared).sum::<f64>() / successes.len() as f64),
         mean_trips: if n > 0 { runs.iter().map(|r| r.trips as f64).sum::<f64>() / n as f64 } else { 0.0 },
+        mean_trajectory_length: if n > 0 { runs.iter().map(|r| r.trajectory_length).sum::<f64>() / n as f64 } else { 0.0 },
     }
 }
 
 /// The paper's table, as text.
 pub fn table(summary: &EvaluationSummary, label: &str) -> String {
-    let torque = summary.mean_torque_squared.map(|t| format!("{t:.0}")).unwrap_or_else(|| "N.A.".into());
-    format!(
-        "{:<24} | {:>14} | {:>28} | {:>20}\n{}\n{:<24} | {:>14.2} | {:>6.2} [{:>6.2}, {:>6.2}] (90%) | {:>20}\n",
-        "run",
-        "Completion (%)",
-        "Barkour score",
-        "Avg. torque (N^2m^2)",
-        "-".repeat(96),
-        label,
-        summary.completion_percent,
-        summary.mean_score,
-        summary.score_interval.0,
-        summary.score_interval.1,
-        torque
-    )
+    comparison_table(&[(label.to_string(), summary.clone())])
+}
+
+/// The paper's table with one row per model (its Tables 1-4).
+pub fn comparison_table(rows: &[(String, EvaluationSummary)]) -> String {
+    let mut out = format!("{:<24} | {:>14} | {:>28} | {:>20}\n{}\n", "run", "Completion (%)", "Barkour score", "Avg. torque (N^2m^2)", "-".repeat(96));
+    for (label, summary) in rows {
+        let torque = summary.mean_torque_squared.map(|t| format!("{t:.0}")).unwrap_or_else(|| "N.A.".into());
+        out.push_str(&format!(
+            "{:<24} | {:>14.2} | {:>6.2} [{:>6.2}, {:>6.2}] (90%) | {:>20}\n",
+            label, summary.completion_percent, summary.mean_score, summary.score_interval.0, summary.score_interval.1, torque
+        ));
+    }
+    out
+}
+
+/// One CSV row per model.
+pub fn comparison_csv(rows: &[(String, EvaluationSummary)]) -> String {
+    let mut out = String::from("model,runs,completion_percent,mean_score,score_interval_low,score_interval_high,mean_torque_squared,mean_trips,mean_trajectory_length\n");
+    for (label, s) in rows {
+        let torque = s.mean_torque_squared.map(|t| format!("{t:.1}")).unwrap_or_default();
+        out.push_str(&format!(
+            "\"{}\",{},{:.2},{:.4},{:.4},{:.4},{torque},{:.3},{:.3}\n",
+            label.replace('"', "'"), s.runs, s.completion_percent, s.mean_score, s.score_interval.0, s.score_interval.1, s.mean_trips, s.mean_trajectory_length
+        ));
+    }
+    out
 }
 
 /// One CSV row per run.

@@ -18,7 +18,7 @@ use acro_terrain::grid_map::ElevationGrid;
 use anyhow::Result;
 use policy_node::PolicyRuntime;
 use rand::{Rng, SeedableRng};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The sim driver's default elevation map (SPEC: robot-centred, 2.5 m, 4 cm).
 const MAP_LENGTH: f64 = 2.5;
@@ -83,4 +83,67 @@ pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, 
     progress.finish_and_clear();
     let summary = report(&course, &records, &config.label, &config.output_dir)?;
     Ok((records, summary))
+}
+
+/// A row label per model: the file's stem, or its folder's name for the
+/// usual `<run>/policy.onnx`; made unique with a suffix where two agree.
+pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
+    let name = |p: &Path| {
+        let stem = p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "model".into());
+        match p.parent().and_then(|d| d.file_name()) {
+            Some(dir) if stem == "policy" => dir.to_string_lossy().into_owned(),
+            _ => stem,
+        }
+    };
+    let mut labels: Vec<String> = Vec::new();
+    for model in models {
+        let base = name(model);
+        let mut label = base.clone();
+        let mut k = 2;
+        while labels.contains(&label) {
+            label = format!("{base}_{k}");
+            k += 1;
+        }
+        labels.push(label);
+    }
+    labels
+}
+
+/// Several models on the same runs (the same seeds, so the same commanded
+/// speeds): each one's reports in `output_dir/<label>/`, then the paper's
+/// table with a row per model, `comparison.csv` and `comparison.png` in
+/// `output_dir`. Every model is loaded (and refused, naming it) before the
+/// first run.
+pub fn compare(config: &CourseConfig, models: &[PathBuf]) -> Result<Vec<(String, EvaluationSummary)>> {
+    use anyhow::Context;
+    for model in models {
+        PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))?;
+    }
+    let mut rows = Vec::new();
+    for (model, label) in models.iter().zip(model_labels(models)) {
+        println!("== {label}: {}", model.display());
+        let config = CourseConfig { label: label.clone(), output_dir: config.output_dir.join(&label), ..config.clone() };
+        let (_, summary) = evaluate(&config, model)?;
+        rows.push((label, summary));
+    }
+    let dir = &config.output_dir;
+    println!("{}", acro_scoring::evaluation::comparison_table(&rows));
+    std::fs::write(dir.join("comparison.csv"), acro_scoring::evaluation::comparison_csv(&rows)).with_context(|| format!("cannot write in {}", dir.display()))?;
+    let png = dir.join("comparison.png");
+    match crate::plot::comparison(&rows, &png) {
+        Ok(()) => println!("wrote {}, comparison.csv and a folder per model in {}", png.display(), dir.display()),
+        Err(e) => tracing::warn!("no plot: {e}"),
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn labels_name_the_run_folder_of_a_policy_onnx_and_never_repeat() {
+        let models: Vec<PathBuf> = ["runs/mask_history/policy.onnx", "runs/no_torques/policy.onnx", "policy_models/stand_still.onnx", "other/stand_still.onnx", "policy.onnx"].iter().map(PathBuf::from).collect();
+        assert_eq!(model_labels(&models), ["mask_history", "no_torques", "stand_still", "stand_still_2", "policy"]);
+    }
 }
