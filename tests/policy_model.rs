@@ -117,3 +117,15 @@ fn models_that_do_not_fit_are_refused_naming_the_difference() {
     let err = PolicyRuntime::load(&repo_root().join("README.md"), &standard).err().unwrap().to_string();
     assert!(err.contains("not an ONNX model"), "{err}");
 }
+
+#[test]
+fn a_masked_model_is_accepted_and_acro_model_info_names_its_zeroed_inputs() {
+    let mut masked = ModelInfo::standard();
+    masked.layout = masked.layout.with_masked(&["base_lin_vel".into(), "history".into()]).unwrap();
+    let path = write_model("masked_ok", &masked);
+    let runtime = PolicyRuntime::load(&path, &ModelInfo::standard()).unwrap();
+    assert_eq!(runtime.info.layout.masked, ["base_lin_vel", "history"]);
+    let out = std::process::Command::new(acro()).args(["model", "info", path.to_str().unwrap()]).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && stdout.contains("as zeros") && stdout.contains("\"base_lin_vel\", \"history\""), "{stdout}");
+}

@@ -45,6 +45,7 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
                 println!("{key}: {value}");
             }
             match crate::PolicyRuntime::load(model, &ModelInfo::standard()) {
+                Ok(runtime) if !runtime.info.layout.masked.is_empty() => println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation)", runtime.info.layout.masked),
                 Ok(_) => println!("accepted by this policy node"),
                 Err(e) => println!("refused: {e}"),
             }
