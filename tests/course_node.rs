@@ -172,7 +172,9 @@ fn several_models_run_the_same_runs_and_give_one_table_row_each() {
     let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.iter().map(|r| r[0]).collect::<Vec<_>>(), ["\"stand_still\"", "\"cpu_small\""], "{csv}");
     let png = std::fs::read(out.join("comparison.png")).unwrap();
-    assert!(png.starts_with(b"\x89PNG") && png.len() > 5000, "comparison.png");
+    assert!(png.starts_with(b"\x89PNG"), "comparison.png");
+    // The image grows with the rows: 130 px plus 30 per model (IHDR height).
+    assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 130 + 30 * 2, "comparison.png: a row per model");
     let runs = |label: &str| -> Vec<Vec<String>> {
         std::fs::read_to_string(out.join(label).join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
     };
