@@ -7,6 +7,7 @@ pub mod log;
 pub mod net;
 pub mod ppo;
 pub mod skills;
+pub mod skills_compare;
 pub mod speeds;
 
 /// What a checkpoint holds besides the weights.

@@ -7,6 +7,7 @@
 //!   acro-train export --run runs/cpu_small -o policy_models/cpu_small.onnx
 //!   acro-train skills --run runs/cpu_small                 (success per category and level)
 //!   acro-train speeds --run runs/cpu_small                 (speed tracking on flat ground)
+//!   acro-train compare-skills --run runs/a --run runs/b -o results/skills   (runs side by side)
 //!   acro-train config trainer/configs/paper/no_torques.toml   (what a config resolves to)
 //!   acro-train bench
 
@@ -77,6 +78,15 @@ enum Command {
         /// Commanded speed [m/s].
         #[arg(long, default_value_t = 0.6)]
         speed: f64,
+    },
+    /// Several runs' skills side by side (from each run's skills.csv): table, CSV, PNG.
+    CompareSkills {
+        /// Two or more run directories that `skills` has evaluated.
+        #[arg(long = "run", required = true, num_args = 1..)]
+        runs: Vec<PathBuf>,
+        /// Where the comparison goes.
+        #[arg(short, long)]
+        output: PathBuf,
     },
     /// Environment throughput (with batched inference) and update throughput.
     Bench {
@@ -299,6 +309,7 @@ fn main() -> Result<()> {
         }
         Command::Bench { agents } => bench(agents),
         Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
+        Command::CompareSkills { runs, output } => acro_train::skills_compare::compare(&runs, &output),
         Command::Speeds { run, commands, episodes, sampled } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled).map(|_| ()),
     }
 }

@@ -50,6 +50,45 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
         // An episode that fell did not succeed.
         assert!((0.0..=1.0).contains(&falls) && success + falls <= 1.0 + 1e-9, "{row}");
     }
+    // Two runs' skills side by side (the second here: this run's skills.csv with its successes halved).
+    let other = run.with_file_name(format!("{}_other", run.file_name().unwrap().to_string_lossy()));
+    let _ = std::fs::remove_dir_all(&other);
+    std::fs::create_dir_all(&other).unwrap();
+    let halved: String = skills
+        .lines()
+        .enumerate()
+        .map(|(i, row)| {
+            if i == 0 {
+                return format!("{row}\n");
+            }
+            let mut f: Vec<String> = row.split(',').map(String::from).collect();
+            f[3] = format!("{:.3}", f[3].parse::<f64>().unwrap() / 2.0);
+            format!("{}\n", f.join(","))
+        })
+        .collect();
+    std::fs::write(other.join("skills.csv"), &halved).unwrap();
+    let compared = run.with_file_name(format!("{}_compared", run.file_name().unwrap().to_string_lossy()));
+    let out = train(&["compare-skills", "--run", run.to_str().unwrap(), "--run", other.to_str().unwrap(), "-o", compared.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let long = std::fs::read_to_string(compared.join("skills_comparison.csv")).unwrap();
+    assert_eq!(long.lines().count(), 1 + 2 * 8 * 2, "{long}");
+    let flat_rate = |label: &str| -> f64 {
+        let row = long.lines().find(|l| l.starts_with(&format!("\"{label}\",flat,0,"))).unwrap_or_else(|| panic!("{label} flat 0 in\n{long}"));
+        row.split(',').nth(4).unwrap().parse().unwrap()
+    };
+    let (name, other_name) = (run.file_name().unwrap().to_string_lossy().into_owned(), other.file_name().unwrap().to_string_lossy().into_owned());
+    assert!((flat_rate(&other_name) - flat_rate(&name) / 2.0).abs() < 2e-3, "{long}");
+    let shown = String::from_utf8_lossy(&out.stdout);
+    assert!(shown.contains(&name) && shown.contains(&other_name) && shown.contains("weave_poles"), "{shown}");
+    let png = std::fs::read(compared.join("skills_comparison.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+    // A run that skills has not evaluated is refused by name.
+    std::fs::remove_file(other.join("skills.csv")).unwrap();
+    let out = train(&["compare-skills", "--run", run.to_str().unwrap(), "--run", other.to_str().unwrap(), "-o", compared.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("has no skills.csv") && err.contains(&other_name), "{err}");
+    let _ = (std::fs::remove_dir_all(&other), std::fs::remove_dir_all(&compared));
+
     let out = train(&["speeds", "--run", run.to_str().unwrap(), "--commands", "0.4", "0.8", "--episodes", "2"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let speeds = std::fs::read_to_string(run.join("speeds.csv")).unwrap();
