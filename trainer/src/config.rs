@@ -245,6 +245,24 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_config_loads() {
+        let mut dirs = vec![Path::new(env!("CARGO_MANIFEST_DIR")).join("configs"), Path::new(env!("CARGO_MANIFEST_DIR")).join("../policy_models")];
+        let mut checked = 0;
+        while let Some(dir) = dirs.pop() {
+            for entry in std::fs::read_dir(&dir).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_dir() {
+                    dirs.push(path);
+                } else if path.extension().is_some_and(|e| e == "toml") {
+                    TrainConfig::from_file(&path).unwrap_or_else(|e| panic!("{e:#}"));
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 27, "{checked} configs");
+    }
+
+    #[test]
     fn extends_merges_key_by_key_and_refuses_cycles_and_missing_files_by_name() {
         let dir = std::env::temp_dir().join(format!("acro_config_extends_{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
