@@ -13,6 +13,9 @@ use std::fmt::Write;
 use std::path::Path;
 use tch::Tensor;
 
+/// The header of skills.csv (read back by `skills_compare`).
+pub const CSV_HEADER: &str = "category,level,difficulty,success_rate,fall_rate,episodes";
+
 pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Result<()> {
     let (config, _vs, ac) = crate::load_run(run)?;
     let levels: Vec<u32> = (0..LEVELS).step_by(level_step.max(1) as usize).collect();
@@ -69,7 +72,7 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Res
             table.push('\n');
         }
     }
-    let mut csv = String::from("category,level,difficulty,success_rate,fall_rate,episodes\n");
+    let mut csv = format!("{CSV_HEADER}\n");
     for (c, category) in Category::ALL.iter().enumerate() {
         for l in &levels {
             writeln!(csv, "{},{l},{:.4},{:.3},{:.3},{episodes}", category.name(), acro_terrain::lanes::difficulty(*category, *l), rate(c, *l), falls(c, *l))?;

@@ -26,7 +26,7 @@ pub fn read(run: &Path) -> Result<Vec<Cell>> {
     let text = std::fs::read_to_string(&path).with_context(|| format!("{} has no skills.csv: run `acro-train skills --run {0}` first", run.display()))?;
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
-    anyhow::ensure!(header == "category,level,difficulty,success_rate,fall_rate,episodes", "{}: unexpected header {header:?}", path.display());
+    anyhow::ensure!(header == crate::skills::CSV_HEADER, "{}: unexpected header {header:?}", path.display());
     lines
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty())

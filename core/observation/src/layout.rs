@@ -29,6 +29,13 @@ pub struct Layout {
     pub masked: Vec<String>,
 }
 
+impl Block {
+    /// Where the block sits in the observation.
+    pub fn range(&self) -> std::ops::Range<usize> {
+        self.offset..self.offset + self.size
+    }
+}
+
 impl Layout {
     /// SPEC section 5 with legged_gym's scales: lin vel 2.0, ang vel 0.25,
     /// joint pos 1.0, joint vel 0.05, heights 5.0, command 2.0; clip 100.
@@ -69,7 +76,7 @@ impl Layout {
         self.masked
             .iter()
             .map(|name| match self.block(name) {
-                Some(b) => Ok(b.offset..b.offset + b.size),
+                Some(b) => Ok(b.range()),
                 None => Err(format!("masked input '{name}' is none of the blocks {:?}", self.blocks.iter().map(|b| b.name.as_str()).collect::<Vec<_>>())),
             })
             .collect()

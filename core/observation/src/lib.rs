@@ -64,7 +64,7 @@ pub struct ObservationBuilder {
 
 impl ObservationBuilder {
     pub fn new(layout: Layout) -> ObservationBuilder {
-        let masked = layout.masked.iter().filter_map(|name| layout.block(name)).map(|b| b.offset..b.offset + b.size).collect();
+        let masked = layout.masked.iter().filter_map(|name| layout.block(name)).map(Block::range).collect();
         ObservationBuilder { layout, masked, history: VecDeque::with_capacity(HISTORY_LENGTH), previous_action: [0.0; 12] }
     }
 

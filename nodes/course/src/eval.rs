@@ -65,9 +65,14 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
 
 /// Every configured run of `model`; reports as `acro course` writes them.
 pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+    let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
+    evaluate_loaded(config, &mut runtime)
+}
+
+/// `evaluate` with the model already loaded.
+fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     config.validate()?;
     let course = CourseFile::from_file(&config.course)?.build()?;
-    let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
     let progress = progress_bar(config.runs, "eval");
     let mut records = Vec::new();
@@ -75,7 +80,7 @@ pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, 
         let seed = config.seed + run as u64;
         // Same draw as the course node, so the same seed gives the same speeds.
         let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
-        let record = run_once(&course, &mut runtime, config, run, seed, speed)?;
+        let record = run_once(&course, runtime, config, run, seed, speed)?;
         progress.suspend(|| println!("{}", run_line(&record)));
         records.push(record);
         progress.inc(1);
@@ -116,14 +121,15 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// first run.
 pub fn compare(config: &CourseConfig, models: &[PathBuf]) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
-    for model in models {
-        PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))?;
-    }
+    let mut runtimes = models
+        .iter()
+        .map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display())))
+        .collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
-    for (model, label) in models.iter().zip(model_labels(models)) {
+    for ((model, runtime), label) in models.iter().zip(&mut runtimes).zip(model_labels(models)) {
         println!("== {label}: {}", model.display());
         let config = CourseConfig { label: label.clone(), output_dir: config.output_dir.join(&label), ..config.clone() };
-        let (_, summary) = evaluate(&config, model)?;
+        let (_, summary) = evaluate_loaded(&config, runtime)?;
         rows.push((label, summary));
     }
     let dir = &config.output_dir;
