@@ -59,6 +59,8 @@ command_timeout_periods = 15.0
 #[derive(Clone)]
 struct Scenario {
     send_state: bool,
+    /// What the robot reports, in model order (the default pose unless a test breaks it).
+    positions: [f64; 12],
     roll: f64,
     send_targets: bool,
     targets: [f64; 12],
@@ -102,7 +104,7 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
         let commands = node.subscribe::<Float64MultiArray>("/robot/command", QosPreset::Command).unwrap();
         let relayed = node.subscribe::<JointState>("/acro/joint_states", QosPreset::SensorData).unwrap();
         let status = node.subscribe::<BridgeStatus>("/bridge/status", QosPreset::Latched).unwrap();
-        let scenario = Arc::new(Mutex::new(Scenario { send_state: true, roll: 0.0, send_targets: true, targets: DEFAULT }));
+        let scenario = Arc::new(Mutex::new(Scenario { send_state: true, positions: DEFAULT, roll: 0.0, send_targets: true, targets: DEFAULT }));
         // The robot at 200 Hz (standing at the default pose), the policy at 50 Hz.
         let s = scenario.clone();
         let robot = tokio::spawn(async move {
@@ -117,7 +119,7 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
                     joint_pub.publish(JointState {
                         header: Header::new(stamp, ""),
                         name: ROBOT_STATE_ORDER.iter().map(|s| s.to_string()).collect(),
-                        position: ROBOT_STATE_ORDER.iter().map(|n| DEFAULT[index(n)]).collect(),
+                        position: ROBOT_STATE_ORDER.iter().map(|n| now.positions[index(n)]).collect(),
                         velocity: vec![0.0; 12],
                         effort: vec![0.0; 12],
                     });
@@ -200,6 +202,50 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
             arm(true);
             wait_status(&status, "RUNNING after re-arm", Duration::from_secs(10), |s| s.state == BridgeStatus::RUNNING).await;
         }
+
+        // The robot's own state goes bad: NaN on one joint, then a leg past
+        // its limit. Each faults the bridge, and every command sent while it
+        // damps is finite and inside the limits (less the margin).
+        let limits = acro_safety::robot_joint_limits();
+        let margin = acro_safety::SafetyConfig::default().limit_margin;
+        let check_commands = |what: &str| {
+            let mut seen = 0;
+            while let Some((c, _)) = commands.try_recv() {
+                seen += 1;
+                for (k, name) in CONTROLLER_ORDER.iter().enumerate() {
+                    let j = JOINT_NAMES.iter().position(|n| robot_name(n) == *name).unwrap();
+                    let (lo, hi) = limits[j];
+                    assert!(c.data[k].is_finite() && c.data[k] >= lo + margin - 1e-9 && c.data[k] <= hi - margin + 1e-9, "{what}: slot {k} ({name}) got {}", c.data[k]);
+                }
+            }
+            seen
+        };
+        type Break = (&'static str, Box<dyn Fn(&mut Scenario)>);
+        let breaks: Vec<Break> = vec![
+            ("non-finite robot state (position of LF_HFE)", Box::new(|s| s.positions[1] = f64::NAN)),
+            ("joint LF_HAA at 1.018 rad is outside its limits", Box::new(|s| s.positions[0] = 1.018)),
+        ];
+        for (reason, inject) in breaks {
+            set(&*inject);
+            let fault = wait_status(&status, reason, Duration::from_secs(5), |s| s.state == BridgeStatus::FAULT).await;
+            assert!(fault.reason.contains(reason), "expected '{reason}', got '{}'", fault.reason);
+            while commands.try_recv().is_some() {} // up to the fault
+            tokio::time::sleep(Duration::from_millis(500)).await;
+            assert!(check_commands(reason) > 20, "{reason}: the bridge went on damping");
+            let gated = wait_status(&status, "gated damping values", Duration::from_secs(2), |_| true).await;
+            assert!(gated.damping_values_gated > 0, "{gated:?}");
+            set(&|s| s.positions = DEFAULT);
+            arm(true);
+            wait_status(&status, "RUNNING after re-arm", Duration::from_secs(10), |s| s.state == BridgeStatus::RUNNING).await;
+        }
+        // Disarmed with a NaN joint: damping, still finite (the last finite reading).
+        arm(false);
+        wait_status(&status, "DISARMED", Duration::from_secs(5), |s| s.state == BridgeStatus::DISARMED).await;
+        set(&|s| s.positions[5] = f64::NAN);
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        while commands.try_recv().is_some() {}
+        tokio::time::sleep(Duration::from_millis(300)).await;
+        assert!(check_commands("disarmed, NaN state") > 20);
         robot.abort();
     });
     bridge.interrupt();
@@ -366,5 +412,32 @@ fn policy_bridge_and_sim_in_hardware_mode_run_end_to_end_and_a_killed_policy_is_
         // 2.5 periods + one 5 ms cycle = 55 ms by design (measured 50-55 ms
         // in every run here); the bound leaves room for this VM's stalls.
         assert!(age <= 0.100, "the last command was {age} s old when the bridge damped");
+
+        // Recovery: reset the sim standing in for the robot, start a policy
+        // again, and re-arm once the robot is damped and still.
+        let reset_pub = node.publisher::<acro_msgs::std_msgs::StringMsg>("/sim/reset", QosPreset::Command).unwrap();
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        reset_pub.publish(acro_msgs::std_msgs::StringMsg { data: String::new() });
+        let mut policy = command_in_domain(acro(), domain);
+        policy.args(["--namespace", "/acro", "policy", "--model", root.join("policy_models/stand_still.onnx").to_str().unwrap(), "--max-input-age", "0.25"]);
+        let _policy = ChildGuard::spawn("acro policy (again)", policy);
+        tokio::time::timeout(Duration::from_secs(40), policy_targets.recv()).await.expect("the new policy publishes");
+        let mut rearmed = None;
+        for attempt in 0..10 {
+            let asked = wall_nanos();
+            arm_pub.publish(Bool { data: true });
+            let s = wait_status(&status, "re-armed", Duration::from_secs(20), |s| {
+                s.header.stamp.to_nanos() > asked && (s.state == BridgeStatus::RUNNING || s.reason.starts_with("arm refused") || (s.state == BridgeStatus::FAULT && !s.reason.starts_with("watchdog")))
+            })
+            .await;
+            if s.state == BridgeStatus::RUNNING {
+                rearmed = Some(attempt);
+                break;
+            }
+            eprintln!("re-arm attempt {attempt}: {}", s.reason);
+            tokio::time::sleep(Duration::from_secs(1)).await;
+        }
+        assert!(rearmed.is_some(), "the bridge never re-armed after the fault and a sim reset");
+        drop(reset_pub);
     });
 }

@@ -129,3 +129,33 @@ fn a_masked_model_is_accepted_and_acro_model_info_names_its_zeroed_inputs() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success() && stdout.contains("as zeros") && stdout.contains("\"base_lin_vel\", \"history\""), "{stdout}");
 }
+
+/// Graphs made by the onnx package (tests/peers/bad_models.py) with the
+/// stand-still model's metadata: valid metadata, wrong graph.
+fn bad_graphs() -> std::path::PathBuf {
+    let dir = scratch_dir("bad_graphs");
+    let status = Command::new(python()).arg(peer_script("bad_models.py")).arg(repo_root().join("policy_models/stand_still.onnx")).arg(&dir).status().unwrap();
+    assert!(status.success());
+    dir
+}
+
+#[test]
+fn graphs_that_do_not_fit_their_metadata_are_refused_at_load() {
+    let dir = bad_graphs();
+    let standard = ModelInfo::standard();
+    for (file, expected) in [("wrong_input.onnx", "input obs has shape [-1, 48]"), ("wrong_output.onnx", "output actions has shape [-1, 8]"), ("nan_output.onnx", "non-finite actions")] {
+        let path = dir.join(file);
+        let err = PolicyRuntime::load(&path, &standard).err().unwrap_or_else(|| panic!("{file} was accepted")).to_string();
+        assert!(err.contains(expected), "{file}: {err}");
+        // acro model info says so too, instead of "accepted".
+        let out = Command::new(acro()).args(["model", "info"]).arg(&path).output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(stdout.contains("refused:") && stdout.contains(expected), "{file}: {stdout}");
+    }
+    // Finite on a zero observation (so it loads), NaN on any real one: the
+    // action path returns an error, never NaN actions or targets.
+    let mut runtime = PolicyRuntime::load(&dir.join("nan_on_input.onnx"), &standard).unwrap();
+    let size = runtime.info.layout.size;
+    let err = runtime.act(&vec![0.5; size]).unwrap_err();
+    assert!(matches!(err, policy_node::RuntimeError::NonFinite { count: 12, .. }), "{err}");
+}

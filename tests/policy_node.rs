@@ -86,6 +86,44 @@ fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
     });
 }
 
+#[test]
+fn a_model_whose_actions_are_nan_publishes_no_target_and_says_why() {
+    // Finite on a zero observation (it passes the load check), NaN on every real one.
+    let dir = scratch_dir("nan_policy");
+    let made = std::process::Command::new(python()).arg(peer_script("bad_models.py")).arg(repo_root().join("policy_models/stand_still.onnx")).arg(&dir).status().unwrap();
+    assert!(made.success());
+    let domain = 57;
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim"]);
+    let _sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--model", dir.join("nan_on_input.onnx").to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async move {
+        let mut settings = NodeSettings::new("nan_observer");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
+        let status = node.subscribe::<PolicyStatus>("/policy/status", QosPreset::Latched).unwrap();
+        // The sim's inputs arrive; every inference is NaN: the status counts
+        // them and says why, and not one target goes out.
+        let deadline = Instant::now() + Duration::from_secs(40);
+        let last = loop {
+            let (s, _) = tokio::time::timeout_at(deadline.into(), status.recv()).await.expect("a status counting non-finite actions");
+            if s.nonfinite_actions >= 50 {
+                break s;
+            }
+        };
+        assert!(!last.active && last.inactive_reason.contains("non-finite actions"), "{last:?}");
+        assert_eq!(last.steps, 0, "no step completed");
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        assert!(targets.try_recv().is_none(), "a target was published from NaN actions");
+        drop((targets, status));
+        node.close().await;
+    });
+}
+
 /// Lock-step sim + lock-step policy with a random-weight actor: two runs
 /// with the same seed produce bit-identical targets, period by period.
 #[test]

@@ -33,6 +33,20 @@ pub struct PpoConfig {
     /// Adapt the learning rate to keep the KL near this (0: fixed rate).
     pub desired_kl: f64,
     pub max_grad_norm: f64,
+    /// fp32, or bf16 autocast for the update's forward and backward passes.
+    pub precision: crate::autocast::Precision,
+    /// Weight of a penalty on the actor's mean beyond the action clip,
+    /// Σ relu(|μ| − clip)² per sample (rl_games' bounds loss). Past the clip
+    /// the sampled noise is clipped away, so the environment sees the same
+    /// action whatever the sample and that joint learns nothing; the penalty
+    /// pulls the mean back to where exploration acts. 0: off. It does not
+    /// change what an action means, so the exported model is unchanged.
+    pub action_bound_coef: f64,
+    /// Measure the adaptive learning rate's KL between the means clamped to
+    /// the action clip, as the environment sees the policy. A mean pulled
+    /// from 5 to 4 past a clip of 1.2 changes no action, but the plain KL
+    /// reads it as a large step and cuts the rate for the whole network.
+    pub kl_clipped_means: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -76,6 +90,9 @@ impl Default for PpoConfig {
             learning_rate: 1e-3,
             desired_kl: 0.01,
             max_grad_norm: 1.0,
+            precision: crate::autocast::Precision::Fp32,
+            action_bound_coef: 0.0,
+            kl_clipped_means: false,
         }
     }
 }
@@ -107,6 +124,9 @@ impl TrainConfig {
         }
         if p.minibatches > p.steps_per_env * self.env.agents {
             anyhow::bail!("ppo.minibatches: {} is more than the {} samples per iteration", p.minibatches, p.steps_per_env * self.env.agents);
+        }
+        if !(p.action_bound_coef >= 0.0 && p.action_bound_coef.is_finite()) {
+            anyhow::bail!("ppo.action_bound_coef: {} must be 0 or positive", p.action_bound_coef);
         }
         for (key, v) in [("clip", p.clip), ("gamma", p.gamma), ("lambda", p.lambda), ("learning_rate", p.learning_rate), ("max_grad_norm", p.max_grad_norm)] {
             if !(v > 0.0 && v.is_finite()) {

@@ -2,10 +2,12 @@
 //! config, the tch actor-critic, PPO, the log, and the ONNX export through
 //! the shared writer.
 
+pub mod autocast;
 pub mod config;
 pub mod log;
 pub mod net;
 pub mod ppo;
+pub mod progress;
 pub mod skills;
 pub mod skills_compare;
 pub mod speeds;

@@ -68,6 +68,9 @@ fn short(c: Category) -> &'static str {
 }
 
 const HEADER: &str = "iteration,steps,mean_return,mean_episode_length_s,steps_per_s,update_samples_per_s,value_loss,surrogate_loss,entropy,kl,learning_rate,std,pretraining";
+/// Columns after the levels (added later: a log written before them gets
+/// them, empty, when its run is resumed).
+const TRAILER: &[&str] = &["beyond_clip", "bound_loss"];
 
 pub struct TrainLog {
     file: std::fs::File,
@@ -83,7 +86,7 @@ impl TrainLog {
         if resume && path.exists() {
             let text = std::fs::read_to_string(&path)?;
             let kept: Vec<&str> = text.lines().enumerate().filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|v| v.parse::<usize>().ok()).is_some_and(|i| i <= checkpoint_iteration)).map(|(_, l)| l).collect();
-            let text = kept.join("\n") + "\n";
+            let text = with_trailer(&kept).join("\n") + "\n";
             std::fs::write(&path, &text)?;
             let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
             for line in text.lines().skip(1) {
@@ -101,14 +104,14 @@ impl TrainLog {
     pub fn append(&mut self, row: &Row) -> Result<()> {
         if self.rows.is_empty() && self.file.metadata()?.len() == 0 {
             let levels: Vec<String> = row.levels.iter().map(|(c, _)| format!("level_{}", c.name())).collect();
-            writeln!(self.file, "{HEADER},{}", levels.join(","))?;
+            writeln!(self.file, "{HEADER},{},{}", levels.join(","), TRAILER.join(","))?;
         }
         let s = &row.stats;
         let levels: Vec<String> = row.levels.iter().map(|(_, l)| format!("{l:.3}")).collect();
         writeln!(
             self.file,
-            "{},{},{:.5},{:.3},{:.1},{:.1},{:.5},{:.5},{:.4},{:.5},{:.6},{:.4},{},{}",
-            row.iteration, row.steps, row.mean_return, row.mean_length, row.steps_per_s, row.samples_per_s, s.value_loss, s.surrogate_loss, s.entropy, s.kl, s.learning_rate, row.std, row.pretraining as u8, levels.join(",")
+            "{},{},{:.5},{:.3},{:.1},{:.1},{:.5},{:.5},{:.4},{:.5},{:.6},{:.4},{},{},{:.4},{:.5}",
+            row.iteration, row.steps, row.mean_return, row.mean_length, row.steps_per_s, row.samples_per_s, s.value_loss, s.surrogate_loss, s.entropy, s.kl, s.learning_rate, row.std, row.pretraining as u8, levels.join(","), s.beyond_clip, s.bound_loss
         )?;
         self.file.flush()?;
         self.rows.push((row.iteration, row.mean_return, row.mean_length, row.levels.clone()));
@@ -150,6 +153,17 @@ impl TrainLog {
         root.present()?;
         Ok(())
     }
+}
+
+/// The log's lines with the trailer columns: a header without them gets
+/// them, and each of its rows as many empty fields.
+fn with_trailer(lines: &[&str]) -> Vec<String> {
+    let Some(header) = lines.first() else { return Vec::new() };
+    if header.ends_with(&TRAILER.join(",")) {
+        return lines.iter().map(|l| l.to_string()).collect();
+    }
+    let pad = ",".repeat(TRAILER.len());
+    std::iter::once(format!("{header},{}", TRAILER.join(","))).chain(lines[1..].iter().map(|l| format!("{l}{pad}"))).collect()
 }
 
 /// DejaVu Sans from the system; without it the plot is skipped (said once in the log).

@@ -9,6 +9,7 @@
 //!   acro-train speeds --run runs/cpu_small                 (speed tracking on flat ground)
 //!   acro-train compare-skills --run runs/a --run runs/b -o results/skills   (runs side by side)
 //!   acro-train config trainer/configs/paper/no_torques.toml   (what a config resolves to)
+//!   acro-train progress --run runs/paper_cpu              (the course learning curve, scripts/campaign)
 //!   acro-train bench
 
 use acro_train::{TrainState, config, ppo};
@@ -88,10 +89,21 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// The course learning curve: every evaluated snapshot in <run>/progress/ with its log row (progress.csv, progress.png).
+    Progress {
+        #[arg(long)]
+        run: PathBuf,
+    },
     /// Environment throughput (with batched inference) and update throughput.
     Bench {
         #[arg(long, default_value_t = 256)]
         agents: usize,
+        /// Rounds: each collects one rollout and runs every update variant once, alternating.
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Add the bf16 rows even on a CPU without native bf16.
+        #[arg(long)]
+        bf16: bool,
     },
 }
 
@@ -147,6 +159,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     };
     threads(&config);
     tch::manual_seed(config.run.seed as i64);
+    tracing::info!("PPO update precision: {:?} (ppo.precision = {:?}; native bf16 on this CPU: {})", config.ppo.precision.resolve(), config.ppo.precision, acro_train::autocast::cpu_has_native_bf16());
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let mut vs = nn::VarStore::new(Device::Cpu);
     let ac = acro_train::model(&vs, &config);
@@ -161,7 +174,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         acro_train::net::load_actor_file(&vs, path).context("run.init_actor")?;
         tracing::info!("actor initialised from {}", path.display());
     }
-    let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate)?;
+    let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate, config.env.clip_actions)?;
     let mut log = acro_train::log::TrainLog::open(&run, resume, state.iteration)?;
     let agents = env.agents();
     let total = config.run.iterations;
@@ -234,61 +247,106 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     Ok(())
 }
 
-fn bench(agents: usize) -> Result<()> {
+/// A whole training iteration at `agents` agents: collection (physics,
+/// observation, rewards, batched actor + critic inference) and the PPO
+/// update, today's path (fp32, 5 epochs × 4 minibatches) as the baseline
+/// and the faster variants beside it, alternating in one run.
+fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
+    use acro_train::autocast::Precision;
     let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
     threads(&config);
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let vs = nn::VarStore::new(Device::Cpu);
     let ac = acro_train::model(&vs, &config);
     let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
-    let percentile = |v: &mut Vec<f64>, p: f64| {
+    let steps = config.ppo.steps_per_env;
+    let samples = (agents * steps) as f64;
+    let mut variants = vec![
+        ("fp32, 5 epochs x 4 minibatches (today)", Precision::Fp32, 5, 4),
+        ("fp32, 3 epochs x 4 minibatches", Precision::Fp32, 3, 4),
+        ("fp32, 3 epochs x 2 minibatches", Precision::Fp32, 3, 2),
+        ("fp32, 2 epochs x 4 minibatches", Precision::Fp32, 2, 4),
+    ];
+    // bf16 only where the CPU computes it: on AVX2 alone libtorch emulates
+    // it and a 1024-agent bf16 update takes minutes.
+    if acro_train::autocast::cpu_has_native_bf16() || bf16 {
+        variants.extend([("bf16, 5 epochs x 4 minibatches", Precision::Bf16, 5, 4), ("bf16, 3 epochs x 4 minibatches", Precision::Bf16, 3, 4), ("bf16, 3 epochs x 2 minibatches", Precision::Bf16, 3, 2)]);
+    } else {
+        println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
+    }
+    let (mut env_times, mut infer_times, mut rollout_times) = (Vec::new(), Vec::new(), Vec::new());
+    let mut update_times: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let mut kls: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
+    let bar = indicatif::ProgressBar::new((rounds * (1 + variants.len())) as u64);
+    for _ in 0..rounds {
+        // Collection of one rollout, as `train` collects it.
+        let started = Instant::now();
+        let mut rollout = Rollout::new();
+        for _ in 0..steps {
+            let t = Instant::now();
+            let (actions, log_prob, value, mean) = ac.act(&obs);
+            let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
+            infer_times.push(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            let step = env.step(&flat);
+            env_times.push(t.elapsed().as_secs_f64());
+            rollout.observations.push(obs);
+            rollout.actions.push(actions);
+            rollout.log_probs.push(log_prob);
+            rollout.values.push(value);
+            rollout.means.push(mean);
+            rollout.rewards.push(Tensor::from_slice(&step.rewards));
+            rollout.dones.push(Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>()));
+            obs = Tensor::from_slice(&step.observations).view([agents as i64, -1]);
+        }
+        rollout_times.push(started.elapsed().as_secs_f64());
+        bar.inc(1);
+        let last = tch::no_grad(|| ac.value(&obs));
+        for (k, (_, precision, epochs, minibatches)) in variants.iter().enumerate() {
+            // Each variant updates a copy of the same network from the same rollout.
+            let mut copy = nn::VarStore::new(Device::Cpu);
+            let model = acro_train::model(&copy, &config);
+            copy.copy(&vs)?;
+            let ppo_config = acro_train::config::PpoConfig { precision: *precision, epochs: *epochs, minibatches: *minibatches, ..config.ppo.clone() };
+            let mut ppo = Ppo::new(&copy, ppo_config, 1e-3, config.env.clip_actions)?;
+            let t = Instant::now();
+            let stats = ppo.update(&model, &rollout, &last, false);
+            update_times[k].push(t.elapsed().as_secs_f64());
+            kls[k].push(stats.kl);
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    let percentile = |v: &[f64], p: f64| {
+        let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         v[((v.len() - 1) as f64 * p).round() as usize]
     };
-    // Collection: physics + observation + rewards + batched inference.
-    let (mut env_times, mut infer_times) = (Vec::new(), Vec::new());
-    for _ in 0..50 {
-        let t = Instant::now();
-        let actions = tch::no_grad(|| {
-            let mean = ac.actor.forward(&obs);
-            &mean + ac.sigma() * mean.randn_like()
-        });
-        let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
-        infer_times.push(t.elapsed().as_secs_f64());
-        let t = Instant::now();
-        obs = Tensor::from_slice(&env.step(&flat).observations).view([agents as i64, -1]);
-        env_times.push(t.elapsed().as_secs_f64());
+    let collect = percentile(&rollout_times, 0.5);
+    println!("acro-train bench: {agents} agents x {steps} steps = {samples} samples per iteration, {} libtorch threads, {rounds} rounds", tch::get_num_threads());
+    println!("collection, per policy step of all agents:");
+    println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&env_times, 0.5) * 1e3, percentile(&env_times, 0.99) * 1e3);
+    println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&infer_times, 0.5) * 1e3, percentile(&infer_times, 0.99) * 1e3);
+    println!("  one rollout                                median {:8.2} s   p99 {:8.2} s  -> {:.0} policy steps/s", collect, percentile(&rollout_times, 0.99), samples / collect);
+    println!("whole iteration (collection median + update), against the first row:");
+    println!("  {:<42} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");
+    let baseline = collect + percentile(&update_times[0], 0.5);
+    for (k, (name, _, epochs, _)) in variants.iter().enumerate() {
+        let update = percentile(&update_times[k], 0.5);
+        let iteration = collect + update;
+        println!(
+            "  {:<42} {:>9.2} {:>9.2} {:>10.0} {:>12.2} {:>8.0} {:>9.2}x {:>12.1}   (KL {:.4})",
+            name,
+            update,
+            percentile(&update_times[k], 0.99),
+            samples * *epochs as f64 / update,
+            iteration,
+            samples / iteration,
+            baseline / iteration,
+            iteration * 5000.0 / 3600.0,
+            percentile(&kls[k], 0.5)
+        );
     }
-    let total: Vec<f64> = env_times.iter().zip(&infer_times).map(|(a, b)| a + b).collect();
-    let (mut e, mut i, mut t) = (env_times, infer_times, total);
-    let median = percentile(&mut t, 0.5);
-    println!("collection, {agents} agents, {} libtorch threads:", tch::get_num_threads());
-    println!("  env step (physics, observation, rewards) median {:.2} ms p99 {:.2} ms", percentile(&mut e, 0.5) * 1e3, percentile(&mut e, 0.99) * 1e3);
-    println!("  batched inference (actor)               median {:.2} ms p99 {:.2} ms", percentile(&mut i, 0.5) * 1e3, percentile(&mut i, 0.99) * 1e3);
-    println!("  -> {:.0} policy steps/s (p99 step {:.2} ms)", agents as f64 / median, percentile(&mut t, 0.99) * 1e3);
-    // Update: PPO epochs over one rollout.
-    let mut rollout = Rollout::new();
-    for _ in 0..config.ppo.steps_per_env {
-        let (actions, log_prob, value, mean) = ac.act(&obs);
-        rollout.observations.push(obs.shallow_clone());
-        rollout.actions.push(actions);
-        rollout.log_probs.push(log_prob);
-        rollout.values.push(value);
-        rollout.means.push(mean);
-        rollout.rewards.push(Tensor::ones([agents as i64], (Kind::Float, Device::Cpu)));
-        rollout.dones.push(Tensor::zeros([agents as i64], (Kind::Float, Device::Cpu)));
-    }
-    let mut ppo = Ppo::new(&vs, config.ppo.clone(), 1e-3)?;
-    let last = Tensor::zeros([agents as i64], (Kind::Float, Device::Cpu));
-    let mut times = Vec::new();
-    for _ in 0..3 {
-        let t = Instant::now();
-        ppo.update(&ac, &rollout, &last, false);
-        times.push(t.elapsed().as_secs_f64());
-    }
-    let samples = (agents * config.ppo.steps_per_env * config.ppo.epochs) as f64;
-    let m = percentile(&mut times, 0.5);
-    println!("update: {} samples x {} epochs (actor + critic, both encoders) median {:.2} s -> {:.0} samples/s", agents * config.ppo.steps_per_env, config.ppo.epochs, m, samples / m);
     Ok(())
 }
 
@@ -307,7 +365,8 @@ fn main() -> Result<()> {
             print!("{}", toml::to_string(&acro_train::config::resolve(&config)?)?);
             Ok(())
         }
-        Command::Bench { agents } => bench(agents),
+        Command::Progress { run } => acro_train::progress::write(&run),
+        Command::Bench { agents, rounds, bf16 } => bench(agents, rounds, bf16),
         Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
         Command::CompareSkills { runs, output } => acro_train::skills_compare::compare(&runs, &output),
         Command::Speeds { run, commands, episodes, sampled } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled).map(|_| ()),

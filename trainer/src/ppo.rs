@@ -2,6 +2,7 @@
 //! steps, GAE, clipped surrogate, clipped value loss, entropy bonus,
 //! adaptive learning rate on the KL, gradient clipping.
 
+use crate::autocast;
 use crate::config::PpoConfig;
 use crate::net::ActorCritic;
 use tch::{Kind, Tensor, nn, nn::OptimizerConfig};
@@ -30,18 +31,29 @@ pub struct UpdateStats {
     pub entropy: f64,
     pub kl: f64,
     pub learning_rate: f64,
+    /// The action-bound penalty (before its weight), mean over minibatches.
+    pub bound_loss: f64,
+    /// Share of the rollout's mean action values beyond the action clip.
+    pub beyond_clip: f64,
 }
 
 pub struct Ppo {
     pub config: PpoConfig,
     pub optimizer: nn::Optimizer,
     pub learning_rate: f64,
+    /// The environment's action clip (`env.clip_actions`), for the bound penalty.
+    pub action_clip: f64,
 }
 
 impl Ppo {
-    pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64) -> anyhow::Result<Ppo> {
+    pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64, action_clip: f64) -> anyhow::Result<Ppo> {
         let optimizer = nn::Adam::default().build(vs, learning_rate)?;
-        Ok(Ppo { config, optimizer, learning_rate })
+        Ok(Ppo { config, optimizer, learning_rate, action_clip })
+    }
+
+    /// Σ over actions of relu(|μ| − clip)², mean over samples.
+    pub fn bound_loss(&self, mean: &Tensor) -> Tensor {
+        (mean.abs() - self.action_clip).relu().pow_tensor_scalar(2).sum_dim_intlist(-1, false, Kind::Float).mean(Kind::Float)
     }
 
     /// Generalised advantage estimates and returns, [steps, agents].
@@ -73,6 +85,8 @@ impl Ppo {
         let old_values = flat(&rollout.values);
         let old_means = flat(&rollout.means);
         let old_sigma = model.sigma().detach();
+        let beyond_clip = old_means.abs().gt(self.action_clip).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        let precision = self.config.precision;
         let advantages = advantages.view([-1]);
         let advantages = (&advantages - advantages.mean(Kind::Float)) / (advantages.std(true) + 1e-8);
         let returns = returns.view([-1]);
@@ -85,14 +99,20 @@ impl Ppo {
             for b in 0..self.config.minibatches as i64 {
                 let index = order.narrow(0, b * batch, batch);
                 let obs = observations.index_select(0, &index);
-                let mean = model.actor.forward(&obs);
+                // Only the networks run under autocast; everything after is fp32.
+                let (mean, value) = autocast::run(precision, || (model.actor.forward(&obs), model.value(&obs)));
+                let (mean, value) = (mean.to_kind(Kind::Float), value.to_kind(Kind::Float));
                 let (log_prob, entropy) = model.log_prob_entropy(&mean, &actions.index_select(0, &index));
-                let value = model.value(&obs);
                 // KL between the rollout's policy and the current one (adaptive rate).
                 if self.config.desired_kl > 0.0 && !critic_only {
                     let kl = tch::no_grad(|| {
                         let sigma = model.sigma();
                         let old_mean = old_means.index_select(0, &index);
+                        let (old_mean, mean) = if self.config.kl_clipped_means {
+                            (old_mean.clamp(-self.action_clip, self.action_clip), mean.clamp(-self.action_clip, self.action_clip))
+                        } else {
+                            (old_mean, mean.shallow_clone())
+                        };
                         ((&sigma / &old_sigma + 1e-5).log() + (old_sigma.pow_tensor_scalar(2) + (&old_mean - &mean).pow_tensor_scalar(2)) / (sigma.pow_tensor_scalar(2) * 2.0) - 0.5)
                             .sum_dim_intlist(-1, false, Kind::Float)
                             .mean(Kind::Float)
@@ -114,10 +134,11 @@ impl Ppo {
                 let clipped_value = &old_value + (&value - &old_value).clamp(-self.config.clip, self.config.clip);
                 let value_loss = (&value - &ret).pow_tensor_scalar(2).max_other(&(&clipped_value - &ret).pow_tensor_scalar(2)).mean(Kind::Float);
                 let entropy_mean = entropy.mean(Kind::Float);
+                let bound_loss = self.bound_loss(&mean);
                 let loss = if critic_only {
                     &value_loss * self.config.value_loss_coef
                 } else {
-                    &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef
+                    &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef + &bound_loss * self.config.action_bound_coef
                 };
                 self.optimizer.zero_grad();
                 loss.backward();
@@ -127,6 +148,7 @@ impl Ppo {
                 stats.value_loss += value_loss.double_value(&[]);
                 stats.surrogate_loss += surrogate.double_value(&[]);
                 stats.entropy += entropy_mean.double_value(&[]);
+                stats.bound_loss += bound_loss.double_value(&[]);
                 updates += 1.0;
             }
         }
@@ -134,6 +156,8 @@ impl Ppo {
         stats.surrogate_loss /= updates;
         stats.entropy /= updates;
         stats.kl /= updates;
+        stats.bound_loss /= updates;
+        stats.beyond_clip = beyond_clip;
         stats.learning_rate = self.learning_rate;
         stats
     }

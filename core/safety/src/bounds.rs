@@ -11,7 +11,11 @@ pub struct Bounds {
     pub hard: [(f64, f64); 12],
     /// Limits less the margin: targets stay inside.
     pub soft: [(f64, f64); 12],
-    pub max_step: f64,
+    /// Largest target change per cycle, per joint [rad]: `max_step`, or
+    /// less where the joint's velocity limit (times `velocity_margin`) over
+    /// one cycle is less, so that the bound itself cannot drive a joint past
+    /// its velocity limit.
+    pub max_step: [f64; 12],
     pub effort: [f64; 12],
 }
 
@@ -20,13 +24,15 @@ impl Bounds {
         let mut hard = [(0.0, 0.0); 12];
         let mut soft = [(0.0, 0.0); 12];
         let mut effort = [0.0; 12];
+        let mut max_step = [0.0; 12];
         for i in 0..12 {
+            max_step[i] = config.max_step.min(config.velocity_margin * config.velocity_limit(i) * config.cycle_period);
             let (lower, upper) = config.position_limit(i);
             hard[i] = (lower, upper);
             soft[i] = (lower + config.limit_margin, upper - config.limit_margin);
             effort[i] = config.effort_limit(i);
         }
-        Bounds { hard, soft, max_step: config.max_step, effort }
+        Bounds { hard, soft, max_step, effort }
     }
 }
 
@@ -35,8 +41,8 @@ impl Bounds {
 pub fn safe_interval(bounds: &Bounds, i: usize, last: Option<f64>, q: f64, qd: f64, kp: f64, kd: f64) -> Option<(f64, f64)> {
     let (mut lo, mut hi) = bounds.soft[i];
     if let Some(last) = last {
-        lo = lo.max(last - bounds.max_step);
-        hi = hi.min(last + bounds.max_step);
+        lo = lo.max(last - bounds.max_step[i]);
+        hi = hi.min(last + bounds.max_step[i]);
     }
     if kp > 0.0 {
         // |kp (t − q) − kd qd| <= effort  ⇔  t ∈ q + (kd qd ± effort) / kp

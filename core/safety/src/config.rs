@@ -26,8 +26,15 @@ pub struct SafetyConfig {
     pub soft_start_settle: f64,
     /// Targets stay this far inside the joint limits [rad].
     pub limit_margin: f64,
-    /// Largest target change per cycle [rad].
+    /// Largest target change per cycle [rad]; per joint it is also at most
+    /// `velocity_margin` × the joint's velocity limit × `cycle_period`.
     pub max_step: f64,
+    /// The share of a joint's velocity limit the per-cycle step may ask for
+    /// (the robot's PD overshoots a moving target a little).
+    pub velocity_margin: f64,
+    /// Re-arming after a fault needs every joint slower than this [rad/s]:
+    /// the robot damped and still.
+    pub still_velocity: f64,
     /// Roll and pitch beyond these [rad] are faults.
     pub max_roll: f64,
     pub max_pitch: f64,
@@ -54,6 +61,8 @@ impl Default for SafetyConfig {
             soft_start_settle: 2.0,
             limit_margin: 0.05,
             max_step: 0.05,
+            velocity_margin: 0.8,
+            still_velocity: 1.0,
             max_roll: 0.8,
             max_pitch: 0.8,
             position_limits: model.joints.iter().map(|j| [j.lower, j.upper]).collect(),
@@ -96,6 +105,7 @@ impl SafetyConfig {
             ("soft_start_duration", self.soft_start_duration),
             ("soft_start_tolerance", self.soft_start_tolerance),
             ("max_step", self.max_step),
+            ("still_velocity", self.still_velocity),
             ("max_roll", self.max_roll),
             ("max_pitch", self.max_pitch),
         ];
@@ -103,6 +113,9 @@ impl SafetyConfig {
             if !(value > 0.0 && value.is_finite()) {
                 return err(key, format!("{value} must be positive"));
             }
+        }
+        if !(self.velocity_margin > 0.0 && self.velocity_margin <= 1.0) {
+            return err("velocity_margin", format!("{} must be in (0, 1]", self.velocity_margin));
         }
         if !(self.kd >= 0.0) || !(self.limit_margin >= 0.0) || !(self.soft_start_settle >= 0.0) {
             return err("kd", "kd, limit_margin and soft_start_settle must not be negative".into());

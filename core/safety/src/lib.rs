@@ -4,6 +4,14 @@
 //!     --reached--> Running (policy targets, bounded) --any fault--> Fault
 //!   Fault (damping, latched) --arm (explicit re-arm)--> SoftStart
 //!
+//! Every output passes `gate::gate` (finite, inside the joint limits less
+//! the margin), damping included: interfaces that carry only positions
+//! hold the measured pose, made finite and brought inside the limits.
+//! Re-arming after a fault is the recovery path: it needs a fresh, finite,
+//! upright and still robot, and then the soft start is the stand-up, from
+//! the measured pose (joints outside their limits allowed) into the limits
+//! and to the default pose.
+//!
 //! and the checks it makes every cycle. Anchors: rl_sar's Passive state
 //! (kp 0, kd > 0) and GetUp ramp, unitree_rl_gym's deploy ritual (ramp to
 //! the default pose, damping on exit), go2_control_interface's latched
@@ -11,8 +19,10 @@
 
 pub mod bounds;
 pub mod config;
+pub mod gate;
 
 pub use bounds::{Bounds, safe_interval};
+pub use gate::{GateReport, gate, robot_joint_limits};
 pub use config::{SafetyConfig, SafetyConfigError};
 
 use acro_robot::DEFAULT_JOINT_POSITIONS;
@@ -38,8 +48,10 @@ pub struct PolicyCommand {
 /// What goes to the robot this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Output {
-    /// kp 0, kd > 0: the joints are damped, not held.
-    Damping { kd: f64 },
+    /// kp 0, kd > 0: the joints are damped, not held. `hold` is the pose an
+    /// interface that carries only positions sends instead (the measured
+    /// pose, through the gate: finite, inside the limits less the margin).
+    Damping { kd: f64, hold: [f64; 12] },
     /// Position targets for the robot's PD loop with these gains.
     Position { targets: [f64; 12], kp: f64, kd: f64 },
 }
@@ -86,6 +98,11 @@ pub struct SafetyLayer {
     estop_latched: bool,
     /// The last position target sent (the per-cycle step bound is from it).
     last_target: Option<[f64; 12]>,
+    /// The last finite measured position of each joint (the damping pose's
+    /// fallback for a joint whose reading is not finite).
+    last_finite_positions: [f64; 12],
+    /// Values the gate changed in damping poses (non-finite or out of limits).
+    pub damping_values_gated: u64,
     pub commands_forwarded: u64,
     pub targets_clipped: u64,
     pub faults: u64,
@@ -102,6 +119,8 @@ impl SafetyLayer {
             mode: Mode::Disarmed,
             estop_latched: false,
             last_target: None,
+            last_finite_positions: DEFAULT_JOINT_POSITIONS,
+            damping_values_gated: 0,
             commands_forwarded: 0,
             targets_clipped: 0,
             faults: 0,
@@ -166,10 +185,15 @@ impl SafetyLayer {
                 let Some(state) = state else {
                     return Some(self.refuse_arm("no robot state received", now));
                 };
-                if let Some(problem) = self.state_problem(state, now) {
+                // Joints outside their limits do not block arming: the soft
+                // start is the stand-up that brings them in.
+                if let Some(problem) = self.state_problem(state, now, false) {
                     return Some(self.refuse_arm(&problem, now));
                 }
                 let rearm = matches!(self.mode, Mode::Fault { .. });
+                if rearm && let Some((i, qd)) = state.velocities.iter().enumerate().find(|(_, v)| v.abs() > self.config.still_velocity) {
+                    return Some(self.refuse_arm(&format!("the robot is not still: {} moves at {qd:.2} rad/s (re-arming needs every joint below {} rad/s)", acro_robot::JOINT_NAMES[i], self.config.still_velocity), now));
+                }
                 self.estop_latched = false;
                 Some(self.go(
                     Mode::SoftStart { from: state.positions, started: now },
@@ -186,8 +210,9 @@ impl SafetyLayer {
         Transition { from: self.mode.name(), to: self.mode.name(), reason, at: now }
     }
 
-    /// Why a robot state is unusable now, if it is.
-    fn state_problem(&self, state: &RobotState, now: f64) -> Option<String> {
+    /// Why a robot state is unusable now, if it is; `check_limits`: a joint
+    /// outside its limits is a problem too (not while standing up).
+    fn state_problem(&self, state: &RobotState, now: f64, check_limits: bool) -> Option<String> {
         if let Some((i, _)) = state.positions.iter().chain(&state.velocities).enumerate().find(|(_, v)| !v.is_finite()) {
             let joint = acro_robot::JOINT_NAMES[i % 12];
             return Some(format!("non-finite robot state ({} of {joint})", if i < 12 { "position" } else { "velocity" }));
@@ -205,7 +230,7 @@ impl SafetyLayer {
         if state.pitch.abs() > self.config.max_pitch {
             return Some(format!("pitch {:.3} rad beyond the limit {} rad", state.pitch, self.config.max_pitch));
         }
-        for (i, q) in state.positions.iter().enumerate() {
+        for (i, q) in state.positions.iter().enumerate().filter(|_| check_limits) {
             let (lower, upper) = self.bounds.hard[i];
             if *q < lower || *q > upper {
                 return Some(format!("joint {} at {q:.3} rad is outside its limits [{lower:.3}, {upper:.3}]", acro_robot::JOINT_NAMES[i]));
@@ -223,23 +248,39 @@ impl SafetyLayer {
     /// output. `state` is the latest robot state, `command` the latest policy
     /// command (either may be missing).
     pub fn cycle(&mut self, now: f64, state: Option<&RobotState>, command: Option<&PolicyCommand>) -> (Output, Option<Transition>) {
+        if let Some(state) = state {
+            for (last, q) in self.last_finite_positions.iter_mut().zip(state.positions) {
+                if q.is_finite() {
+                    *last = q;
+                }
+            }
+        }
         let (output, transition) = self.decide(now, state, command);
         // The step bound is between position commands the robot received in
         // a row; after damping the next one starts from the measured pose.
-        if matches!(output, Output::Damping { .. }) {
-            self.last_target = None;
-        }
+        let output = match output {
+            Output::Damping { kd, .. } => {
+                self.last_target = None;
+                let measured = state.map(|s| s.positions).unwrap_or(self.last_finite_positions);
+                let (hold, report) = gate(&measured, &self.last_finite_positions, &self.bounds.soft);
+                self.damping_values_gated += (report.non_finite + report.clipped) as u64;
+                Output::Damping { kd, hold }
+            }
+            position => position,
+        };
         (output, transition)
     }
 
     fn decide(&mut self, now: f64, state: Option<&RobotState>, command: Option<&PolicyCommand>) -> (Output, Option<Transition>) {
-        let damping = Output::Damping { kd: self.config.damping_kd };
+        // The pose is filled in by `cycle`, through the gate.
+        let damping = Output::Damping { kd: self.config.damping_kd, hold: [0.0; 12] };
         let mut transition = None;
         let active = matches!(self.mode, Mode::SoftStart { .. } | Mode::Running);
         if active {
+            let standing_up = matches!(self.mode, Mode::SoftStart { .. });
             let problem = match state {
                 None => Some("no robot state".to_string()),
-                Some(s) => self.state_problem(s, now),
+                Some(s) => self.state_problem(s, now, !standing_up),
             };
             if let Some(problem) = problem {
                 transition = self.fault(problem, now);

@@ -6,6 +6,12 @@ fn standing(now: f64) -> RobotState {
     RobotState { positions: DEFAULT, velocities: [0.0; 12], roll: 0.0, pitch: 0.0, received: now }
 }
 
+/// Damping at the configured gain, its hold pose finite and inside the limits less the margin.
+fn is_damping(out: &Output) -> bool {
+    let soft = Bounds::from_config(&SafetyConfig::default()).soft;
+    matches!(out, Output::Damping { kd, hold } if *kd == 4.0 && hold.iter().zip(soft).all(|(h, (lo, hi))| h.is_finite() && *h >= lo && *h <= hi))
+}
+
 fn layer() -> SafetyLayer {
     SafetyLayer::new(SafetyConfig::default()).unwrap()
 }
@@ -33,7 +39,7 @@ fn disarmed_damps_and_never_passes_policy_targets() {
     for k in 0..100 {
         let now = k as f64 * 0.005;
         let (out, t) = l.cycle(now, Some(&RobotState { received: now, ..state }), Some(&PolicyCommand { received: now, ..command }));
-        assert_eq!(out, Output::Damping { kd: 4.0 });
+        assert!(is_damping(&out), "{out:?}");
         assert!(t.is_none());
     }
     assert_eq!(l.commands_forwarded, 0);
@@ -95,7 +101,7 @@ fn assert_fault_latched(l: &mut SafetyLayer, state: &RobotState, now: f64, reaso
     for k in 0..50 {
         let t = now + k as f64 * 0.005;
         let (out, _) = l.cycle(t, Some(&RobotState { received: t, ..*state }), Some(&PolicyCommand { targets: DEFAULT, received: t }));
-        assert_eq!(out, Output::Damping { kd: 4.0 });
+        assert!(is_damping(&out), "{out:?}");
     }
     assert!(l.request(Request::Disarm, Some(state), now).is_none());
     assert!(matches!(l.mode(), Mode::Fault { .. }));
@@ -111,7 +117,7 @@ fn nan_in_a_policy_target_is_a_latched_fault() {
     let mut bad = DEFAULT;
     bad[4] = f64::NAN;
     let (out, t) = l.cycle(now, Some(&RobotState { received: now, ..state }), Some(&PolicyCommand { targets: bad, received: now }));
-    assert_eq!(out, Output::Damping { kd: 4.0 });
+    assert!(is_damping(&out), "{out:?}");
     assert!(t.unwrap().reason.contains("non-finite policy target for RF_HFE"));
     assert_fault_latched(&mut l, &state, now, "non-finite");
 }
@@ -122,7 +128,7 @@ fn nan_in_the_robot_state_is_a_fault() {
     state.velocities[7] = f64::INFINITY;
     state.received = now;
     let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: DEFAULT, received: now }));
-    assert_eq!(out, Output::Damping { kd: 4.0 });
+    assert!(is_damping(&out), "{out:?}");
     state.velocities[7] = 0.0;
     assert_fault_latched(&mut l, &state, now, "non-finite robot state (velocity of LH_HFE)");
 }
@@ -145,7 +151,7 @@ fn a_silent_policy_trips_the_watchdog_within_its_timeout() {
         let (out, tr) = l.cycle(t, Some(&RobotState { received: t, ..state }), Some(&PolicyCommand { targets: DEFAULT, received: last }));
         if let Some(tr) = tr {
             assert!(tr.reason.starts_with("watchdog"), "{}", tr.reason);
-            assert_eq!(out, Output::Damping { kd: 4.0 });
+            assert!(is_damping(&out), "{out:?}");
             break;
         }
     }
@@ -223,14 +229,23 @@ fn command() -> impl Strategy<Value = [f64; 12]> {
 
 #[derive(Debug, Clone)]
 enum Step {
-    Cycle { command: Option<[f64; 12]>, velocities: [f64; 12], drift: f64, roll: f64, stale: bool },
+    Cycle { command: Option<[f64; 12]>, velocities: [f64; 12], drift: f64, roll: f64, stale: bool, bad_joint: Option<(usize, f64)> },
     Request(Request),
 }
 
 fn step() -> impl Strategy<Value = Step> {
     prop_oneof![
-        20 => (proptest::option::weighted(0.95, command()), proptest::array::uniform12(prop_oneof![499 => -5.0f64..5.0, 1 => -10.0f64..10.0]), -0.3f64..0.3, prop_oneof![99 => -0.3f64..0.3, 1 => -1.0f64..1.0], proptest::bool::weighted(0.003))
-            .prop_map(|(command, velocities, drift, roll, stale)| Step::Cycle { command, velocities, drift, roll, stale }),
+        20 => (
+            proptest::option::weighted(0.95, command()),
+            // Moving joints, or now and then a still robot (re-arming after a fault needs one).
+            prop_oneof![1 => proptest::array::uniform12(prop_oneof![499 => -5.0f64..5.0, 1 => -10.0f64..10.0]), 1 => proptest::array::uniform12(-0.5f64..0.5)],
+            -0.3f64..0.3,
+            prop_oneof![99 => -0.3f64..0.3, 1 => -1.0f64..1.0],
+            proptest::bool::weighted(0.003),
+            // Now and then the robot reports a joint as NaN, infinite or far outside its limits.
+            proptest::option::weighted(0.004, (0usize..12, prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY), -4.0f64..4.0])),
+        )
+            .prop_map(|(command, velocities, drift, roll, stale, bad_joint)| Step::Cycle { command, velocities, drift, roll, stale, bad_joint }),
         1 => prop_oneof![4 => Just(Request::Arm), 1 => Just(Request::Disarm), 1 => Just(Request::EStop)].prop_map(Step::Request),
     ]
 }
@@ -238,6 +253,7 @@ fn step() -> impl Strategy<Value = Step> {
 /// The property, for one sequence.
 static RUNNING_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 static ALL_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+static DAMPING_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
         // A short soft start, so that sequences spend most cycles running.
@@ -253,8 +269,13 @@ fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
             now += config.cycle_period;
             match s {
                 Step::Request(r) => { l.request(r, Some(&RobotState { received: now, ..state }), now); }
-                Step::Cycle { command, velocities, drift, roll, stale } => {
+                Step::Cycle { command, velocities, drift, roll, stale, bad_joint } => {
                     state.velocities = velocities;
+                    // A bad reading lasts one cycle (the sensor recovers).
+                    let healthy = state.positions;
+                    if let Some((i, q)) = bad_joint {
+                        state.positions[i] = q;
+                    }
                     state.roll = roll;
                     state.received = if stale { now - 1.0 } else { now };
                     // A new command arrived, or the latest one ages.
@@ -262,6 +283,8 @@ fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
                         latest = Some(PolicyCommand { targets, received: now });
                     }
                     let (out, _) = l.cycle(now, Some(&state), latest.as_ref());
+                    let measured = state.positions;
+                    state.positions = healthy;
                     ALL_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     if matches!(l.mode(), Mode::Running) {
                         RUNNING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
@@ -274,9 +297,11 @@ fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
                                 let (lo, hi) = bounds.soft[i];
                                 prop_assert!(t >= lo - 1e-9 && t <= hi + 1e-9, "joint {i}: {t} outside [{lo}, {hi}]");
                                 if let Some(last) = last {
-                                    prop_assert!((t - last[i]).abs() <= config.max_step + 1e-9, "joint {i}: step {}", t - last[i]);
+                                    prop_assert!((t - last[i]).abs() <= bounds.max_step[i] + 1e-9, "joint {i}: step {}", t - last[i]);
+                                    // The step bound never asks for more than the velocity limit.
+                                    prop_assert!((t - last[i]).abs() <= config.velocity_limit(i) * config.cycle_period + 1e-9);
                                 }
-                                let torque = kp * (t - state.positions[i]) - kd * state.velocities[i];
+                                let torque = kp * (t - measured[i]) - kd * state.velocities[i];
                                 prop_assert!(torque.abs() <= bounds.effort[i] + 1e-6, "joint {i}: torque {torque}");
                             }
                             last = Some(targets);
@@ -286,8 +311,14 @@ fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
                                 state.positions[i] = (targets[i] + drift * 0.1).clamp(lo, hi);
                             }
                         }
-                        Output::Damping { kd } => {
+                        Output::Damping { kd, hold } => {
                             prop_assert!(kd > 0.0);
+                            // Damping on a position-only interface: finite, inside the limits, whatever was measured.
+                            for i in 0..12 {
+                                let (lo, hi) = bounds.soft[i];
+                                prop_assert!(hold[i].is_finite() && hold[i] >= lo - 1e-9 && hold[i] <= hi + 1e-9, "damping pose of joint {i}: {}", hold[i]);
+                            }
+                            DAMPING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                             last = None; // a new soft start begins from the measured pose
                         }
                     }
@@ -312,5 +343,78 @@ fn no_forwarded_command_violates_a_limit_the_step_bound_or_the_torque_bound() {
         .unwrap();
     // The property must have been exercised where it matters: policy targets forwarded.
     let (running, all) = (RUNNING_CYCLES.load(std::sync::atomic::Ordering::Relaxed), ALL_CYCLES.load(std::sync::atomic::Ordering::Relaxed));
-    assert!(all >= 90_000 && running * 100 >= all * 15, "{running} of {all} cycles were running");
+    // (10 %: re-arming after a fault waits for a still robot, and sequences
+    // spend their faults waiting for one.)
+    assert!(all >= 90_000 && running * 100 >= all * 10, "{running} of {all} cycles were running");
+    let damping = DAMPING_CYCLES.load(std::sync::atomic::Ordering::Relaxed);
+    assert!(damping * 100 >= all * 5, "{damping} of {all} cycles were damping");
+}
+
+#[test]
+fn damping_never_sends_a_non_finite_or_out_of_limit_pose() {
+    // Disarmed, the robot reports NaN for one joint and 1.018 rad on LF_HAA (limit 0.49).
+    let mut l = layer();
+    let soft = Bounds::from_config(l.config()).soft;
+    let mut s = standing(0.0);
+    s.positions[1] = 0.3;
+    l.cycle(0.0, Some(&s), None);
+    s.positions[1] = f64::NAN;
+    s.positions[0] = 1.018;
+    let (out, _) = l.cycle(0.005, Some(&s), None);
+    let Output::Damping { hold, .. } = out else { panic!("{out:?}") };
+    assert_eq!(hold[1], 0.3, "the last finite reading of the NaN joint");
+    assert_eq!(hold[0], soft[0].1, "clamped into the limits less the margin");
+    assert!(l.damping_values_gated >= 2);
+    // With no state at all, the last finite pose.
+    let (out, _) = l.cycle(0.01, None, None);
+    assert!(is_damping(&out), "{out:?}");
+}
+
+#[test]
+fn after_a_fault_a_still_robot_re_arms_and_stands_up_from_outside_its_limits() {
+    let (mut l, mut s, now) = running();
+    let soft = Bounds::from_config(l.config()).soft;
+    // The leg collapses past its limit: a fault.
+    s.positions[0] = 1.018;
+    s.received = now;
+    let (_, t) = l.cycle(now, Some(&s), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+    assert!(t.unwrap().reason.contains("outside its limits"));
+    // Moving: re-arming is refused, saying why.
+    s.velocities[2] = 3.0;
+    s.received = now + 0.1;
+    let t = l.request(Request::Arm, Some(&s), now + 0.1).unwrap();
+    assert!(t.reason.contains("not still"), "{}", t.reason);
+    assert_eq!(l.mode().name(), "FAULT");
+    // Still: re-armed, and the stand-up keeps every target inside the limits and brings the joint back.
+    s.velocities = [0.0; 12];
+    s.received = now + 0.2;
+    let t = l.request(Request::Arm, Some(&s), now + 0.2).unwrap();
+    assert!(t.reason.starts_with("re-armed"), "{}", t.reason);
+    let mut at = now + 0.2;
+    while !matches!(l.mode(), Mode::Running) && at < now + 8.0 {
+        at += l.config().cycle_period;
+        s.received = at;
+        match l.cycle(at, Some(&s), Some(&PolicyCommand { targets: DEFAULT, received: at })) {
+            (Output::Position { targets, .. }, _) => {
+                for i in 0..12 {
+                    assert!(targets[i] >= soft[i].0 - 1e-9 && targets[i] <= soft[i].1 + 1e-9, "joint {i}: {}", targets[i]);
+                }
+                s.positions = targets; // the robot follows
+            }
+            (out, t) => panic!("{out:?} {t:?}"),
+        }
+    }
+    assert_eq!(l.mode(), &Mode::Running, "{}", l.last_reason);
+}
+
+#[test]
+fn the_step_bound_follows_the_velocity_limits() {
+    let config = SafetyConfig::default();
+    let bounds = Bounds::from_config(&config);
+    for i in 0..12 {
+        assert!(bounds.max_step[i] <= config.velocity_margin * config.velocity_limit(i) * config.cycle_period + 1e-12);
+        assert!(bounds.max_step[i] <= config.max_step);
+    }
+    // ANYmal C: 7.5 rad/s x 0.8 x 5 ms = 0.03 rad per cycle (the 0.05 of max_step would be 10 rad/s).
+    assert!((bounds.max_step[0] - 0.03).abs() < 1e-12);
 }

@@ -457,6 +457,9 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
 }
 
 #[allow(clippy::too_many_arguments)]
+/// The robot's joint limits, read once.
+static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
+
 fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvConfig, pretraining: bool, obs: &mut [f32], rewards_out: &mut [f32], dones: &mut [bool], timeouts: &mut [bool]) -> Vec<Episode> {
     let n = world.agents.len();
     let size = obs.len() / n.max(1);
@@ -466,7 +469,10 @@ fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvCo
             let a = actions[k * 12 + i] as f64;
             clipped[k][i] = if a.is_finite() { a.clamp(-config.clip_actions, config.clip_actions) } else { 0.0 };
         }
-        let targets: [f64; 12] = std::array::from_fn(|i| DEFAULT_JOINT_POSITIONS[i] + ACTION_SCALE * clipped[k][i]);
+        let wanted: [f64; 12] = std::array::from_fn(|i| DEFAULT_JOINT_POSITIONS[i] + ACTION_SCALE * clipped[k][i]);
+        // The gate the sim driver's target input and the policy node use:
+        // targets inside the joint limits, as on the robot.
+        let (targets, _) = acro_safety::gate(&wanted, &DEFAULT_JOINT_POSITIONS, &JOINT_LIMITS);
         world.sim.set_robot_targets(k, targets);
     }
     let physics_dt = world.sim.config().dt;

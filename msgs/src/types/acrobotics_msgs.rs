@@ -75,6 +75,7 @@ pub struct PolicyStatus {
     pub steps: u64,
     pub skipped_stale: u64,
     pub malformed_messages: u64,
+    pub nonfinite_actions: u64,
 }
 ros_message!(PolicyStatus, POLICY_STATUS, "acrobotics_msgs", [HEADER]);
 
@@ -89,6 +90,9 @@ pub struct BridgeStatus {
     pub commands_forwarded: u64,
     pub targets_clipped: u64,
     pub faults: u64,
+    pub damping_values_gated: u64,
+    pub state_messages_refused: u64,
+    pub target_messages_refused: u64,
 }
 ros_message!(BridgeStatus, BRIDGE_STATUS, "acrobotics_msgs", [HEADER]);
 

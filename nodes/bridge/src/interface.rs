@@ -35,11 +35,12 @@ pub enum RobotCommand {
 
 /// The safety output as the configured command. Interfaces that carry only
 /// positions express damping as the measured pose (the robot's PD loop then
-/// applies only −kd·q̇).
-pub fn command(config: &BridgeConfig, order: &[usize], output: &Output, measured: &[f64; 12], stamp: Time) -> RobotCommand {
+/// applies only −kd·q̇), as the safety layer's gate made it: finite and
+/// inside the joint limits whatever the robot reported.
+pub fn command(config: &BridgeConfig, order: &[usize], output: &Output, stamp: Time) -> RobotCommand {
     let (targets, kp, kd) = match output {
         Output::Position { targets, kp, kd } => (*targets, *kp, *kd),
-        Output::Damping { kd } => (*measured, 0.0, *kd),
+        Output::Damping { kd, hold } => (*hold, 0.0, *kd),
     };
     let in_order: Vec<f64> = order.iter().map(|&i| targets[i]).collect();
     match config.output.as_str() {

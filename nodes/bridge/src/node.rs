@@ -52,7 +52,7 @@ fn report(transition: &Transition) {
     }
 }
 
-fn status(safety: &SafetyLayer, now: f64, stamp: Time) -> BridgeStatus {
+fn status(safety: &SafetyLayer, now: f64, stamp: Time, refused: (u64, u64)) -> BridgeStatus {
     let state = match safety.mode() {
         Mode::Disarmed => BridgeStatus::DISARMED,
         Mode::SoftStart { .. } => BridgeStatus::SOFT_START,
@@ -69,6 +69,9 @@ fn status(safety: &SafetyLayer, now: f64, stamp: Time) -> BridgeStatus {
         commands_forwarded: safety.commands_forwarded,
         targets_clipped: safety.targets_clipped,
         faults: safety.faults,
+        damping_values_gated: safety.damping_values_gated,
+        state_messages_refused: refused.0,
+        target_messages_refused: refused.1,
     }
 }
 
@@ -114,7 +117,12 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let mut latest_command: Option<PolicyCommand> = None;
     let mut auto_armed = false;
     let mut last_status = Instant::now() - Duration::from_secs(1);
-    status_pub.publish(status(&safety, 0.0, node.now()));
+    // Refused: undecodable (malformed) or unusable (dropped: a missing joint, say).
+    let refused = |joints: &Sub<JointState>, targets: &Sub<JointState>| {
+        let (j, t) = (joints.stats().snapshot(), targets.stats().snapshot());
+        (j.malformed + j.dropped, t.malformed + t.dropped)
+    };
+    status_pub.publish(status(&safety, 0.0, node.now(), (0, 0)));
     loop {
         tokio::select! {
             _ = rate.tick() => {}
@@ -171,17 +179,16 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
         }
         let (output, transition) = safety.cycle(now, state.as_ref(), latest_command.as_ref());
         transitions.extend(transition);
-        if let Some(state) = &state {
-            command_pub.publish(command(&config, &order, &output, &state.positions, node.now()));
-        } else if config.output == "pd_command" {
-            // Damping needs no pose: kp 0 ignores the position.
-            command_pub.publish(command(&config, &order, &output, &acro_robot::DEFAULT_JOINT_POSITIONS, node.now()));
+        // Without any robot state a position-only interface gets nothing (a
+        // pose it never reported is no damping); kp 0 needs no pose.
+        if state.is_some() || config.output == "pd_command" {
+            command_pub.publish(command(&config, &order, &output, node.now()));
         }
         for t in &transitions {
             report(t);
         }
         if !transitions.is_empty() || last_status.elapsed() >= Duration::from_millis(100) {
-            status_pub.publish(status(&safety, now, node.now()));
+            status_pub.publish(status(&safety, now, node.now(), refused(&robot_joints, &policy_targets)));
             last_status = Instant::now();
         }
     }

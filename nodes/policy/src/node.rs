@@ -37,6 +37,8 @@ pub struct PolicyState {
     pub velocity_command: f64,
     pub steps: u64,
     pub skipped_stale: u64,
+    /// Inferences whose actions were not finite (no target published).
+    pub nonfinite_actions: u64,
     pub last_inference: Duration,
     pub inactive_reason: String,
 }
@@ -49,7 +51,13 @@ impl PolicyState {
         let grid = self.inputs.elevation_map.as_ref().map(|s| GridHeights { grid: s.value.clone() }).ok_or_else(|| anyhow::anyhow!("no elevation map"))?;
         let obs = self.builder.build(&robot, &self.goals, &grid);
         let started = Instant::now();
-        let actions = self.runtime.act(&obs)?;
+        let actions = match self.runtime.act(&obs) {
+            Err(e @ crate::runtime::RuntimeError::NonFinite { .. }) => {
+                self.nonfinite_actions += 1;
+                return Err(e.into());
+            }
+            other => other?,
+        };
         self.last_inference = started.elapsed();
         self.builder.set_previous_action(actions);
         self.steps += 1;
@@ -162,6 +170,7 @@ fn status(state: &PolicyState, now: Time, period_error: Duration, malformed: u64
         steps: state.steps,
         skipped_stale: state.skipped_stale,
         malformed_messages: malformed,
+        nonfinite_actions: state.nonfinite_actions,
     }
 }
 
@@ -194,6 +203,7 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         velocity_command: config.velocity_command,
         steps: 0,
         skipped_stale: 0,
+        nonfinite_actions: 0,
         last_inference: Duration::ZERO,
         inactive_reason: "starting".into(),
     };
@@ -263,7 +273,13 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
                     }
                     state.inactive_reason.clear();
                 }
-                Err(e) => state.inactive_reason = format!("{e:#}"),
+                Err(e) => {
+                    let reason = format!("{e:#}");
+                    if reason != state.inactive_reason {
+                        tracing::warn!("not publishing targets: {reason}");
+                    }
+                    state.inactive_reason = reason;
+                }
             },
             (None, None) => {}
         }

@@ -20,6 +20,31 @@ pub enum RuntimeError {
     Refused { path: String, reason: String },
     #[error("inference failed: {0}")]
     Inference(String),
+    #[error("the model output non-finite actions ({count} of 12, first {first}): no targets from them")]
+    NonFinite { count: usize, first: String },
+}
+
+/// The error for actions with non-finite values, if they have any.
+fn non_finite(actions: &[f64; 12]) -> Option<RuntimeError> {
+    let bad: Vec<usize> = (0..12).filter(|&i| !actions[i].is_finite()).collect();
+    let first = *bad.first()?;
+    Some(RuntimeError::NonFinite { count: bad.len(), first: format!("{} = {}", acro_robot::JOINT_NAMES[first], actions[first]) })
+}
+
+/// A graph tensor must be float32 of shape [batch, width] (batch 1 or dynamic).
+fn check_tensor(what: &str, ty: &ort::value::ValueType, width: usize) -> Result<(), String> {
+    let (Some(shape), Some(element)) = (ty.tensor_shape(), ty.tensor_type()) else {
+        return Err(format!("the graph's {what} is not a tensor"));
+    };
+    if element != ort::value::TensorElementType::Float32 {
+        return Err(format!("the graph's {what} is {element:?}, not float32"));
+    }
+    let dims: Vec<i64> = shape.iter().copied().collect();
+    let ok = dims.len() == 2 && (dims[0] == 1 || dims[0] < 0) && (dims[1] == width as i64 || dims[1] < 0);
+    if !ok {
+        return Err(format!("the graph's {what} has shape {dims:?}; the metadata's layout needs [batch, {width}]"));
+    }
+    Ok(())
 }
 
 /// Where the set-up script puts the library, for builds from this checkout.
@@ -76,7 +101,18 @@ impl PolicyRuntime {
         if inputs != [acro_model::writer::INPUT] || outputs != [acro_model::writer::OUTPUT] {
             return Err(refused(format!("inputs {inputs:?} / outputs {outputs:?}, expected [\"obs\"] / [\"actions\"]")));
         }
-        Ok(PolicyRuntime { session, info, path: path.to_path_buf() })
+        // The graph itself, not only its metadata: shapes against the layout...
+        check_tensor("input obs", session.inputs()[0].dtype(), info.layout.size).map_err(&refused)?;
+        check_tensor("output actions", session.outputs()[0].dtype(), 12).map_err(&refused)?;
+        let mut runtime = PolicyRuntime { session, info, path: path.to_path_buf() };
+        // ... and one inference on a zero observation, so that a graph that
+        // cannot run, or gives no finite actions, is refused before the first tick.
+        let zeros = vec![0.0f32; runtime.info.layout.size];
+        let actions = runtime.infer(&zeros).map_err(|e| refused(format!("one inference on a zero observation failed: {e}")))?;
+        if let Some(e) = non_finite(&actions) {
+            return Err(refused(format!("on a zero observation: {e}")));
+        }
+        Ok(runtime)
     }
 
     /// Actions for one observation.
@@ -98,17 +134,25 @@ impl PolicyRuntime {
     }
 
     /// The policy's action for an observation: the network's output clipped
-    /// to ±ACTION_CLIP, as in training (the previous-action input gets this too).
+    /// to ±ACTION_CLIP, as in training (the previous-action input gets this
+    /// too). Non-finite outputs are an error, not actions: a clamp lets NaN
+    /// through, and no target may come from one.
     pub fn act(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
-        Ok(self.infer(obs)?.map(|a| a.clamp(-acro_robot::ACTION_CLIP, acro_robot::ACTION_CLIP)))
+        let actions = self.infer(obs)?;
+        if let Some(e) = non_finite(&actions) {
+            return Err(e);
+        }
+        Ok(actions.map(|a| a.clamp(-acro_robot::ACTION_CLIP, acro_robot::ACTION_CLIP)))
     }
 
-    /// Joint position targets for actions: q_default + scale · a.
+    /// Joint position targets for actions: q_default + scale · a, through
+    /// the safety core's gate (inside the joint limits, as in training).
     pub fn targets(&self, actions: &[f64; 12]) -> [f64; 12] {
-        let mut targets = [0.0; 12];
+        let mut wanted = [0.0; 12];
         for i in 0..12 {
-            targets[i] = self.info.default_joint_positions[i] + self.info.action_scale * actions[i];
+            wanted[i] = self.info.default_joint_positions[i] + self.info.action_scale * actions[i];
         }
-        targets
+        static LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
+        acro_safety::gate(&wanted, &acro_robot::DEFAULT_JOINT_POSITIONS, &LIMITS).0
     }
 }

@@ -221,8 +221,14 @@ fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<Jo
     })
 }
 
+/// Target values clamped into the joint limits (reported at the end).
+static CLIPPED_TARGETS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
 fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, message: &JointState) {
     let report = world.set_targets_from(message);
+    if report.clipped_values > 0 {
+        CLIPPED_TARGETS.fetch_add(report.clipped_values as u64, std::sync::atomic::Ordering::Relaxed);
+    }
     if !report.unknown_names.is_empty() || report.rejected_values > 0 {
         stats.note_dropped();
         let dropped = stats.snapshot().dropped;
@@ -346,7 +352,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     }
     let stats = node.subscription_stats();
     tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
-    tracing::info!("published {}", outputs.counts());
+    tracing::info!("published {}; {} target values clamped into the joint limits", outputs.counts(), CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
     // Endpoints leave before the node and its participant.
     drop(outputs);
     drop(inputs);

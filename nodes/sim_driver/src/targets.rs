@@ -1,6 +1,7 @@
 //! `/joint_targets` (JointState: names + positions) → targets in model
 //! order, matched by name. Unknown names and non-finite values are counted
-//! and ignored; joints not named keep their previous target.
+//! and ignored; joints not named keep their previous target; targets outside
+//! the joint limits are clamped into them (the safety core's gate) and counted.
 
 use acro_msgs::sensor_msgs::JointState;
 use acro_robot::JOINT_NAMES;
@@ -10,7 +11,11 @@ pub struct TargetReport {
     pub applied: usize,
     pub unknown_names: Vec<String>,
     pub rejected_values: usize,
+    /// Values clamped into the joint limits.
+    pub clipped_values: usize,
 }
+
+static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
 
 pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetReport {
     let mut report = TargetReport::default();
@@ -27,6 +32,10 @@ pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetRep
     if message.position.len() != message.name.len() {
         report.rejected_values += message.name.len().abs_diff(message.position.len());
     }
+    let previous = *targets;
+    let (gated, gate) = acro_safety::gate(targets, &previous, &JOINT_LIMITS);
+    *targets = gated;
+    report.clipped_values = gate.clipped;
     report
 }
 
@@ -46,6 +55,16 @@ mod tests {
         assert_eq!(targets[11], 0.8);
         assert_eq!(targets[0], 0.1);
         assert_eq!(targets[1], 0.0);
-        assert_eq!(report, TargetReport { applied: 2, unknown_names: vec!["NOPE".into()], rejected_values: 1 });
+        assert_eq!(report, TargetReport { applied: 2, unknown_names: vec!["NOPE".into()], rejected_values: 1, clipped_values: 0 });
+    }
+
+    #[test]
+    fn targets_beyond_the_joint_limits_are_clamped_into_them() {
+        let mut targets = acro_robot::DEFAULT_JOINT_POSITIONS;
+        let message = JointState { name: vec!["LF_HAA".into(), "LF_KFE".into()], position: vec![1.018, -1e300], ..Default::default() };
+        let report = apply_targets(&message, &mut targets);
+        let limits = acro_safety::robot_joint_limits();
+        assert_eq!((targets[0], targets[2]), (limits[0].1, limits[2].0));
+        assert_eq!(report.clipped_values, 2);
     }
 }

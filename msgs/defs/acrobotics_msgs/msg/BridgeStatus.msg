@@ -27,3 +27,9 @@ float64 soft_start_progress
 uint64 commands_forwarded
 uint64 targets_clipped
 uint64 faults
+# Damping pose values the safety gate replaced (non-finite readings) or
+# clamped into the joint limits before they were sent.
+uint64 damping_values_gated
+# Robot state and policy target messages refused as malformed (see the log).
+uint64 state_messages_refused
+uint64 target_messages_refused

@@ -24,3 +24,6 @@ float64[] input_ages
 uint64 steps
 uint64 skipped_stale
 uint64 malformed_messages
+# Inferences whose actions had a NaN or infinite value: no target was
+# published from them (the node stays silent and says why in inactive_reason).
+uint64 nonfinite_actions
