@@ -130,6 +130,29 @@ fn zero_length_truncated_and_corrupted_bags_give_clear_errors_and_no_panic() {
             }
         }
     }
+    // rosbags' writer records no chunk CRC: --check says it cannot verify them.
+    let (ok, rosbags_info, err, _) = acro_bag(&["info", "--check", good.to_str().unwrap()]);
+    assert!(ok && rosbags_info.contains("chunks carry no CRC"), "{rosbags_info}{err}");
+    // A damaged chunk in a file whose summary is intact (our recording,
+    // zstd chunks with CRCs): plain info trusts the summary and says it did
+    // not check; --check finds the damage, with its offset.
+    let good = repo_root().join("bags/barkour_lockstep.mcap");
+    let mut flipped = std::fs::read(&good).unwrap();
+    let middle = flipped.len() / 3;
+    for b in &mut flipped[middle..middle + 64] {
+        *b ^= 0x5A;
+    }
+    let summary_intact = dir.join("summary_intact.mcap");
+    std::fs::write(&summary_intact, &flipped).unwrap();
+    let (ok, info, err, _) = acro_bag(&["info", summary_intact.to_str().unwrap()]);
+    assert!(ok && info.contains("Checked:           no"), "{info}{err}");
+    let (_, checked, err, code) = acro_bag(&["info", "--check", summary_intact.to_str().unwrap()]);
+    let text = format!("{checked}{err}");
+    assert_ne!(code, Some(101), "{text}");
+    assert!(text.contains("at byte") && (text.contains("Damaged:") || text.contains("holds no readable message")), "{text}");
+    let (ok, good_info, err, _) = acro_bag(&["info", "--check", good.to_str().unwrap()]);
+    assert!(ok && good_info.contains("chunk CRCs verified: no damage"), "{good_info}{err}");
+
     // A truncated file keeps its finished chunks: info and recover say what survives.
     let (ok, info, err, _) = acro_bag(&["info", truncated.to_str().unwrap()]);
     if ok {

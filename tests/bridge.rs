@@ -235,6 +235,7 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
             let gated = wait_status(&status, "gated damping values", Duration::from_secs(2), |_| true).await;
             assert!(gated.damping_values_gated > 0, "{gated:?}");
             set(&|s| s.positions = DEFAULT);
+            tokio::time::sleep(Duration::from_millis(300)).await; // the healthy state arrives first
             arm(true);
             wait_status(&status, "RUNNING after re-arm", Duration::from_secs(10), |s| s.state == BridgeStatus::RUNNING).await;
         }

@@ -5,6 +5,7 @@
 mod support;
 
 use acro_msgs::acrobotics_msgs::PolicyStatus;
+use acro_msgs::geometry_msgs::{Twist, Vector3};
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::JointState;
 use acro_node::{AcroNode, NodeSettings, QosPreset};
@@ -59,6 +60,29 @@ fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
         assert!((0.50..=0.56).contains(&last_height), "base height {last_height}");
         assert!(worst_tilt < 0.05, "tilt {worst_tilt}");
 
+        // Flood /cmd_vel with speeds outside the trained range and NaN: each
+        // is refused and counted, the node keeps publishing targets.
+        let cmd_vel = node.publisher::<Twist>("/cmd_vel", QosPreset::Command).unwrap();
+        tokio::time::sleep(Duration::from_millis(500)).await; // discovery
+        for k in 0..2000 {
+            let x = match k % 3 { 0 => 5.0, 1 => f64::NAN, _ => -1.0 };
+            cmd_vel.publish(Twist { linear: Vector3 { x, y: 0.0, z: 0.0 }, angular: Vector3::default() });
+            if k % 100 == 0 {
+                tokio::time::sleep(Duration::from_millis(10)).await;
+            }
+        }
+        let flood_end = Instant::now();
+        let refused = loop {
+            let (s, _) = tokio::time::timeout(Duration::from_secs(5), status.recv()).await.expect("status after the flood");
+            if s.refused_messages >= 500 || flood_end.elapsed() > Duration::from_secs(10) {
+                break s;
+            }
+        };
+        assert!(refused.refused_messages >= 500 && refused.active, "{refused:?}");
+        while targets.try_recv().is_some() {}
+        tokio::time::timeout(Duration::from_secs(2), targets.recv()).await.expect("targets go on after the flood");
+        drop(cmd_vel);
+
         // Stop the inputs: kill the sim, then time how long targets keep coming.
         drop(sim);
         let killed = Instant::now();
@@ -92,7 +116,7 @@ fn a_model_whose_actions_are_nan_publishes_no_target_and_says_why() {
     let dir = scratch_dir("nan_policy");
     let made = std::process::Command::new(python()).arg(peer_script("bad_models.py")).arg(repo_root().join("policy_models/stand_still.onnx")).arg(&dir).status().unwrap();
     assert!(made.success());
-    let domain = 57;
+    let domain = 63;
     let mut sim = command_in_domain(acro(), domain);
     sim.args(["sim"]);
     let _sim = ChildGuard::spawn("acro sim", sim);

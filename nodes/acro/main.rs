@@ -263,8 +263,35 @@ fn tool_node(cli: &Cli) -> Result<acro_node::AcroNode> {
     Ok(acro_node::AcroNode::new(settings)?)
 }
 
-#[tokio::main]
-async fn main() -> Result<()> {
+/// An error is one paragraph: the cause chain on one line ("error: a: b: c").
+/// The backtrace only when asked for: ACRO_BACKTRACE=1, or RUST_BACKTRACE
+/// set (to anything but 0) by a user who wants Rust's own.
+fn main() -> std::process::ExitCode {
+    if std::env::var("ACRO_BACKTRACE").is_ok_and(|v| v == "1") {
+        // SAFETY: the first statement of main, before any thread exists.
+        unsafe { std::env::set_var("RUST_LIB_BACKTRACE", "1") };
+    }
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(runtime) => runtime,
+        Err(e) => {
+            eprintln!("error: cannot start the async runtime: {e}");
+            return std::process::ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(run()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            let wanted = |name: &str| std::env::var(name).is_ok_and(|v| !v.is_empty() && v != "0");
+            if wanted("ACRO_BACKTRACE") || wanted("RUST_BACKTRACE") {
+                eprintln!("{}", e.backtrace());
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error".into()),

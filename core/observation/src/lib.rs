@@ -16,6 +16,9 @@ use std::collections::VecDeque;
 
 pub const PROPRIO_SIZE: usize = 51;
 pub const HISTORY_LENGTH: usize = 10;
+/// Commanded speeds the policies are trained on [m/s] (the paper's range);
+/// the policy node refuses a `/cmd_vel` outside it.
+pub const TRAINED_COMMAND_RANGE: [f64; 2] = [0.4, 0.8];
 pub const OBS_SIZE: usize = PROPRIO_SIZE + acro_terrain::scan::SCAN_POINTS + PROPRIO_SIZE * HISTORY_LENGTH;
 
 /// What the robot knows about itself at one control step.

@@ -76,7 +76,7 @@ impl Default for EnvConfig {
             agents: 64,
             worlds: 0,
             episode_length: 20.0,
-            command_range: [0.4, 0.8],
+            command_range: acro_obs::TRAINED_COMMAND_RANGE,
             max_roll: 1.0,
             max_pitch: 1.0,
             clip_actions: acro_robot::ACTION_CLIP,

@@ -76,6 +76,7 @@ pub struct PolicyStatus {
     pub skipped_stale: u64,
     pub malformed_messages: u64,
     pub nonfinite_actions: u64,
+    pub refused_messages: u64,
 }
 ros_message!(PolicyStatus, POLICY_STATUS, "acrobotics_msgs", [HEADER]);
 

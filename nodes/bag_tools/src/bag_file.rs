@@ -60,6 +60,10 @@ pub struct BagContents {
     pub damage: Vec<Damage>,
     /// The data section ended properly (a DataEnd record was read).
     pub complete: bool,
+    /// Chunks read, and those of them that carry no CRC (0: the writer did
+    /// not compute one, as rosbags' does not), which no check can verify.
+    pub chunks: usize,
+    pub chunks_without_crc: usize,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -163,6 +167,10 @@ impl BagContents {
                 // record length inside a damaged chunk would otherwise be
                 // believed (and allocated) by the crate's chunk reader.
                 let uncompressed = decompress(&compression, &data, header.uncompressed_size as usize)?;
+                self.chunks += 1;
+                if header.uncompressed_crc == 0 {
+                    self.chunks_without_crc += 1;
+                }
                 if header.uncompressed_crc != 0 && crc32fast::hash(&uncompressed) != header.uncompressed_crc {
                     return Err(format!("chunk ({}) is corrupted: its CRC does not match", if compression.is_empty() { "uncompressed" } else { &compression }));
                 }

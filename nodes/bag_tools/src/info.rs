@@ -17,6 +17,8 @@ struct Overview {
     /// topic → (type, encoding, count)
     topics: BTreeMap<String, (String, String, u64)>,
     damage: Vec<String>,
+    /// From a scan: (chunks read, of them without a CRC).
+    chunks: Option<(usize, usize)>,
 }
 
 fn from_summary(bytes: &[u8]) -> Option<Overview> {
@@ -37,6 +39,7 @@ fn from_summary(bytes: &[u8]) -> Option<Overview> {
         compression: summary.chunk_indexes.iter().map(|c| c.compression.clone()).collect(),
         topics,
         damage: Vec::new(),
+        chunks: None,
     })
 }
 
@@ -62,12 +65,17 @@ fn from_scan(contents: &BagContents) -> Overview {
         compression: contents.compression.clone(),
         topics,
         damage,
+        chunks: Some((contents.chunks, contents.chunks_without_crc)),
     }
 }
 
-pub fn describe(path: &std::path::Path) -> Result<String> {
+/// `check`: read every chunk (decompressed, its CRC verified) and every
+/// record, even when the file has a summary; otherwise the summary is trusted.
+pub fn describe(path: &std::path::Path, check: bool) -> Result<String> {
     let bytes = std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let overview = match from_summary(&bytes) {
+    let summary = if check { None } else { from_summary(&bytes) };
+    let checked = summary.is_none();
+    let overview = match summary {
         Some(o) => o,
         None => from_scan(&BagContents::parse(&bytes, &path.display().to_string())?),
     };
@@ -82,6 +90,16 @@ pub fn describe(path: &std::path::Path) -> Result<String> {
     writeln!(out, "End:               {:.9}", overview.end as f64 * 1e-9)?;
     writeln!(out, "Messages:          {}", overview.messages)?;
     writeln!(out, "Compression:       {}", if compression.is_empty() { "none".to_string() } else { compression.join(", ") })?;
+    if checked {
+        let (chunks, without_crc) = overview.chunks.unwrap_or_default();
+        let damage = if overview.damage.is_empty() { "no damage".to_string() } else { format!("{} damaged", overview.damage.len()) };
+        writeln!(out, "Checked:           every chunk ({chunks}) and record read, chunk CRCs verified: {damage}")?;
+        if without_crc > 0 {
+            writeln!(out, "Unverifiable:      {without_crc} of {chunks} chunks carry no CRC (their writer recorded none): damage inside their messages cannot be seen")?;
+        }
+    } else {
+        writeln!(out, "Checked:           no (figures from the summary; --check reads every chunk and verifies its CRC)")?;
+    }
     for d in &overview.damage {
         writeln!(out, "Damaged:           {d} (the counts are what can be recovered; `acro bag recover` writes them to a new file)")?;
     }

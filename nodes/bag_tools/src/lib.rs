@@ -21,7 +21,12 @@ pub enum BagCommand {
     /// Play a bag: recorded timing scaled by --rate, recorded QoS.
     Play(play::PlayArgs),
     /// What a bag holds, as `ros2 bag info` shows it (damage included).
-    Info { file: std::path::PathBuf },
+    Info {
+        file: std::path::PathBuf,
+        /// Read every chunk and verify its CRC (and every record) instead of trusting the summary.
+        #[arg(long)]
+        check: bool,
+    },
     /// Drive a lock-step policy node with a lock-step recording and compare its targets with the recorded ones.
     CheckReplay(check::CheckReplayArgs),
     /// Copy what can be read from a damaged bag (a crashed recording) into a complete file.
@@ -49,7 +54,7 @@ pub fn parse_args(args: &[String]) -> Result<BagCommand, clap::Error> {
 /// The subcommands that need no DDS node, run here; None for the others.
 pub fn run_offline(command: &BagCommand) -> Option<anyhow::Result<()>> {
     match command {
-        BagCommand::Info { file } => Some(info::describe(file).map(|text| print!("{text}"))),
+        BagCommand::Info { file, check } => Some(info::describe(file, *check).map(|text| print!("{text}"))),
         BagCommand::Recover { file, output } => Some(info::recover(file, output).map(|text| print!("{text}"))),
         _ => None,
     }

@@ -104,10 +104,16 @@ fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arri
             Err(reason) => subs.elevation_map.refuse(&reason),
         },
         Arrival::CmdVel(m) => {
-            if m.linear.x.is_finite() {
-                state.velocity_command = m.linear.x;
-            } else {
+            // Outside the trained range the policy was never taught what to
+            // do: refused (counted, the previous command stays), not clamped,
+            // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
+            let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
+            if !m.linear.x.is_finite() {
                 subs.cmd_vel.refuse("has a non-finite speed");
+            } else if !(lo..=hi).contains(&m.linear.x) {
+                subs.cmd_vel.refuse(&format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
+            } else {
+                state.velocity_command = m.linear.x;
             }
         }
         Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),
@@ -156,7 +162,7 @@ fn targets_message(targets: &[f64; 12], stamp: Time) -> JointState {
     JointState { header: Header::new(stamp, ""), name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: targets.to_vec(), ..Default::default() }
 }
 
-fn status(state: &PolicyState, now: Time, period_error: Duration, malformed: u64) -> PolicyStatus {
+fn status(state: &PolicyState, now: Time, period_error: Duration, (malformed, refused): (u64, u64)) -> PolicyStatus {
     PolicyStatus {
         header: Header::new(now, ""),
         model: state.runtime.path.display().to_string(),
@@ -171,6 +177,7 @@ fn status(state: &PolicyState, now: Time, period_error: Duration, malformed: u64
         skipped_stale: state.skipped_stale,
         malformed_messages: malformed,
         nonfinite_actions: state.nonfinite_actions,
+        refused_messages: refused,
     }
 }
 
@@ -212,7 +219,11 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     let mut last_status = Instant::now() - Duration::from_secs(10);
     let mut last_trigger: Option<i64> = None;
     let period_ns = (state.runtime.info.control_period * 1e9).round() as i64;
-    let malformed = |node: &AcroNode| node.subscription_stats().values().map(|s| s.malformed).sum::<u64>();
+    // Undecodable samples, and messages decoded but refused (a missing joint, a non-finite or out-of-range value).
+    let malformed = |node: &AcroNode| {
+        let stats = node.subscription_stats();
+        (stats.values().map(|s| s.malformed).sum::<u64>(), stats.values().map(|s| s.dropped).sum::<u64>())
+    };
     loop {
         let mut lateness = Duration::ZERO;
         if config.lockstep() {

@@ -27,3 +27,6 @@ uint64 malformed_messages
 # Inferences whose actions had a NaN or infinite value: no target was
 # published from them (the node stays silent and says why in inactive_reason).
 uint64 nonfinite_actions
+# Input messages decoded but refused: a missing joint, a non-finite value,
+# a /cmd_vel outside the trained speed range (the log says which and why).
+uint64 refused_messages
