@@ -159,3 +159,25 @@ fn graphs_that_do_not_fit_their_metadata_are_refused_at_load() {
     let err = runtime.act(&vec![0.5; size]).unwrap_err();
     assert!(matches!(err, policy_node::RuntimeError::NonFinite { count: 12, .. }), "{err}");
 }
+
+/// policy_models/FORMAT.md's worked example of the action path; and a
+/// format-1 file (the shipped actor) loads with today's values.
+#[test]
+fn the_format_documents_action_example_holds_and_format_1_files_load() {
+    let runtime = PolicyRuntime::load(&repo_root().join("policy_models/stand_still.onnx"), &ModelInfo::standard()).unwrap();
+    let clip = runtime.info.action_clip;
+    let raw: [f64; 12] = std::array::from_fn(|i| match i {
+        0 => 3.0,  // LF_HAA
+        2 => 2.8,  // LF_KFE
+        3 => -0.3, // RF_HAA
+        _ => 0.0,
+    });
+    let targets = runtime.targets(&raw.map(|a| a.clamp(-clip, clip)));
+    assert!((targets[2] - -0.2).abs() < 1e-12 && (targets[0] - 0.49).abs() < 1e-12 && (targets[3] - -0.15).abs() < 1e-12, "{targets:?}");
+    let shipped = PolicyRuntime::load(&repo_root().join("policy_models/cpu_small/policy.onnx"), &ModelInfo::standard()).unwrap();
+    assert_eq!((shipped.info.format_version, shipped.info.upgraded_from(), shipped.info.action_clip), (1, Some(1), 1.2));
+    let out = Command::new(acro()).args(["model", "info"]).arg(repo_root().join("policy_models/cpu_small/policy.onnx")).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("format 1 (older") && stdout.contains("accepted by this policy node") && stdout.contains("clip(action_i, ±1.2)"), "{stdout}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("format-1 model"), "the log says so");
+}

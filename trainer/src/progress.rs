@@ -59,9 +59,9 @@ fn number(row: &BTreeMap<String, String>, key: &str) -> f64 {
 
 /// The snapshot evaluated in `dir` (iteration `iteration`) with its log row.
 pub fn point(dir: &Path, iteration: usize, log: &[BTreeMap<String, String>]) -> Result<Point> {
-    let runs = read_csv(&dir.join("barkour_eval_runs.csv"))?;
+    let runs = read_csv(&dir.join("runs.csv"))?;
     if runs.is_empty() {
-        anyhow::bail!("{}: no runs in barkour_eval_runs.csv", dir.display());
+        anyhow::bail!("{}: no runs in runs.csv", dir.display());
     }
     let n = runs.len() as f64;
     let completed = runs.iter().filter(|r| r.get("completed").is_some_and(|v| v == "true")).count() as f64;
@@ -104,7 +104,7 @@ pub fn collect(run: &Path) -> Result<Vec<Point>> {
     for entry in entries {
         let path = entry?.path();
         let Some(iteration) = path.file_name().and_then(|n| n.to_str()).and_then(|n| n.parse::<usize>().ok()) else { continue };
-        if path.join("barkour_eval_runs.csv").exists() {
+        if path.join("runs.csv").exists() {
             points.push(point(&path, iteration, &log)?);
         }
     }
@@ -220,7 +220,7 @@ mod tests {
         let dir = run.join("progress/250");
         std::fs::create_dir_all(&dir).unwrap();
         std::fs::write(
-            dir.join("barkour_eval_runs.csv"),
+            dir.join("runs.csv"),
             "run,completed,score,run_time,expected_time,commanded_speed,gates_passed,gates_total,obstacles_completed,obstacles_failed,trips,mean_torque_squared,trajectory_length,end_reason\n\
              0,true,0.8000,30.0,32.0,0.56,11,11,5,0,1,15000.0,18.5,\"finished\"\n\
              1,false,0.0000,4.4,32.0,0.56,3,11,1,0,3,19486.7,3.5,\"fell: roll 1.31, pitch 0.08 rad\"\n",

@@ -212,3 +212,22 @@ fn masked_blocks_are_zero_now_and_in_the_history_and_the_rest_is_unchanged() {
     let err = Layout::standard().with_masked(&["eyes".into()]).unwrap_err();
     assert!(err.contains("'eyes'") && err.contains("joint_pos"), "{err}");
 }
+
+/// policy_models/FORMAT.md's worked example, value for value.
+#[test]
+fn the_format_documents_worked_example_holds() {
+    let layout = Layout::standard();
+    let mut builder = ObservationBuilder::new(layout.clone());
+    let robot = RobotInput { base_position: [0.5, 0.0, 0.55], ..standing() };
+    let goals = GoalTracker::new(vec![[1.2, 0.0, 0.0], [3.4, 0.0, 0.0]]);
+    let obs = builder.build(&robot, &goals, &Terrain::flat());
+    assert_eq!(block(&obs, &layout, "heading"), [0.0, 0.0]);
+    assert_eq!(block(&obs, &layout, "velocity_command"), [1.2]);
+    assert!(block(&obs, &layout, "joint_pos").iter().chain(block(&obs, &layout, "previous_action")).all(|v| *v == 0.0));
+    assert_eq!(block(&obs, &layout, "foot_contacts"), [1.0; 4]);
+    assert!(block(&obs, &layout, "heights").iter().all(|v| (*v - 0.25).abs() < 1e-6), "{:?}", &block(&obs, &layout, "heights")[..3]);
+    let proprio = &obs[..PROPRIO_SIZE];
+    for k in 0..HISTORY_LENGTH {
+        assert_eq!(&block(&obs, &layout, "history")[k * PROPRIO_SIZE..(k + 1) * PROPRIO_SIZE], proprio);
+    }
+}

@@ -87,6 +87,15 @@ impl PolicyRuntime {
         let props = acro_model::writer::read_metadata(&bytes).map_err(|e| refused(format!("not an ONNX model: {e}")))?;
         let info = ModelInfo::from_props(&props).map_err(|e| refused(e.to_string()))?;
         info.check_against(expected).map_err(|e| refused(e.to_string()))?;
+        if let Some(version) = info.upgraded_from() {
+            tracing::warn!(
+                "{shown}: a format-{version} model, without the keys of format {}: read with today's values (action clip ±{}, feet {:?}, conventions {:?}); re-export it to carry them",
+                acro_model::metadata::FORMAT_VERSION,
+                info.action_clip,
+                info.foot_names,
+                info.conventions.values().collect::<Vec<_>>()
+            );
+        }
         let env = environment()?;
         // One intra-op thread: a thread per core starves the control loop.
         let session = (|| -> Result<Session, String> {
@@ -134,7 +143,7 @@ impl PolicyRuntime {
     }
 
     /// The policy's action for an observation: the network's output clipped
-    /// to ±ACTION_CLIP, as in training (the previous-action input gets this
+    /// to ± the model's `action_clip`, as in training (the previous-action input gets this
     /// too). Non-finite outputs are an error, not actions: a clamp lets NaN
     /// through, and no target may come from one.
     pub fn act(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
@@ -142,7 +151,8 @@ impl PolicyRuntime {
         if let Some(e) = non_finite(&actions) {
             return Err(e);
         }
-        Ok(actions.map(|a| a.clamp(-acro_robot::ACTION_CLIP, acro_robot::ACTION_CLIP)))
+        let clip = self.info.action_clip;
+        Ok(actions.map(|a| a.clamp(-clip, clip)))
     }
 
     /// Joint position targets for actions: q_default + scale · a, through

@@ -44,6 +44,10 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             for (key, value) in acro_model::writer::read_metadata(&bytes)? {
                 println!("{key}: {value}");
             }
+            // The contract in words, from the file's own metadata.
+            if let Ok(info) = ModelInfo::from_props(&acro_model::writer::read_metadata(&bytes)?) {
+                println!("--- contract ---\n{}", info.describe().trim_end());
+            }
             match crate::PolicyRuntime::load(model, &ModelInfo::standard()) {
                 Ok(runtime) if !runtime.info.layout.masked.is_empty() => println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation)", runtime.info.layout.masked),
                 Ok(_) => println!("accepted by this policy node"),
