@@ -13,7 +13,7 @@ pub const OLDEST_READABLE_FORMAT: u32 = 1;
 /// The named conventions this build implements, each with its version
 /// (FORMAT.md says what each one means). A model naming another version of
 /// one is refused by name.
-pub const CONVENTIONS: [(&str, &str); 10] = [
+pub const CONVENTIONS: [(&str, &str); 11] = [
     ("action", "clip-scale-offset-v1"),
     ("previous_action", "clipped-raw-v1"),
     ("history", "oldest-first-repeat-first-v1"),
@@ -24,6 +24,7 @@ pub const CONVENTIONS: [(&str, &str); 10] = [
     ("base_velocity_frame", "base-v1"),
     ("foot_contacts", "any-terrain-contact-v1"),
     ("joint_positions", "offset-from-default-v1"),
+    ("elevation_map", "grid-map-bilinear-v1"),
 ];
 
 pub mod keys {

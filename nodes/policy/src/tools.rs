@@ -18,6 +18,12 @@ pub enum ModelCommand {
         output: std::path::PathBuf,
         #[arg(long, default_value_t = 1)]
         seed: u64,
+        /// Multiply the last layer by this: above ~20 the actions saturate the clip, as a trained actor's can.
+        #[arg(long, default_value_t = 1.0)]
+        gain: f32,
+        /// Observation blocks the model takes as zeros (an input ablation's layout).
+        #[arg(long, num_args = 1..)]
+        mask: Vec<String>,
     },
     /// A model's metadata, and whether this build's policy node accepts it.
     Info { model: std::path::PathBuf },
@@ -33,9 +39,20 @@ pub enum ModelCommand {
 pub fn model_command(command: &ModelCommand) -> Result<()> {
     use acro_model::{ActorWeights, ModelInfo};
     match command {
-        ModelCommand::StandStill { output, seed } | ModelCommand::Random { output, seed } => {
-            let weights = if matches!(command, ModelCommand::StandStill { .. }) { ActorWeights::stand_still(*seed) } else { ActorWeights::random(*seed) };
+        ModelCommand::StandStill { output, seed } => {
+            let weights = ActorWeights::stand_still(*seed);
             acro_model::writer::save(&weights, &ModelInfo::standard(), output)?;
+            println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
+            Ok(())
+        }
+        ModelCommand::Random { output, seed, gain, mask } => {
+            let mut weights = ActorWeights::random(*seed);
+            for t in weights.tensors.iter_mut().filter(|t| t.name.starts_with("mlp.3.")) {
+                t.data.iter_mut().for_each(|v| *v *= gain);
+            }
+            let mut info = ModelInfo::standard();
+            info.layout = info.layout.with_masked(mask).map_err(|e| anyhow::anyhow!("--mask: {e}"))?;
+            acro_model::writer::save(&weights, &info, output)?;
             println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
             Ok(())
         }

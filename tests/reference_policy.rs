@@ -1,0 +1,82 @@
+//! A second, independent runner (tests/peers/reference_policy.py, written
+//! from policy_models/FORMAT.md and the model's metadata alone) rebuilds the
+//! observations of a lock-step run on the course from the recorded sensor
+//! sets, runs the model in onnxruntime and must give the targets the policy
+//! node published, within 1e-6; with one convention broken on purpose it
+//! must not. A plain and a masked layout. The model's last layer is scaled
+//! so that its actions saturate the clip, as the shipped actor's do.
+
+mod support;
+
+use std::time::Duration;
+use support::*;
+
+fn record(domain: u16, name: &str, mask: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = scratch_dir(&format!("reference_{name}"));
+    let model = dir.join("model.onnx");
+    let bag = dir.join("run.mcap");
+    let mut write = std::process::Command::new(acro());
+    write.args(["model", "random", "--seed", "7", "--gain", "40", "-o", model.to_str().unwrap()]);
+    if !mask.is_empty() {
+        write.arg("--mask").args(mask);
+    }
+    run_ok("acro model random", write, Duration::from_secs(30));
+    let config = dir.join("policy.toml");
+    std::fs::write(&config, format!("model = {:?}\nmode = \"lockstep\"\nvelocity_command = 0.5\n", model.to_str().unwrap())).unwrap();
+    let course = repo_root().join("launch_configs/courses/barkour_adapted.toml");
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--mode", "lockstep", "--duration", "3", "--course", course.to_str().unwrap()]);
+    let sim = ChildGuard::spawn("acro sim", sim);
+    let mut recorder = command_in_domain(acro(), domain);
+    recorder.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
+    let recorder = ChildGuard::spawn("acro bag record", recorder);
+    // The lock-step sim repeats its first sensor set until targets come: the
+    // recorder is subscribed before the policy starts driving.
+    std::thread::sleep(Duration::from_secs(3));
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--config", config.to_str().unwrap()]);
+    let policy = ChildGuard::spawn("acro policy", policy);
+    let (ok, _, err) = sim.finish(Duration::from_secs(120));
+    assert!(ok, "{err}");
+    std::thread::sleep(Duration::from_millis(800));
+    policy.interrupt();
+    recorder.interrupt();
+    let _ = policy.finish(Duration::from_secs(10));
+    let (ok, out, err) = recorder.finish(Duration::from_secs(20));
+    assert!(ok, "{out}\n{err}");
+    (bag, model)
+}
+
+fn reference(bag: &std::path::Path, model: &std::path::Path, variant: &str) -> serde_json::Value {
+    let mut run = std::process::Command::new(python());
+    run.arg(peer_script("reference_policy.py")).arg(bag).arg(model).args(["--command", "0.5", "--variant", variant]);
+    let out = run_ok("reference_policy.py", run, Duration::from_secs(300));
+    serde_json::from_str(out.trim().lines().last().unwrap()).unwrap_or_else(|e| panic!("{e}: {out}"))
+}
+
+fn check(domain: u16, name: &str, mask: &[&str]) {
+    let (bag, model) = record(domain, name, mask);
+    let same = reference(&bag, &model, "none");
+    let compared = same["compared"].as_u64().unwrap();
+    assert!(compared >= 100, "{same}");
+    assert!(same["worst"].as_f64().unwrap() <= 1e-6, "the reference runner disagrees with the policy node: {same}");
+    assert_eq!(same["masked"].as_array().unwrap().len(), mask.len());
+    // Each broken convention is noticed.
+    for variant in ["no_clip", "newest_first", "contacts_permuted", "heights_transposed"] {
+        if mask.contains(&"history") && variant == "newest_first" {
+            continue; // a masked history has no order
+        }
+        let broken = reference(&bag, &model, variant);
+        assert!(broken["worst"].as_f64().unwrap() > 1e-4, "{variant} went unnoticed: {broken}");
+    }
+}
+
+#[test]
+fn an_independent_runner_from_the_format_document_gives_the_policy_nodes_targets() {
+    check(61, "plain", &[]);
+}
+
+#[test]
+fn the_same_holds_for_a_masked_layout() {
+    check(62, "masked", &["history", "base_lin_vel"]);
+}
