@@ -181,3 +181,24 @@ fn the_format_documents_action_example_holds_and_format_1_files_load() {
     assert!(stdout.contains("format 1 (older") && stdout.contains("accepted by this policy node") && stdout.contains("clip(action_i, ±1.2)"), "{stdout}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("format-1 model"), "the log says so");
 }
+
+/// `acro model info --bag`: the share of raw actions beyond the clip on a
+/// lock-step bag's sensor sets, through the policy node's own step.
+#[test]
+fn model_info_reports_how_often_the_actions_saturate_the_clip() {
+    let bag = repo_root().join("bags/barkour_lockstep.mcap");
+    let share = |model: &str| -> (f64, usize) {
+        let out = Command::new(acro()).args(["model", "info", model, "--bag"]).arg(&bag).current_dir(repo_root()).output().unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let line = stdout.lines().find(|l| l.starts_with("raw actions beyond the clip")).unwrap_or_else(|| panic!("{stdout}\n{}", String::from_utf8_lossy(&out.stderr)));
+        let percent: f64 = line.split(": ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        let steps: usize = line.split(" over ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        (percent, steps)
+    };
+    let (none, steps) = share("policy_models/stand_still.onnx");
+    assert_eq!(none, 0.0);
+    assert!(steps >= 400, "{steps} of the bag's 501 sensor sets");
+    // The shipped actor saturates (issue 18's diagnosis): most raw values lie past ±1.2.
+    let (shipped, _) = share("policy_models/cpu_small/policy.onnx");
+    assert!(shipped > 50.0, "{shipped} %");
+}

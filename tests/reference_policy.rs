@@ -3,7 +3,8 @@
 //! observations of a lock-step run on the course from the recorded sensor
 //! sets, runs the model in onnxruntime and must give the targets the policy
 //! node published, within 1e-6; with one convention broken on purpose it
-//! must not. A plain and a masked layout. The model's last layer is scaled
+//! must not; and the published targets, through the metadata's PD, give the
+//! torques the sim applied. A plain and a masked layout. The model's last layer is scaled
 //! so that its actions saturate the clip, as the shipped actor's do.
 
 mod support;
@@ -61,6 +62,9 @@ fn check(domain: u16, name: &str, mask: &[&str]) {
     assert!(compared >= 100, "{same}");
     assert!(same["worst"].as_f64().unwrap() <= 1e-6, "the reference runner disagrees with the policy node: {same}");
     assert_eq!(same["masked"].as_array().unwrap().len(), mask.len());
+    // ... and on to the torque the sim applied, step by step.
+    assert!(same["torque_compared"].as_u64().unwrap() >= 300, "{same}");
+    assert!(same["torque_worst"].as_f64().unwrap() <= 1e-6, "the sim's torques differ from the metadata's PD: {same}");
     // Each broken convention is noticed.
     for variant in ["no_clip", "newest_first", "contacts_permuted", "heights_transposed"] {
         if mask.contains(&"history") && variant == "newest_first" {

@@ -48,6 +48,9 @@ def contract(path):
         "scale": float(meta["acrobotics.action_scale"]),
         "clip": float(meta["acrobotics.action_clip"]),
         "limits": np.array(json.loads(meta["acrobotics.joint_limits"])),
+        "effort": np.array(json.loads(meta["acrobotics.effort_limits"])),
+        "kp": float(meta["acrobotics.kp"]),
+        "kd": float(meta["acrobotics.kd"]),
         "feet": json.loads(meta["acrobotics.foot_names"]),
         "conventions": json.loads(meta["acrobotics.conventions"]),
     }
@@ -107,19 +110,21 @@ class Grid:
 def sensor_sets(path):
     """Complete sets: the five sensor messages stamped at one control
     period's end, in stamp order; and the targets by stamp."""
-    by_stamp, targets, goals = {}, {}, []
+    by_stamp, targets, goals, states = {}, {}, [], {}
     with open(path, "rb") as f:
         for _, channel, message, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             if channel.topic == "/course/goals":
                 goals = [(p.position.x, p.position.y) for p in decoded.poses]
                 continue
             stamp = decoded.header.stamp.sec * 10**9 + decoded.header.stamp.nanosec if hasattr(decoded, "header") else None
+            if channel.topic == "/joint_states":
+                states[stamp] = decoded
             if channel.topic == "/joint_targets":
                 targets[stamp] = decoded
             elif channel.topic in SENSORS and stamp % 20_000_000 == 0:
                 by_stamp.setdefault(stamp, {})[channel.topic] = decoded
     sets = [(s, m) for s, m in sorted(by_stamp.items()) if len(m) == len(SENSORS)]
-    return sets, targets, goals
+    return sets, targets, goals, states
 
 
 def main():
@@ -133,7 +138,8 @@ def main():
     layout, blocks, variant = c["layout"], c["blocks"], args.variant
     masked = layout.get("masked", [])
     session = onnxruntime.InferenceSession(args.model)
-    sets, targets, goals = sensor_sets(args.bag)
+    sets, targets, goals, states = sensor_sets(args.bag)
+    torque_compared, torque_worst = 0, 0.0
     history, previous, next_goal = [], np.zeros(12), 0
     compared, worst = 0, 0.0
     feet = list(reversed(c["feet"])) if variant == "contacts_permuted" else c["feet"]
@@ -210,7 +216,20 @@ def main():
             published = np.array([t.position[list(t.name).index(j)] for j in c["joints"]])
             worst = max(worst, float(np.max(np.abs(published - target))))
             compared += 1
-    print(json.dumps({"sets": len(sets), "compared": compared, "worst": worst, "masked": masked, "goals": len(goals)}))
+            # The action path on to the torque: the published target held for
+            # the period's four 5 ms physics steps, each step's PD from the
+            # state before it; the sim reports the torque it applied as effort.
+            for k in range(1, 5):
+                before, after = states.get(stamp + (k - 1) * 5_000_000), states.get(stamp + k * 5_000_000)
+                if before is None or after is None:
+                    continue
+                q0 = np.array([before.position[list(before.name).index(j)] for j in c["joints"]])
+                qd0 = np.array([before.velocity[list(before.name).index(j)] for j in c["joints"]])
+                applied = np.array([after.effort[list(after.name).index(j)] for j in c["joints"]])
+                tau = np.clip(c["kp"] * (published - q0) - c["kd"] * qd0, -c["effort"], c["effort"])
+                torque_worst = max(torque_worst, float(np.max(np.abs(applied - tau))))
+                torque_compared += 1
+    print(json.dumps({"sets": len(sets), "compared": compared, "worst": worst, "torque_compared": torque_compared, "torque_worst": torque_worst, "masked": masked, "goals": len(goals)}))
 
 
 if __name__ == "__main__":

@@ -41,9 +41,10 @@ pub mod keys {
     pub const JOINT_LIMITS: &str = "acrobotics.joint_limits";
     pub const FOOT_NAMES: &str = "acrobotics.foot_names";
     pub const CONVENTIONS: &str = "acrobotics.conventions";
-    pub const ALL: [&str; 12] = [FORMAT_VERSION, LAYOUT, JOINT_NAMES, DEFAULT_JOINT_POSITIONS, ACTION_SCALE, KP, KD, CONTROL_PERIOD, ACTION_CLIP, JOINT_LIMITS, FOOT_NAMES, CONVENTIONS];
+    pub const EFFORT_LIMITS: &str = "acrobotics.effort_limits";
+    pub const ALL: [&str; 13] = [FORMAT_VERSION, LAYOUT, JOINT_NAMES, DEFAULT_JOINT_POSITIONS, ACTION_SCALE, KP, KD, CONTROL_PERIOD, ACTION_CLIP, JOINT_LIMITS, EFFORT_LIMITS, FOOT_NAMES, CONVENTIONS];
     /// The keys format 2 added (absent from format 1 files).
-    pub const SINCE_2: [&str; 4] = [ACTION_CLIP, JOINT_LIMITS, FOOT_NAMES, CONVENTIONS];
+    pub const SINCE_2: [&str; 5] = [ACTION_CLIP, JOINT_LIMITS, EFFORT_LIMITS, FOOT_NAMES, CONVENTIONS];
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -60,6 +61,8 @@ pub struct ModelInfo {
     pub action_clip: f64,
     /// [lower, upper] per joint [rad]: targets are clamped into them.
     pub joint_limits: Vec<[f64; 2]>,
+    /// The PD torque's bound per joint [Nm] (the runner clamps τ to ±this).
+    pub effort_limits: Vec<f64>,
     /// The order of the foot-contact inputs.
     pub foot_names: Vec<String>,
     /// Convention name → version (see `CONVENTIONS`).
@@ -90,6 +93,7 @@ impl ModelInfo {
             control_period: acro_robot::CONTROL_PERIOD,
             action_clip: acro_robot::ACTION_CLIP,
             joint_limits: acro_robot::RobotModel::anymal_c().joints.iter().map(|j| [j.lower, j.upper]).collect(),
+            effort_limits: acro_robot::RobotModel::anymal_c().joints.iter().map(|j| j.effort).collect(),
             foot_names: acro_robot::FOOT_NAMES.iter().map(|s| s.to_string()).collect(),
             conventions: CONVENTIONS.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
         }
@@ -114,6 +118,7 @@ impl ModelInfo {
             (keys::CONTROL_PERIOD.into(), self.control_period.to_string()),
             (keys::ACTION_CLIP.into(), self.action_clip.to_string()),
             (keys::JOINT_LIMITS.into(), json(&|| serde_json::json!(self.joint_limits))),
+            (keys::EFFORT_LIMITS.into(), json(&|| serde_json::json!(self.effort_limits))),
             (keys::FOOT_NAMES.into(), json(&|| serde_json::json!(self.foot_names))),
             (keys::CONVENTIONS.into(), json(&|| serde_json::json!(self.conventions))),
         ]
@@ -150,6 +155,11 @@ impl ModelInfo {
         } else {
             standard.joint_limits.clone()
         };
+        let effort_limits: Vec<f64> = if since_2 {
+            serde_json::from_value(typed(keys::EFFORT_LIMITS)?).map_err(|e| MetadataError::Malformed { key: keys::EFFORT_LIMITS, reason: e.to_string() })?
+        } else {
+            standard.effort_limits.clone()
+        };
         let foot_names: Vec<String> = if since_2 {
             serde_json::from_value(typed(keys::FOOT_NAMES)?).map_err(|e| MetadataError::Malformed { key: keys::FOOT_NAMES, reason: e.to_string() })?
         } else {
@@ -171,6 +181,7 @@ impl ModelInfo {
             control_period: number(keys::CONTROL_PERIOD)?,
             action_clip,
             joint_limits,
+            effort_limits,
             foot_names,
             conventions,
         })
@@ -195,6 +206,7 @@ impl ModelInfo {
         let _ = writeln!(out, "action -> target: target_i = default_i + {} · clip(action_i, ±{}), then clamped into the joint limits; PD kp {} kd {} at the runner, every {} s", self.action_scale, self.action_clip, self.kp, self.kd, self.control_period);
         let _ = writeln!(out, "default pose: {:?}", self.default_joint_positions);
         let _ = writeln!(out, "joint limits: {:?}", self.joint_limits);
+        let _ = writeln!(out, "PD torque: tau = clamp(kp (target - q) - kd qd, ±effort limit), effort limits {:?} Nm", self.effort_limits);
         let _ = writeln!(out, "conventions (policy_models/FORMAT.md):");
         for (name, version) in &self.conventions {
             let _ = writeln!(out, "  {name:<20} {version}");
@@ -246,6 +258,9 @@ impl ModelInfo {
             if (theirs[0] - ours[0]).abs() > 1e-9 || (theirs[1] - ours[1]).abs() > 1e-9 {
                 return mismatch(format!("limits of {} are {theirs:?} (expected {ours:?})", expected.joint_names[i]));
             }
+        }
+        if self.effort_limits.len() != expected.effort_limits.len() || self.effort_limits.iter().zip(&expected.effort_limits).any(|(a, b)| (a - b).abs() > 1e-9) {
+            return mismatch(format!("effort limits {:?} (expected {:?})", self.effort_limits, expected.effort_limits));
         }
         if self.foot_names.len() != expected.foot_names.len() {
             return mismatch(format!("{} feet (expected {})", self.foot_names.len(), expected.foot_names.len()));

@@ -84,6 +84,24 @@ pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, String> {
 }
 
 impl Inputs {
+    /// The lock-step trigger: the stamp of a complete sensor set, every
+    /// required input stamped at the same control period boundary (a
+    /// lock-step sim or a bag of one sends all of them each period), unless
+    /// that set was already acted on (`last`).
+    pub fn complete_set(&self, period_ns: i64, last: Option<i64>) -> Option<Time> {
+        let stamps = [
+            self.joint_states.as_ref().map(|s| s.stamp),
+            self.imu.as_ref().map(|s| s.stamp),
+            self.odometry.as_ref().map(|s| s.stamp),
+            self.foot_contacts.as_ref().map(|s| s.stamp),
+            self.elevation_map.as_ref().map(|s| s.stamp),
+        ];
+        match stamps {
+            [Some(a), Some(b), Some(c), Some(d), Some(e)] if [b, c, d, e].iter().all(|s| *s == a) && a.to_nanos() % period_ns == 0 && last != Some(a.to_nanos()) => Some(a),
+            _ => None,
+        }
+    }
+
     /// Age of each required input [s] at `now` (infinite if never received).
     pub fn ages(&self, now: Time) -> [f64; 5] {
         let age = |arrived: Option<Time>| arrived.map(|t| (now.to_nanos() - t.to_nanos()) as f64 * 1e-9).unwrap_or(f64::INFINITY);

@@ -7,6 +7,7 @@ pub mod config;
 pub mod inputs;
 pub mod node;
 pub mod runtime;
+pub mod saturation;
 pub mod tools;
 
 pub use config::PolicyConfig;

@@ -44,6 +44,22 @@ pub struct PolicyState {
 }
 
 impl PolicyState {
+    pub fn new(runtime: PolicyRuntime, velocity_command: f64) -> PolicyState {
+        let layout = runtime.info.layout.clone();
+        PolicyState {
+            runtime,
+            builder: ObservationBuilder::new(layout),
+            goals: GoalTracker::default(),
+            inputs: Inputs::default(),
+            velocity_command,
+            steps: 0,
+            skipped_stale: 0,
+            nonfinite_actions: 0,
+            last_inference: Duration::ZERO,
+            inactive_reason: "starting".into(),
+        }
+    }
+
     /// One control step: observation → actions → targets.
     pub fn act(&mut self) -> Result<[f64; 12]> {
         let robot = self.inputs.robot(self.velocity_command).ok_or_else(|| anyhow::anyhow!("inputs incomplete"))?;
@@ -202,18 +218,7 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         // An input ablation's model: it was trained with these inputs as zeros.
         tracing::info!("policy: the model takes {:?} as zeros", layout.masked);
     }
-    let mut state = PolicyState {
-        runtime,
-        builder: ObservationBuilder::new(layout),
-        goals: GoalTracker::default(),
-        inputs: Inputs::default(),
-        velocity_command: config.velocity_command,
-        steps: 0,
-        skipped_stale: 0,
-        nonfinite_actions: 0,
-        last_inference: Duration::ZERO,
-        inactive_reason: "starting".into(),
-    };
+    let mut state = PolicyState::new(runtime, config.velocity_command);
     let period = Duration::from_secs_f64(state.runtime.info.control_period);
     let mut rate = Rate::new(node.clock(), period);
     let mut last_status = Instant::now() - Duration::from_secs(10);
@@ -245,23 +250,8 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         let now = node.now();
         drain(&subs, &mut state, now);
         let trigger = if config.lockstep() {
-            // A complete sensor set: every input stamped at the same control
-            // period boundary (a lock-step sim sends all of them each period).
-            let stamps = [
-                state.inputs.joint_states.as_ref().map(|s| s.stamp),
-                state.inputs.imu.as_ref().map(|s| s.stamp),
-                state.inputs.odometry.as_ref().map(|s| s.stamp),
-                state.inputs.foot_contacts.as_ref().map(|s| s.stamp),
-                state.inputs.elevation_map.as_ref().map(|s| s.stamp),
-            ];
-            match stamps {
-                [Some(a), Some(b), Some(c), Some(d), Some(e)]
-                    if [b, c, d, e].iter().all(|s| *s == a) && a.to_nanos() % period_ns == 0 && last_trigger != Some(a.to_nanos()) =>
-                {
-                    Some(a)
-                }
-                _ => None,
-            }
+            // Act as soon as a complete sensor set for a control period is in.
+            state.inputs.complete_set(period_ns, last_trigger)
         } else {
             Some(now)
         };

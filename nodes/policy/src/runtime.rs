@@ -75,6 +75,9 @@ pub struct PolicyRuntime {
     session: Session,
     pub info: ModelInfo,
     pub path: PathBuf,
+    /// The network's output of the last `act`, before the clip (for the
+    /// saturation report: a raw action past the clip explores nothing).
+    pub last_raw: [f64; 12],
 }
 
 impl PolicyRuntime {
@@ -113,7 +116,7 @@ impl PolicyRuntime {
         // The graph itself, not only its metadata: shapes against the layout...
         check_tensor("input obs", session.inputs()[0].dtype(), info.layout.size).map_err(&refused)?;
         check_tensor("output actions", session.outputs()[0].dtype(), 12).map_err(&refused)?;
-        let mut runtime = PolicyRuntime { session, info, path: path.to_path_buf() };
+        let mut runtime = PolicyRuntime { session, info, path: path.to_path_buf(), last_raw: [0.0; 12] };
         // ... and one inference on a zero observation, so that a graph that
         // cannot run, or gives no finite actions, is refused before the first tick.
         let zeros = vec![0.0f32; runtime.info.layout.size];
@@ -151,6 +154,7 @@ impl PolicyRuntime {
         if let Some(e) = non_finite(&actions) {
             return Err(e);
         }
+        self.last_raw = actions;
         let clip = self.info.action_clip;
         Ok(actions.map(|a| a.clamp(-clip, clip)))
     }

@@ -25,8 +25,17 @@ pub enum ModelCommand {
         #[arg(long, num_args = 1..)]
         mask: Vec<String>,
     },
-    /// A model's metadata, and whether this build's policy node accepts it.
-    Info { model: std::path::PathBuf },
+    /// A model's metadata, its contract, and whether this build's policy node accepts it.
+    Info {
+        model: std::path::PathBuf,
+        /// A lock-step bag (acro bag record of a lock-step run): also report the
+        /// share of the model's raw actions beyond its clip on its sensor sets.
+        #[arg(long)]
+        bag: Option<std::path::PathBuf>,
+        /// The commanded speed until the bag's /cmd_vel says otherwise [m/s].
+        #[arg(long, default_value_t = 0.6)]
+        speed: f64,
+    },
     /// Run a model on observations (one per line, comma-separated) and print the actions.
     Run {
         model: std::path::PathBuf,
@@ -56,7 +65,7 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             println!("wrote {} ({} parameters)", output.display(), weights.parameter_count());
             Ok(())
         }
-        ModelCommand::Info { model } => {
+        ModelCommand::Info { model, bag, speed } => {
             let bytes = std::fs::read(model).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", model.display()))?;
             for (key, value) in acro_model::writer::read_metadata(&bytes)? {
                 println!("{key}: {value}");
@@ -69,6 +78,9 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
                 Ok(runtime) if !runtime.info.layout.masked.is_empty() => println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation)", runtime.info.layout.masked),
                 Ok(_) => println!("accepted by this policy node"),
                 Err(e) => println!("refused: {e}"),
+            }
+            if let Some(bag) = bag {
+                println!("{}", crate::saturation::from_bag(model, bag, *speed)?.describe());
             }
             Ok(())
         }
