@@ -1,26 +1,44 @@
 #!/usr/bin/env bash
-# Idempotent project set-up: a project-local Python environment (.venv) with the
-# independent peers the tests talk to (Cyclone DDS, rosbags, mcap, onnx).
-# Both README commands call this; a second run costs a second or two.
+# Idempotent project set-up, by need: a project-local Python environment
+# (.venv) with ONNX Runtime for the main job (`setup.sh runtime`), the
+# independent peers the tests talk to (Cyclone DDS, rosbags, mcap, onnx,
+# MuJoCo; the default), and libtorch for the trainer (ACRO_WITH_TORCH=1).
+# A second run costs a second or two.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
 stamp="$venv/.acro-setup-v1"
 requirements="$root/tests/peers/requirements.txt"
 
-if [ ! -f "$stamp" ] || [ "$requirements" -nt "$stamp" ]; then
+# What to set up: `runtime` (the main job: only ONNX Runtime, whose wheel
+# carries the library the policy node loads, ~20 MB) or, by default, every
+# test peer as well.
+need="${1:-peers}"
+if [ ! -x "$venv/bin/python" ]; then
   echo "setup: creating Python environment in $venv" >&2
   python3 -m venv "$venv"
   "$venv/bin/python" -m pip install --quiet --upgrade pip
+fi
+if [ "$need" = runtime ]; then
+  runtime_stamp="$venv/.acro-runtime-v1"
+  if [ ! -f "$stamp" ] && { [ ! -f "$runtime_stamp" ] || [ "$requirements" -nt "$runtime_stamp" ]; }; then
+    echo "setup: installing ONNX Runtime (the main job's only Python package)" >&2
+    "$venv/bin/python" -m pip install --quiet "$(grep -E '^onnxruntime==' "$requirements")"
+    touch "$runtime_stamp"
+  fi
+elif [ ! -f "$stamp" ] || [ "$requirements" -nt "$stamp" ]; then
+  echo "setup: installing the test peers into $venv" >&2
   "$venv/bin/python" -m pip install --quiet -r "$requirements"
   touch "$stamp"
 fi
 
 # libtorch for the trainer (acro-train), from the torch wheel: ~4 GB, about
-# two minutes. ACRO_NO_TORCH=1 skips it (then only the trainer cannot build).
+# two minutes, only where it is needed: ACRO_WITH_TORCH=1, which the
+# trainer's commands (scripts/train, scripts/campaign) and the whole test
+# suite (scripts/test) set. The demo and the nodes never need it.
 torch_requirements="$root/trainer/requirements.txt"
 torch_stamp="$venv/.acro-torch-v1"
-if [ -z "${ACRO_NO_TORCH:-}" ] && { [ ! -f "$torch_stamp" ] || [ "$torch_requirements" -nt "$torch_stamp" ]; }; then
+if [ -n "${ACRO_WITH_TORCH:-}" ] && { [ ! -f "$torch_stamp" ] || [ "$torch_requirements" -nt "$torch_stamp" ]; }; then
   echo "setup: installing libtorch (PyPI torch wheel) for the trainer" >&2
   "$venv/bin/python" -m pip install --quiet -r "$torch_requirements"
   touch "$torch_stamp"
