@@ -87,3 +87,31 @@ fn malformed_samples_are_counted_and_dropped() {
     assert!(out.contains("- 0.5"), "{out}");
     assert!(err.contains("4 malformed samples dropped"), "{err}");
 }
+
+/// A node's parameters are its config's keys, typed: an unknown name or a
+/// wrong type is refused at start, naming it; a good one overrides the
+/// config and every key is served to `ros2 param`.
+#[test]
+fn node_parameters_are_declared_and_typed() {
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    for (param, expected) in [("max_input_agee:=0.2", "'max_input_agee': is not a parameter of this node"), ("max_input_age:=fast", "'max_input_age': is a double, given the string 'fast'")] {
+        let mut policy = command_in_domain(acro(), 44);
+        policy.args(["-p", param, "policy", "--model", model.to_str().unwrap()]);
+        let (ok, out, err) = ChildGuard::spawn("acro policy (bad parameter)", policy).finish(Duration::from_secs(20));
+        assert!(!ok, "{param} was accepted");
+        assert!(err.contains(expected) && !err.contains("panicked"), "{param}: {out}{err}");
+    }
+    let domain = 45;
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["--node-name", "typed", "-p", "max_input_age:=0.25", "policy", "--model", model.to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let mut get = command_in_domain(acro(), domain);
+    get.args(["param", "get", "/typed", "max_input_age", "--timeout", "20"]);
+    assert_eq!(run_ok("acro param get", get, Duration::from_secs(30)).trim(), "Double value is: 0.25");
+    let mut list = command_in_domain(acro(), domain);
+    list.args(["param", "list", "/typed", "--timeout", "20"]);
+    let names = run_ok("acro param list", list, Duration::from_secs(30));
+    for name in ["max_input_age", "mode", "model", "velocity_command", "use_sim_time"] {
+        assert!(names.lines().any(|l| l.trim() == name), "{name} missing from\n{names}");
+    }
+}

@@ -258,6 +258,15 @@ fn parse_params(args: &[String]) -> Result<acro_node::Params> {
     Ok(acro_node::Params::from_toml(&table)?)
 }
 
+/// A node's parameters are its config's keys, typed: `-p` (or a launch
+/// file's `params`) overrides them, and an unknown name or a wrong type is
+/// refused at start; the node serves every one of them to `ros2 param`.
+fn typed<C: serde::Serialize + serde::de::DeserializeOwned>(config: C, mut settings: acro_node::NodeSettings) -> Result<(C, acro_node::NodeSettings)> {
+    let (config, declared) = acro_node::params::apply_to_config(&config, &settings.params).map_err(|e| anyhow::anyhow!("{e} (a node's parameters are the keys of its config section)"))?;
+    settings.params = declared;
+    Ok((config, settings))
+}
+
 fn tool_node(cli: &Cli) -> Result<acro_node::AcroNode> {
     let settings = node_settings(cli, &format!("acro_cli_{}", std::process::id()))?;
     Ok(acro_node::AcroNode::new(settings)?)
@@ -319,12 +328,12 @@ async fn run() -> Result<()> {
             std::process::exit(code);
         }
         Command::Sim(ref args) => {
-            let config = args.config()?;
-            sim_driver::run(config, node_settings(&cli, "sim_driver")?).await
+            let (config, settings) = typed(args.config()?, node_settings(&cli, "sim_driver")?)?;
+            sim_driver::run(config, settings).await
         }
         Command::Policy(ref args) => {
-            let config = args.config()?;
-            policy_node::node::run(config, node_settings(&cli, "policy")?).await
+            let (config, settings) = typed(args.config()?, node_settings(&cli, "policy")?)?;
+            policy_node::node::run(config, settings).await
         }
         Command::Model(ref command) => policy_node::tools::model_command(command),
         Command::Bridge(ref args) => {
@@ -332,7 +341,8 @@ async fn run() -> Result<()> {
                 Some(path) => bridge_node::BridgeConfig::from_file(path)?,
                 None => bridge_node::BridgeConfig::default(),
             };
-            bridge_node::node::run(config, node_settings(&cli, "bridge")?).await
+            let (config, settings) = typed(config, node_settings(&cli, "bridge")?)?;
+            bridge_node::node::run(config, settings).await
         }
         Command::Eval(ref args) => {
             let config = args.course.config()?;
@@ -342,8 +352,8 @@ async fn run() -> Result<()> {
             }
         }
         Command::Course(ref args) => {
-            let config = args.config()?;
-            course_node::node::run(config, node_settings(&cli, "course")?).await.map(|_| ())
+            let (config, settings) = typed(args.config()?, node_settings(&cli, "course")?)?;
+            course_node::node::run(config, settings).await.map(|_| ())
         }
         Command::Bag(ref command) => {
             if let Some(result) = bag_tools::run_offline(command) {

@@ -3,7 +3,7 @@
 use acro_robot::{JOINT_NAMES, RobotModel};
 use serde::Deserialize;
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
     /// PD gains sent with position targets (SoftStart, Running).

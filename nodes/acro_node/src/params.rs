@@ -81,6 +81,96 @@ fn to_parameter(name: &str, value: &toml::Value) -> Result<ParameterValue, Param
     })
 }
 
+/// A node's configuration as its declared, typed ROS 2 parameters: every
+/// key of the config (dotted for nested tables) is a parameter of the
+/// config's type, and nothing else is (but `use_sim_time`, ROS's own).
+/// `given` (from `-p` or a launch file's `params`) overrides those keys; an
+/// unknown name or a value of another type is refused, naming both, as an
+/// unknown config key is. Returns the config with the overrides and every
+/// declared parameter with its value, for the parameter services. (Keys a
+/// config leaves unset, like an optional course file, are set in the file.)
+pub fn apply_to_config<C: serde::Serialize + serde::de::DeserializeOwned>(config: &C, given: &Params) -> Result<(C, Params), ParamError> {
+    let invalid = |name: &str, reason: String| ParamError::Invalid { name: name.to_string(), reason };
+    let mut table = toml::Table::try_from(config).map_err(|e| invalid("", format!("the config does not serialise: {e}")))?;
+    let mut declared = Vec::new();
+    flatten_lenient("", &table, &mut declared);
+    for (name, value) in &given.values {
+        if name == "use_sim_time" {
+            continue;
+        }
+        let Some((_, current)) = declared.iter().find(|(n, _)| n == name) else {
+            let names: Vec<&str> = declared.iter().map(|(n, _)| n.as_str()).collect();
+            return Err(invalid(name, format!("is not a parameter of this node (it declares: {}, use_sim_time)", names.join(", "))));
+        };
+        let typed = typed_value(current, value).ok_or_else(|| invalid(name, format!("is {}, given {}", kind(current), parameter_kind(value))))?;
+        set_path(&mut table, name, typed);
+    }
+    let config: C = toml::Value::Table(table.clone()).try_into().map_err(|e| invalid("", format!("{e}")))?;
+    let mut out = Vec::new();
+    flatten_lenient("", &table, &mut out);
+    let values = out.iter().filter_map(|(n, v)| to_parameter(n, v).ok().map(|p| (n.clone(), p))).collect();
+    Ok((config, Params { values }))
+}
+
+fn flatten_lenient(prefix: &str, table: &toml::Table, out: &mut Vec<(String, toml::Value)>) {
+    for (key, value) in table {
+        let name = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        match value {
+            toml::Value::Table(inner) => flatten_lenient(&name, inner, out),
+            v => out.push((name, v.clone())),
+        }
+    }
+}
+
+fn set_path(table: &mut toml::Table, name: &str, value: toml::Value) {
+    let mut parts: Vec<&str> = name.split('.').collect();
+    let last = parts.pop().expect("a name has a part");
+    let mut at = table;
+    for p in parts {
+        at = at.entry(p).or_insert_with(|| toml::Value::Table(toml::Table::new())).as_table_mut().expect("declared path is a table");
+    }
+    at.insert(last.to_string(), value);
+}
+
+fn kind(v: &toml::Value) -> &'static str {
+    match v {
+        toml::Value::Boolean(_) => "a boolean",
+        toml::Value::Integer(_) => "an integer",
+        toml::Value::Float(_) => "a double",
+        toml::Value::String(_) => "a string",
+        toml::Value::Array(_) => "an array",
+        _ => "a value of another kind",
+    }
+}
+
+fn parameter_kind(v: &ParameterValue) -> String {
+    match v {
+        ParameterValue::Boolean(b) => format!("the boolean {b}"),
+        ParameterValue::Integer(i) => format!("the integer {i}"),
+        ParameterValue::Double(d) => format!("the double {d}"),
+        ParameterValue::String(s) => format!("the string '{s}'"),
+        other => format!("{other:?}"),
+    }
+}
+
+/// `given` as a TOML value of `current`'s type, if it is one (an integer
+/// passes for a double).
+fn typed_value(current: &toml::Value, given: &ParameterValue) -> Option<toml::Value> {
+    use toml::Value as V;
+    Some(match (current, given) {
+        (V::Boolean(_), ParameterValue::Boolean(b)) => V::Boolean(*b),
+        (V::Integer(_), ParameterValue::Integer(i)) => V::Integer(*i),
+        (V::Float(_), ParameterValue::Double(d)) => V::Float(*d),
+        (V::Float(_), ParameterValue::Integer(i)) => V::Float(*i as f64),
+        (V::String(_), ParameterValue::String(s)) => V::String(s.clone()),
+        (V::Array(_), ParameterValue::StringArray(a)) => V::Array(a.iter().cloned().map(V::String).collect()),
+        (V::Array(_), ParameterValue::DoubleArray(a)) => V::Array(a.iter().map(|d| V::Float(*d)).collect()),
+        (V::Array(_), ParameterValue::IntegerArray(a)) => V::Array(a.iter().map(|i| V::Integer(*i)).collect()),
+        (V::Array(_), ParameterValue::BooleanArray(a)) => V::Array(a.iter().map(|b| V::Boolean(*b)).collect()),
+        _ => return None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -96,5 +186,45 @@ mod tests {
         let mixed: toml::Table = toml::from_str("bad = [1, 'x']").unwrap();
         let err = Params::from_toml(&mixed).unwrap_err().to_string();
         assert!(err.contains("'bad'"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod typed_tests {
+    use super::*;
+
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Config {
+        rate: f64,
+        mode: String,
+        inner: Inner,
+    }
+    #[derive(Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct Inner {
+        count: i64,
+    }
+
+    fn given(pairs: &[(&str, ParameterValue)]) -> Params {
+        let mut p = Params::default();
+        for (n, v) in pairs {
+            p.set(n, v.clone());
+        }
+        p
+    }
+
+    #[test]
+    fn parameters_are_the_configs_keys_typed_and_nothing_else() {
+        let config = Config { rate: 50.0, mode: "periodic".into(), inner: Inner { count: 3 } };
+        let (changed, declared) = apply_to_config(&config, &given(&[("rate", ParameterValue::Integer(20)), ("inner.count", ParameterValue::Integer(5))])).unwrap();
+        assert_eq!(changed, Config { rate: 20.0, mode: "periodic".into(), inner: Inner { count: 5 } });
+        assert_eq!(declared.get("inner.count"), Some(&ParameterValue::Integer(5)));
+        assert_eq!(declared.get("mode"), Some(&ParameterValue::String("periodic".into())));
+        let unknown = apply_to_config(&config, &given(&[("rat", ParameterValue::Double(1.0))])).unwrap_err().to_string();
+        assert!(unknown.contains("'rat'") && unknown.contains("declares: inner.count, mode, rate"), "{unknown}");
+        let wrong = apply_to_config(&config, &given(&[("rate", ParameterValue::String("fast".into()))])).unwrap_err().to_string();
+        assert!(wrong.contains("'rate': is a double, given the string 'fast'"), "{wrong}");
+        apply_to_config(&config, &given(&[("use_sim_time", ParameterValue::Boolean(true))])).unwrap();
     }
 }

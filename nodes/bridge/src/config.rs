@@ -5,7 +5,7 @@ use acro_safety::SafetyConfig;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
     /// The safety cycle [Hz]: state checks and one command to the robot each.
@@ -26,7 +26,7 @@ pub struct BridgeConfig {
     pub safety: SafetyConfig,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotInterface {
     /// The robot's joint names in its controller's order (the order of

@@ -5,7 +5,7 @@ use acro_terrain::lanes::Category;
 use serde::Deserialize;
 use std::path::PathBuf;
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimDriverConfig {
     /// URDF of the robot; the shipped ANYmal C when empty.
@@ -37,7 +37,7 @@ pub struct SimDriverConfig {
 /// The robot interface the sim pretends to be: joint states under the
 /// robot's names in its order, and a forward position controller's
 /// `std_msgs/Float64MultiArray` in that order instead of /joint_targets.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct HardwareConfig {
     /// The robot's joint names, in the controller's order.
@@ -74,7 +74,7 @@ impl HardwareConfig {
     }
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TerrainConfig {
     /// flat, steps, boxes, stairs, gaps, inclined_boxes, slopes, weave_poles.
@@ -82,7 +82,7 @@ pub struct TerrainConfig {
     pub level: u32,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Rates {
     pub joint_states: f64,
@@ -93,7 +93,7 @@ pub struct Rates {
     pub tf: f64,
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct ImuNoiseConfig {
     pub gyro_std: f64,
@@ -102,7 +102,7 @@ pub struct ImuNoiseConfig {
     pub accel_bias: [f64; 3],
 }
 
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ElevationMapConfig {
     /// Side of the robot-centred square map [m].
