@@ -79,6 +79,9 @@ fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
             }
         };
         assert!(refused.refused_messages >= 500 && refused.active, "{refused:?}");
+        // ... counted against /cmd_vel itself.
+        let k = refused.counted_inputs.iter().position(|t| t.ends_with("cmd_vel")).expect("cmd_vel counted");
+        assert!(refused.input_refused[k] >= 500, "{refused:?}");
         while targets.try_recv().is_some() {}
         tokio::time::timeout(Duration::from_secs(2), targets.recv()).await.expect("targets go on after the flood");
         drop(cmd_vel);

@@ -77,6 +77,9 @@ pub struct PolicyStatus {
     pub malformed_messages: u64,
     pub nonfinite_actions: u64,
     pub refused_messages: u64,
+    pub counted_inputs: Vec<String>,
+    pub input_malformed: Vec<u64>,
+    pub input_refused: Vec<u64>,
 }
 ros_message!(PolicyStatus, POLICY_STATUS, "acrobotics_msgs", [HEADER]);
 

@@ -178,7 +178,11 @@ fn targets_message(targets: &[f64; 12], stamp: Time) -> JointState {
     JointState { header: Header::new(stamp, ""), name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: targets.to_vec(), ..Default::default() }
 }
 
-fn status(state: &PolicyState, now: Time, period_error: Duration, (malformed, refused): (u64, u64)) -> PolicyStatus {
+/// Per subscription: (topic, malformed, refused), in topic order.
+type InputCounts = Vec<(String, u64, u64)>;
+
+fn status(state: &PolicyState, now: Time, period_error: Duration, counts: &InputCounts) -> PolicyStatus {
+    let (malformed, refused) = counts.iter().fold((0, 0), |(m, r), (_, a, b)| (m + a, r + b));
     PolicyStatus {
         header: Header::new(now, ""),
         model: state.runtime.path.display().to_string(),
@@ -194,6 +198,9 @@ fn status(state: &PolicyState, now: Time, period_error: Duration, (malformed, re
         malformed_messages: malformed,
         nonfinite_actions: state.nonfinite_actions,
         refused_messages: refused,
+        counted_inputs: counts.iter().map(|(t, _, _)| t.clone()).collect(),
+        input_malformed: counts.iter().map(|(_, m, _)| *m).collect(),
+        input_refused: counts.iter().map(|(_, _, r)| *r).collect(),
     }
 }
 
@@ -225,10 +232,7 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     let mut last_trigger: Option<i64> = None;
     let period_ns = (state.runtime.info.control_period * 1e9).round() as i64;
     // Undecodable samples, and messages decoded but refused (a missing joint, a non-finite or out-of-range value).
-    let malformed = |node: &AcroNode| {
-        let stats = node.subscription_stats();
-        (stats.values().map(|s| s.malformed).sum::<u64>(), stats.values().map(|s| s.dropped).sum::<u64>())
-    };
+    let malformed = |node: &AcroNode| -> InputCounts { node.subscription_stats().iter().map(|(topic, s)| (topic.clone(), s.malformed, s.dropped)).collect() };
     loop {
         let mut lateness = Duration::ZERO;
         if config.lockstep() {
@@ -285,7 +289,7 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
             (None, None) => {}
         }
         if last_status.elapsed() >= Duration::from_secs(1) || was_active != state.inactive_reason.is_empty() {
-            status_pub.publish(status(&state, now, lateness, malformed(&node)));
+            status_pub.publish(status(&state, now, lateness, &malformed(&node)));
             last_status = Instant::now();
         }
     }

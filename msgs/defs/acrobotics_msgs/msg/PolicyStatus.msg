@@ -30,3 +30,8 @@ uint64 nonfinite_actions
 # Input messages decoded but refused: a missing joint, a non-finite value,
 # a /cmd_vel outside the trained speed range (the log says which and why).
 uint64 refused_messages
+# Per subscription (every input, /cmd_vel and /course/goals included):
+# samples that did not decode, and messages refused, by topic.
+string[] counted_inputs
+uint64[] input_malformed
+uint64[] input_refused
