@@ -84,10 +84,14 @@ async fn record_at(node: &mut AcroNode, domain: u16, rate: f64, seconds: f64, di
     let output = recorder.wait_with_output().unwrap();
     let table = String::from_utf8_lossy(&output.stdout);
     let row = |topic: &str| -> (u64, u64) {
-        table.lines().find(|l| l.starts_with(topic)).map(|l| {
-            let f: Vec<&str> = l.split_whitespace().collect();
-            (f[1].parse().unwrap_or(0), f[3].parse().unwrap_or(0))
-        }).unwrap_or((0, 0))
+        table
+            .lines()
+            .find(|l| l.starts_with(topic))
+            .map(|l| {
+                let f: Vec<&str> = l.split_whitespace().collect();
+                (f[1].parse().unwrap_or(0), f[3].parse().unwrap_or(0))
+            })
+            .unwrap_or((0, 0))
     };
     let (got_js, lost_js) = row(&js_topic);
     let (got_map, lost_map) = row(&map_topic);

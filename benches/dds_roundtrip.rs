@@ -38,9 +38,7 @@ impl Stamped for GridMap {
 fn joint_state() -> JointState {
     JointState {
         header: std_msgs::Header::new(Time::ZERO, "base"),
-        name: ["LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA", "RH_HFE", "RH_KFE"]
-            .map(String::from)
-            .to_vec(),
+        name: ["LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA", "RH_HFE", "RH_KFE"].map(String::from).to_vec(),
         position: vec![0.1; 12],
         velocity: vec![0.2; 12],
         effort: vec![0.3; 12],
@@ -76,13 +74,7 @@ fn report(label: &str, mut rtts_us: Vec<f64>, sent: usize) {
         println!("{label:<44} no replies of {sent}");
         return;
     }
-    println!(
-        "{label:<44} p50 {:>8.1} us   p99 {:>8.1} us   max {:>8.1} us   ({} of {sent} returned)",
-        percentile(&rtts_us, 0.5),
-        percentile(&rtts_us, 0.99),
-        rtts_us.last().unwrap(),
-        rtts_us.len()
-    );
+    println!("{label:<44} p50 {:>8.1} us   p99 {:>8.1} us   max {:>8.1} us   ({} of {sent} returned)", percentile(&rtts_us, 0.5), percentile(&rtts_us, 0.99), rtts_us.last().unwrap(), rtts_us.len());
 }
 
 /// Ping-pong: one message in flight at a time.
@@ -124,12 +116,7 @@ async fn round_trips<M: Stamped>(node: &mut AcroNode, ping: &str, pong: &str, te
 /// Best-effort burst at `rate` msg/s for `seconds`; returns (fraction lost,
 /// rate actually sent). Replies are matched by a per-burst tag, so stragglers
 /// of an earlier burst do not count.
-async fn loss_at_rate(
-    publisher: &acro_node::Pub<JointState>,
-    subscription: &acro_node::Sub<JointState>,
-    rate: f64,
-    seconds: f64,
-) -> (f64, f64) {
+async fn loss_at_rate(publisher: &acro_node::Pub<JointState>, subscription: &acro_node::Sub<JointState>, rate: f64, seconds: f64) -> (f64, f64) {
     let tag = format!("burst_{rate}");
     let total = (rate * seconds) as u32;
     let mut received = 0u32;

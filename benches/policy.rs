@@ -45,7 +45,14 @@ fn in_process(model: &std::path::Path) {
     let grid = GridHeights { grid: ElevationGrid::sample(&terrain, [2.5, 0.0], 2.5, 0.04) };
     let mut builder = ObservationBuilder::new(Layout::standard());
     let goals = GoalTracker::new(vec![[4.0, 0.0, 0.0], [6.0, 0.0, 0.0]]);
-    let robot = RobotInput { base_orientation: [0.0, 0.0, 0.0, 1.0], base_position: [2.5, 0.0, 0.7], joint_positions: acro_robot::DEFAULT_JOINT_POSITIONS, foot_contacts: [true; 4], velocity_command: 0.6, ..Default::default() };
+    let robot = RobotInput {
+        base_orientation: [0.0, 0.0, 0.0, 1.0],
+        base_position: [2.5, 0.0, 0.7],
+        joint_positions: acro_robot::DEFAULT_JOINT_POSITIONS,
+        foot_contacts: [true; 4],
+        velocity_command: 0.6,
+        ..Default::default()
+    };
     let mut build_us = Vec::new();
     let mut infer_us = Vec::new();
     for _ in 0..10_000 {
@@ -74,7 +81,8 @@ fn sensor_set(stamp: Time) -> (JointState, Imu, Odometry, FootContacts) {
     let imu = Imu { header: Header::new(stamp, "base"), ..Default::default() };
     let mut odom = Odometry { header: Header::new(stamp, "odom"), child_frame_id: "base".into(), ..Default::default() };
     odom.pose.pose.position.z = 0.55;
-    let feet = FootContacts { header: Header::new(stamp, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![130.0; 4], body_contacts: vec![] };
+    let feet =
+        FootContacts { header: Header::new(stamp, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![130.0; 4], body_contacts: vec![] };
     (js, imu, odom, feet)
 }
 

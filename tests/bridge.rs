@@ -221,10 +221,8 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
             seen
         };
         type Break = (&'static str, Box<dyn Fn(&mut Scenario)>);
-        let breaks: Vec<Break> = vec![
-            ("non-finite robot state (position of LF_HFE)", Box::new(|s| s.positions[1] = f64::NAN)),
-            ("joint LF_HAA at 1.018 rad is outside its limits", Box::new(|s| s.positions[0] = 1.018)),
-        ];
+        let breaks: Vec<Break> =
+            vec![("non-finite robot state (position of LF_HFE)", Box::new(|s| s.positions[1] = f64::NAN)), ("joint LF_HAA at 1.018 rad is outside its limits", Box::new(|s| s.positions[0] = 1.018))];
         for (reason, inject) in breaks {
             set(&*inject);
             let fault = wait_status(&status, reason, Duration::from_secs(5), |s| s.state == BridgeStatus::FAULT).await;
@@ -409,7 +407,11 @@ fn policy_bridge_and_sim_in_hardware_mode_run_end_to_end_and_a_killed_policy_is_
         let seen_after = killed.elapsed();
         assert!(fault.reason.starts_with("watchdog: policy command"), "{}", fault.reason);
         let age: f64 = fault.reason.split("command ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
-        println!("killed policy: the bridge faulted with the last command {:.1} ms old (limit 50 ms, 3 periods = 60 ms); status seen here {:.1} ms after the kill", age * 1e3, seen_after.as_secs_f64() * 1e3);
+        println!(
+            "killed policy: the bridge faulted with the last command {:.1} ms old (limit 50 ms, 3 periods = 60 ms); status seen here {:.1} ms after the kill",
+            age * 1e3,
+            seen_after.as_secs_f64() * 1e3
+        );
         // 2.5 periods + one 5 ms cycle = 55 ms by design (measured 50-55 ms
         // in every run here); the bound leaves room for this VM's stalls.
         assert!(age <= 0.100, "the last command was {age} s old when the bridge damped");

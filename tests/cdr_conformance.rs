@@ -92,11 +92,7 @@ fn every_type_matches_rosbags_both_ways() {
         }
         match registry::encode_from_value(type_name, values) {
             Ok(ours) if ours == theirs => {}
-            Ok(ours) => failures.push(format!(
-                "encode {type_name} case {case}: bytes differ\n  ours    {}\n  rosbags {}",
-                hex(&ours),
-                hex(&theirs)
-            )),
+            Ok(ours) => failures.push(format!("encode {type_name} case {case}: bytes differ\n  ours    {}\n  rosbags {}", hex(&ours), hex(&theirs))),
             Err(e) => failures.push(format!("encode {type_name} case {case}: {e}")),
         }
     }

@@ -133,9 +133,7 @@ fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
     eval.args(["eval", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap(), "--course", course_file().to_str().unwrap()]);
     eval.args(["--runs", "3", "--timeout-factor", "0.1", "--output-dir", eval_out.to_str().unwrap(), "--label", "stand_still"]);
     run_ok("acro eval", eval, Duration::from_secs(120));
-    let rows = |dir: &std::path::Path| -> Vec<Vec<String>> {
-        std::fs::read_to_string(dir.join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
-    };
+    let rows = |dir: &std::path::Path| -> Vec<Vec<String>> { std::fs::read_to_string(dir.join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect() };
     let (dds, direct) = (rows(&out), rows(&eval_out));
     assert_eq!(dds.len(), direct.len());
     for (a, b) in dds.iter().zip(&direct) {
@@ -175,9 +173,7 @@ fn several_models_run_the_same_runs_and_give_one_table_row_each() {
     assert!(png.starts_with(b"\x89PNG"), "comparison.png");
     // The image grows with the rows: 130 px plus 30 per model (IHDR height).
     assert_eq!(u32::from_be_bytes(png[20..24].try_into().unwrap()), 130 + 30 * 2, "comparison.png: a row per model");
-    let runs = |label: &str| -> Vec<Vec<String>> {
-        std::fs::read_to_string(out.join(label).join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
-    };
+    let runs = |label: &str| -> Vec<Vec<String>> { std::fs::read_to_string(out.join(label).join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect() };
     let (a, b) = (runs("stand_still"), runs("cpu_small"));
     assert_eq!((a.len(), b.len()), (2, 2));
     for (x, y) in a.iter().zip(&b) {

@@ -25,10 +25,7 @@ fn stream_to_cyclone(domain: u16, topic: &str, ros_type: &str, idl_type: &str, v
     let count = rate * seconds;
     let receiver = ChildGuard::spawn(
         "cyclone receive",
-        cyclone(
-            &["receive", "--topic", topic, "--type", idl_type, "--expect-file", values_file.to_str().unwrap(), "--count", &count.to_string(), "--timeout", "40"],
-            domain,
-        ),
+        cyclone(&["receive", "--topic", topic, "--type", idl_type, "--expect-file", values_file.to_str().unwrap(), "--count", &count.to_string(), "--timeout", "40"], domain),
     );
     let mut publisher = command_in_domain(acro(), domain);
     publisher.args(["topic", "pub", topic, ros_type, values, "--rate", &rate.to_string(), "--times", &count.to_string()]);

@@ -15,8 +15,7 @@ fn launch(domain: u16, file: &std::path::Path) -> std::process::Command {
 }
 
 fn pid_alive(pid: i32) -> bool {
-    std::path::Path::new(&format!("/proc/{pid}")).exists()
-        && std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s.contains(") Z ")).unwrap_or(false)
+    std::path::Path::new(&format!("/proc/{pid}")).exists() && std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s.contains(") Z ")).unwrap_or(false)
 }
 
 #[test]
@@ -39,11 +38,7 @@ fn sigint_stops_every_child_and_leaves_none_behind() {
     std::thread::sleep(Duration::from_secs(6));
     guard.interrupt();
     let (_, _, stderr) = guard.finish(Duration::from_secs(30));
-    let pids: Vec<i32> = stderr
-        .lines()
-        .filter_map(|l| l.split(", pid ").nth(1))
-        .filter_map(|p| p.trim().parse().ok())
-        .collect();
+    let pids: Vec<i32> = stderr.lines().filter_map(|l| l.split(", pid ").nth(1)).filter_map(|p| p.trim().parse().ok()).collect();
     assert_eq!(pids.len(), 3, "{stderr}");
     for pid in pids {
         assert!(!pid_alive(pid), "child {pid} still running\n{stderr}");

@@ -50,10 +50,7 @@ fn writer_output_passes_onnx_checker_and_three_runtimes_agree() {
 
     let mut run = Command::new(acro());
     run.args(["model", "run", model.to_str().unwrap(), "--input", obs_file.to_str().unwrap()]);
-    let ours: Vec<Vec<f64>> = run_ok("acro model run", run, Duration::from_secs(60))
-        .lines()
-        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+    let ours: Vec<Vec<f64>> = run_ok("acro model run", run, Duration::from_secs(60)).lines().map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(ours.len(), obs.len());
     let python_ort = &result["onnxruntime"];
     let numpy = &result["numpy"];

@@ -65,7 +65,11 @@ fn stand_still_policy_keeps_the_robot_standing_and_stops_on_stale_inputs() {
         let cmd_vel = node.publisher::<Twist>("/cmd_vel", QosPreset::Command).unwrap();
         tokio::time::sleep(Duration::from_millis(500)).await; // discovery
         for k in 0..2000 {
-            let x = match k % 3 { 0 => 5.0, 1 => f64::NAN, _ => -1.0 };
+            let x = match k % 3 {
+                0 => 5.0,
+                1 => f64::NAN,
+                _ => -1.0,
+            };
             cmd_vel.publish(Twist { linear: Vector3 { x, y: 0.0, z: 0.0 }, angular: Vector3::default() });
             if k % 100 == 0 {
                 tokio::time::sleep(Duration::from_millis(10)).await;

@@ -25,15 +25,7 @@ fn sim(domain: u16, args: &[&str]) -> ChildGuard {
 fn sim_publishes_every_topic_at_its_rate_to_cyclone() {
     let domain = 51;
     let _sim = sim(domain, &["--duration", "60"]);
-    let topics = [
-        "/clock:Clock",
-        "/joint_states:JointState",
-        "/imu:Imu",
-        "/odometry:Odometry",
-        "/foot_contacts:FootContacts",
-        "/elevation_map:GridMap",
-        "/tf:TFMessage",
-    ];
+    let topics = ["/clock:Clock", "/joint_states:JointState", "/imu:Imu", "/odometry:Odometry", "/foot_contacts:FootContacts", "/elevation_map:GridMap", "/tf:TFMessage"];
     let mut args = vec!["rates", "--duration", "4", "--timeout", "40"];
     args.extend(topics);
     let out = run_ok("cyclone rates", cyclone(&args, domain), Duration::from_secs(60));

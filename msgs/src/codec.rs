@@ -21,8 +21,7 @@ pub enum CodecError {
 /// Serialise a message into CDR bytes with the `CDR_LE` header.
 pub fn encode<M: Serialize>(message: &M) -> Result<Vec<u8>, CodecError> {
     let mut bytes = CDR_LE_HEADER.to_vec();
-    let body = cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message)
-        .map_err(|e| CodecError::Cdr(e.to_string()))?;
+    let body = cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message).map_err(|e| CodecError::Cdr(e.to_string()))?;
     bytes.extend_from_slice(&body);
     Ok(bytes)
 }

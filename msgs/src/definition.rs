@@ -12,8 +12,7 @@ pub struct MsgDef {
 }
 
 /// The separator rosbag2 writes between definitions in a `ros2msg` schema.
-pub const SCHEMA_SEPARATOR: &str =
-    "================================================================================";
+pub const SCHEMA_SEPARATOR: &str = "================================================================================";
 
 impl MsgDef {
     /// `pkg/msg/Type`, as `ros2 topic list -t` prints it.

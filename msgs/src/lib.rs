@@ -19,9 +19,7 @@ pub use types::*;
 use serde::{Serialize, de::DeserializeOwned};
 
 /// A message type with its ROS 2 identity and definition.
-pub trait RosMessage:
-    Serialize + DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static
-{
+pub trait RosMessage: Serialize + DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Default + Send + Sync + 'static {
     /// The type's definition: package, name, `.msg` text and dependencies.
     fn definition() -> &'static MsgDef;
 }

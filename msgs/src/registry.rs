@@ -87,9 +87,7 @@ pub fn split_type_name(type_name: &str) -> Option<(&str, &str)> {
     }
     let mut parts = type_name.split('/');
     match (parts.next(), parts.next(), parts.next(), parts.next()) {
-        (Some(p), Some("msg"), Some(n), None) | (Some(p), Some(n), None, None) if !p.is_empty() && !n.is_empty() => {
-            Some((p, n))
-        }
+        (Some(p), Some("msg"), Some(n), None) | (Some(p), Some(n), None, None) if !p.is_empty() && !n.is_empty() => Some((p, n)),
         _ => None,
     }
 }
@@ -140,8 +138,7 @@ pub fn to_yaml<M: RosMessage>(message: &M) -> String {
 
 /// A message as a YAML value tree.
 pub fn to_value<M: RosMessage>(message: &M) -> Result<serde_yaml_ng::Value, RegistryError> {
-    serde_yaml_ng::to_value(message)
-        .map_err(|e| RegistryError::Value { type_name: M::definition().ros_name(), reason: e.to_string() })
+    serde_yaml_ng::to_value(message).map_err(|e| RegistryError::Value { type_name: M::definition().ros_name(), reason: e.to_string() })
 }
 
 /// A message from a (possibly partial) YAML value tree: missing fields take

@@ -1,7 +1,7 @@
 //! Bytes from the network never panic the decoder: random bytes, truncated
 //! messages and absurd sequence lengths give an error (or a value), nothing else.
 
-use acro_msgs::{codec, registry, sensor_msgs::JointState, std_msgs::Header, builtin_interfaces::Time};
+use acro_msgs::{builtin_interfaces::Time, codec, registry, sensor_msgs::JointState, std_msgs::Header};
 use proptest::prelude::*;
 
 fn sample_joint_state() -> Vec<u8> {

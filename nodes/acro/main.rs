@@ -249,10 +249,7 @@ fn parse_params(args: &[String]) -> Result<acro_node::Params> {
         let Some((name, value)) = arg.split_once(":=") else {
             anyhow::bail!("parameter '{arg}' is not NAME:=VALUE");
         };
-        let value = toml::from_str::<toml::Table>(&format!("v = {value}"))
-            .ok()
-            .and_then(|mut t| t.remove("v"))
-            .unwrap_or_else(|| toml::Value::String(value.to_string()));
+        let value = toml::from_str::<toml::Table>(&format!("v = {value}")).ok().and_then(|mut t| t.remove("v")).unwrap_or_else(|| toml::Value::String(value.to_string()));
         table.insert(name.to_string(), value);
     }
     Ok(acro_node::Params::from_toml(&table)?)
@@ -302,9 +299,7 @@ fn main() -> std::process::ExitCode {
 
 async fn run() -> Result<()> {
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error".into()),
-        )
+        .with_env_filter(tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info,rustdds=warn,ros2_client=warn,ros2_client::distributions=error".into()))
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();

@@ -2,8 +2,8 @@
 //! child processes that never outlive a test, and per-test DDS domains.
 #![allow(dead_code)]
 
-use std::path::{Path, PathBuf};
 use std::io::Read;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -29,8 +29,7 @@ pub fn acro() -> PathBuf {
 /// Cyclone DDS cannot find RustDDS on a loopback without multicast unless
 /// it takes a participant index, so that RustDDS's unicast discovery probes
 /// reach it (see README, "DDS discovery").
-pub const CYCLONE_URI: &str =
-    "<CycloneDDS><Domain><Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery></Domain></CycloneDDS>";
+pub const CYCLONE_URI: &str = "<CycloneDDS><Domain><Discovery><ParticipantIndex>auto</ParticipantIndex></Discovery></Domain></CycloneDDS>";
 
 /// A command with its own ROS domain, so parallel tests do not hear each other.
 pub fn command_in_domain(program: impl AsRef<std::ffi::OsStr>, domain: u16) -> Command {

@@ -236,7 +236,8 @@ mod tests {
         for block in ["base_lin_vel", "base_ang_vel", "roll_pitch", "joint_pos", "joint_vel", "previous_action", "foot_contacts", "history"] {
             rows.push((format!("mask_{block}"), "env.mask".into(), toml::Value::Array(vec![block.into()])));
         }
-        for term in ["base_angular_velocity", "joint_acceleration", "collision", "action_rate", "torque_variation", "torques", "dof_error", "stumbling", "trotting", "all_feet_in_air", "feet_air_time"] {
+        for term in ["base_angular_velocity", "joint_acceleration", "collision", "action_rate", "torque_variation", "torques", "dof_error", "stumbling", "trotting", "all_feet_in_air", "feet_air_time"]
+        {
             let weight = rewards.iter().find(|(name, _)| *name == term).unwrap_or_else(|| panic!("no reward term {term}")).1;
             assert_ne!(weight, 0.0, "the base model uses {term}, or dropping it ablates nothing");
             rows.push((format!("no_{term}"), format!("env.rewards.{term}"), toml::Value::Float(0.0)));

@@ -85,7 +85,8 @@ impl TrainLog {
         let mut rows = Vec::new();
         if resume && path.exists() {
             let text = std::fs::read_to_string(&path)?;
-            let kept: Vec<&str> = text.lines().enumerate().filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|v| v.parse::<usize>().ok()).is_some_and(|i| i <= checkpoint_iteration)).map(|(_, l)| l).collect();
+            let kept: Vec<&str> =
+                text.lines().enumerate().filter(|(k, l)| *k == 0 || l.split(',').next().and_then(|v| v.parse::<usize>().ok()).is_some_and(|i| i <= checkpoint_iteration)).map(|(_, l)| l).collect();
             let text = with_trailer(&kept).join("\n") + "\n";
             std::fs::write(&path, &text)?;
             let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
@@ -111,7 +112,22 @@ impl TrainLog {
         writeln!(
             self.file,
             "{},{},{:.5},{:.3},{:.1},{:.1},{:.5},{:.5},{:.4},{:.5},{:.6},{:.4},{},{},{:.4},{:.5}",
-            row.iteration, row.steps, row.mean_return, row.mean_length, row.steps_per_s, row.samples_per_s, s.value_loss, s.surrogate_loss, s.entropy, s.kl, s.learning_rate, row.std, row.pretraining as u8, levels.join(","), s.beyond_clip, s.bound_loss
+            row.iteration,
+            row.steps,
+            row.mean_return,
+            row.mean_length,
+            row.steps_per_s,
+            row.samples_per_s,
+            s.value_loss,
+            s.surrogate_loss,
+            s.entropy,
+            s.kl,
+            s.learning_rate,
+            row.std,
+            row.pretraining as u8,
+            levels.join(","),
+            s.beyond_clip,
+            s.bound_loss
         )?;
         self.file.flush()?;
         self.rows.push((row.iteration, row.mean_return, row.mean_length, row.levels.clone()));
@@ -130,18 +146,26 @@ impl TrainLog {
         let areas = root.split_evenly((3, 1));
         let last = self.rows.last().map(|r| r.0).unwrap_or(1) as f64;
         let first = self.rows.first().map(|r| r.0).unwrap_or(0) as f64;
-        let series: [(&str, Vec<(f64, f64)>); 2] = [
-            ("mean episode return", self.rows.iter().map(|r| (r.0 as f64, r.1)).collect()),
-            ("mean episode length [s]", self.rows.iter().map(|r| (r.0 as f64, r.2)).collect()),
-        ];
+        let series: [(&str, Vec<(f64, f64)>); 2] =
+            [("mean episode return", self.rows.iter().map(|r| (r.0 as f64, r.1)).collect()), ("mean episode length [s]", self.rows.iter().map(|r| (r.0 as f64, r.2)).collect())];
         for (area, (title, points)) in areas.iter().zip(series) {
             let (lo, hi) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, y)| (a.min(*y), b.max(*y)));
             let pad = ((hi - lo) * 0.1).max(1e-3);
-            let mut chart = ChartBuilder::on(area).caption(title, ("sans-serif", 22)).margin(10).x_label_area_size(30).y_label_area_size(60).build_cartesian_2d(first..last.max(first + 1.0), (lo - pad)..(hi + pad))?;
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, ("sans-serif", 22))
+                .margin(10)
+                .x_label_area_size(30)
+                .y_label_area_size(60)
+                .build_cartesian_2d(first..last.max(first + 1.0), (lo - pad)..(hi + pad))?;
             chart.configure_mesh().x_desc("iteration").draw()?;
             chart.draw_series(LineSeries::new(points, &BLUE))?;
         }
-        let mut chart = ChartBuilder::on(&areas[2]).caption("mean terrain level per category", ("sans-serif", 22)).margin(10).x_label_area_size(30).y_label_area_size(60).build_cartesian_2d(first..last.max(first + 1.0), 0.0..20.0)?;
+        let mut chart = ChartBuilder::on(&areas[2])
+            .caption("mean terrain level per category", ("sans-serif", 22))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(60)
+            .build_cartesian_2d(first..last.max(first + 1.0), 0.0..20.0)?;
         chart.configure_mesh().x_desc("iteration").draw()?;
         let categories: Vec<Category> = self.rows.last().map(|r| r.3.iter().map(|(c, _)| *c).collect()).unwrap_or_default();
         for (k, category) in categories.iter().enumerate() {

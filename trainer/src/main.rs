@@ -144,7 +144,6 @@ fn export(vs: &nn::VarStore, config: &TrainConfig, path: &Path) -> Result<()> {
     write_atomic(path, &acro_train::export_bytes(vs, &config.env.mask)?)
 }
 
-
 fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iterations: Option<usize>) -> Result<()> {
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     let saved_config = run.join("config.toml");
@@ -242,7 +241,14 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     save_checkpoint(&run, &vs, &state, &config)?;
     log.plot(&run)?;
     bar.finish();
-    println!("{}: iteration {} of {total}, {} steps, {:.0} s; checkpoint, log.csv, curves.png and policy.onnx in {}", run.display(), state.iteration, state.total_steps, state.elapsed_s, run.display());
+    println!(
+        "{}: iteration {} of {total}, {} steps, {:.0} s; checkpoint, log.csv, curves.png and policy.onnx in {}",
+        run.display(),
+        state.iteration,
+        state.total_steps,
+        state.elapsed_s,
+        run.display()
+    );
     vs.freeze();
     Ok(())
 }
@@ -270,7 +276,11 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     // bf16 only where the CPU computes it: on AVX2 alone libtorch emulates
     // it and a 1024-agent bf16 update takes minutes.
     if acro_train::autocast::cpu_has_native_bf16() || bf16 {
-        variants.extend([("bf16, 5 epochs x 4 minibatches", Precision::Bf16, 5, 4), ("bf16, 3 epochs x 4 minibatches", Precision::Bf16, 3, 4), ("bf16, 3 epochs x 2 minibatches", Precision::Bf16, 3, 2)]);
+        variants.extend([
+            ("bf16, 5 epochs x 4 minibatches", Precision::Bf16, 5, 4),
+            ("bf16, 3 epochs x 4 minibatches", Precision::Bf16, 3, 4),
+            ("bf16, 3 epochs x 2 minibatches", Precision::Bf16, 3, 2),
+        ]);
     } else {
         println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
     }

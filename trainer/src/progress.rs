@@ -77,9 +77,7 @@ pub fn point(dir: &Path, iteration: usize, log: &[BTreeMap<String, String>]) -> 
         }
     }
     let row = log.iter().find(|r| number(r, "iteration") as usize == iteration);
-    let levels = row
-        .map(|r| r.iter().filter_map(|(k, v)| Some((Category::parse(k.strip_prefix("level_")?)?, v.parse().ok()?))).collect())
-        .unwrap_or_default();
+    let levels = row.map(|r| r.iter().filter_map(|(k, v)| Some((Category::parse(k.strip_prefix("level_")?)?, v.parse().ok()?))).collect()).unwrap_or_default();
     Ok(Point {
         iteration,
         steps: row.map(|r| number(r, "steps")).unwrap_or(f64::NAN),
@@ -123,7 +121,8 @@ pub fn csv(points: &[Point]) -> String {
     out.push('\n');
     let find = |list: &[(Category, f64)], c: Category| list.iter().find(|(k, _)| *k == c).map(|(_, v)| format!("{v:.3}")).unwrap_or_default();
     for p in points {
-        write!(out, "{},{},{},{:.1},{:.4},{:.2},{},{:.2},{:.4}", p.iteration, p.steps, p.runs, p.completion_percent, p.mean_score, p.mean_gates, p.max_gates, p.mean_path_length, p.beyond_clip).unwrap();
+        write!(out, "{},{},{},{:.1},{:.4},{:.2},{},{:.2},{:.4}", p.iteration, p.steps, p.runs, p.completion_percent, p.mean_score, p.mean_gates, p.max_gates, p.mean_path_length, p.beyond_clip)
+            .unwrap();
         for c in Category::ALL {
             write!(out, ",{}", find(&p.levels, c)).unwrap();
         }
@@ -176,17 +175,9 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
             100.0,
             vec![("completion %".into(), points.iter().map(|p| (x(p), p.completion_percent)).collect()), ("score x 100".into(), points.iter().map(|p| (x(p), p.mean_score * 100.0)).collect())],
         ),
-        (
-            "gates passed (of 11)",
-            11.0,
-            vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())],
-        ),
+        ("gates passed (of 11)", 11.0, vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())]),
         ("mean path length on the course [m]", points.iter().map(|p| p.mean_path_length).fold(1.0, f64::max) * 1.1, vec![("path".into(), points.iter().map(|p| (x(p), p.mean_path_length)).collect())]),
-        (
-            "raw mean actions beyond the clip [% of values]",
-            100.0,
-            vec![("beyond clip".into(), points.iter().filter(|p| p.beyond_clip.is_finite()).map(|p| (x(p), p.beyond_clip * 100.0)).collect())],
-        ),
+        ("raw mean actions beyond the clip [% of values]", 100.0, vec![("beyond clip".into(), points.iter().filter(|p| p.beyond_clip.is_finite()).map(|p| (x(p), p.beyond_clip * 100.0)).collect())]),
     ];
     for (area, (title, top, series)) in areas.iter().zip(panels) {
         let mut chart = ChartBuilder::on(area).caption(title, ("sans-serif", 20)).margin(8).x_label_area_size(28).y_label_area_size(50).build_cartesian_2d(first..last, 0.0..top)?;
@@ -198,7 +189,12 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
-    let mut chart = ChartBuilder::on(&areas[4]).caption("mean curriculum level per category", ("sans-serif", 20)).margin(8).x_label_area_size(28).y_label_area_size(50).build_cartesian_2d(first..last, 0.0..20.0)?;
+    let mut chart = ChartBuilder::on(&areas[4])
+        .caption("mean curriculum level per category", ("sans-serif", 20))
+        .margin(8)
+        .x_label_area_size(28)
+        .y_label_area_size(50)
+        .build_cartesian_2d(first..last, 0.0..20.0)?;
     chart.configure_mesh().x_desc("iteration").draw()?;
     for (k, c) in Category::ALL.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();

@@ -40,7 +40,20 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Res
         let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
         let step = env.step(&flat);
         for e in step.episodes {
-            tracing::debug!("{} level {}: {:.1} s, {:.2} m, {}", e.category.name(), e.level, e.length, e.distance, if e.finished { "finished" } else if e.timeout { "timeout" } else { "fell" });
+            tracing::debug!(
+                "{} level {}: {:.1} s, {:.2} m, {}",
+                e.category.name(),
+                e.level,
+                e.length,
+                e.distance,
+                if e.finished {
+                    "finished"
+                } else if e.timeout {
+                    "timeout"
+                } else {
+                    "fell"
+                }
+            );
             if e.category == Category::Flat && !e.is_fall() {
                 flat_speeds.push(e.distance / e.length);
             }

@@ -90,12 +90,7 @@ fn plot(path: &Path, title: &str, rows: &[SpeedRow]) -> Result<()> {
     let root = BitMapBackend::new(path, (700, 600)).into_drawing_area();
     root.fill(&WHITE)?;
     let top = rows.iter().flat_map(|r| r.speeds.iter().copied().chain([r.command])).fold(1.0f64, f64::max) * 1.1;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(15)
-        .x_label_area_size(40)
-        .y_label_area_size(50)
-        .build_cartesian_2d(0.0..top, 0.0..top)?;
+    let mut chart = ChartBuilder::on(&root).caption(title, ("sans-serif", 22)).margin(15).x_label_area_size(40).y_label_area_size(50).build_cartesian_2d(0.0..top, 0.0..top)?;
     chart.configure_mesh().x_desc("commanded speed [m/s]").y_desc("measured speed [m/s]").draw()?;
     chart.draw_series(LineSeries::new([(0.0, 0.0), (top, top)], BLACK.mix(0.4)))?.label("measured = command").legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
     chart

@@ -49,13 +49,7 @@ impl GoalTracker {
     /// Yaw errors (wrapped to ±π) to the next goal and the one after; past
     /// the last goal the last one is repeated; with no goals, zero.
     pub fn heading_errors(&self, base: [f64; 3], yaw: f64) -> [f64; 2] {
-        let pick = |k: usize| -> Option<[f64; 3]> {
-            if self.goals.is_empty() {
-                None
-            } else {
-                Some(self.goals[(self.next + k).min(self.goals.len() - 1)])
-            }
-        };
+        let pick = |k: usize| -> Option<[f64; 3]> { if self.goals.is_empty() { None } else { Some(self.goals[(self.next + k).min(self.goals.len() - 1)]) } };
         let error = |goal: Option<[f64; 3]>| match goal {
             Some(g) => crate::wrap_angle((g[1] - base[1]).atan2(g[0] - base[0]) - yaw),
             None => 0.0,

@@ -45,15 +45,15 @@ fn level_robot_at_rest_on_flat_ground() {
     let goals = GoalTracker::new(vec![[2.0, 0.0, 0.0], [4.0, 0.0, 0.0]]);
     let obs = builder.build(&standing(), &goals, &Terrain::flat());
     let expected_proprio: Vec<f32> = [
-        vec![0.0; 3],          // lin vel
-        vec![0.0; 3],          // ang vel
-        vec![0.0; 2],          // roll, pitch
-        vec![0.0; 2],          // goals straight ahead
-        vec![1.2],             // 0.6 m/s × 2.0
-        vec![0.0; 12],         // at the default pose
-        vec![0.0; 12],         // at rest
-        vec![0.0; 12],         // no previous action
-        vec![1.0; 4],          // all feet down
+        vec![0.0; 3],  // lin vel
+        vec![0.0; 3],  // ang vel
+        vec![0.0; 2],  // roll, pitch
+        vec![0.0; 2],  // goals straight ahead
+        vec![1.2],     // 0.6 m/s × 2.0
+        vec![0.0; 12], // at the default pose
+        vec![0.0; 12], // at rest
+        vec![0.0; 12], // no previous action
+        vec![1.0; 4],  // all feet down
     ]
     .concat()
     .into_iter()

@@ -183,14 +183,7 @@ fn urdf_pose(pose: &rapier3d_urdf::urdf_rs::Pose) -> Pose {
 impl Simulation {
     /// One robot with its base at `base_position`, heading `yaw`, legs in
     /// `joint_positions`, at rest, on `terrain`.
-    pub fn new(
-        model: &RobotModel,
-        terrain: &Terrain,
-        config: SimConfig,
-        base_position: [f64; 3],
-        yaw: f64,
-        joint_positions: [f64; 12],
-    ) -> Result<Simulation, SimError> {
+    pub fn new(model: &RobotModel, terrain: &Terrain, config: SimConfig, base_position: [f64; 3], yaw: f64, joint_positions: [f64; 12]) -> Result<Simulation, SimError> {
         Simulation::new_many(model, terrain, config, &[RobotStart { base_position, yaw, joint_positions }])
     }
 
@@ -219,8 +212,9 @@ impl Simulation {
         world.colliders.insert(ground.collision_groups(terrain_groups));
         for shape in &terrain.shapes {
             let collider = match shape {
-                Shape::Box { center, half_extents, rpy } => ColliderBuilder::cuboid(half_extents[0] as Real, half_extents[1] as Real, half_extents[2] as Real)
-                    .position(Pose::from_parts(v3(*center), rpy_rotation(*rpy))),
+                Shape::Box { center, half_extents, rpy } => {
+                    ColliderBuilder::cuboid(half_extents[0] as Real, half_extents[1] as Real, half_extents[2] as Real).position(Pose::from_parts(v3(*center), rpy_rotation(*rpy)))
+                }
                 Shape::Cylinder { center, radius, half_height } => ColliderBuilder::cylinder(*half_height as Real, *radius as Real)
                     // rapier's cylinder axis is Y; stand it up along Z.
                     .position(Pose::from_parts(v3(*center), Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))),
@@ -247,19 +241,12 @@ impl Simulation {
         let world = &mut self.world;
         let options = UrdfLoaderOptions {
             rigid_body_blueprint: RigidBodyBuilder::dynamic().can_sleep(false),
-            collider_blueprint: ColliderBuilder::default()
-                .density(0.0)
-                .friction(config.friction as Real)
-                .collision_groups(robot_groups(index, config.self_collisions)),
+            collider_blueprint: ColliderBuilder::default().density(0.0).friction(config.friction as Real).collision_groups(robot_groups(index, config.self_collisions)),
             ..Default::default()
         };
         let robot = UrdfRobot::from_robot(urdf, options, std::path::Path::new("."));
         let link_names: Vec<String> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].name.clone()).collect();
-        let collider_names: Vec<Vec<String>> = robot
-            .links
-            .iter()
-            .map(|l| urdf.links[l.urdf_link_index].collision.iter().map(|c| c.name.clone().unwrap_or_default()).collect())
-            .collect();
+        let collider_names: Vec<Vec<String>> = robot.links.iter().map(|l| urdf.links[l.urdf_link_index].collision.iter().map(|c| c.name.clone().unwrap_or_default()).collect()).collect();
         let (body_handles, collider_handles, multibody) = match config.backend {
             JointBackend::Impulse => {
                 let handles = robot.insert_using_impulse_joints(&mut world.bodies, &mut world.colliders, &mut world.impulse_joints);
@@ -290,14 +277,7 @@ impl Simulation {
         for spec in &model.joints {
             let urdf_joint = urdf.joints.iter().find(|j| j.name == spec.name).expect("validated model");
             let axis = v3(urdf_joint.axis.xyz.0).normalize();
-            joints.push(Joint {
-                parent: body(&spec.parent)?,
-                child: body(&spec.child)?,
-                frame_in_parent: urdf_pose(&urdf_joint.origin),
-                axis,
-                effort: spec.effort,
-                multibody_dof: None,
-            });
+            joints.push(Joint { parent: body(&spec.parent)?, child: body(&spec.child)?, frame_in_parent: urdf_pose(&urdf_joint.origin), axis, effort: spec.effort, multibody_dof: None });
         }
         // rapier's set_additional_mass would replace the imported inertial
         // (the colliders have no density): scale the description's instead.

@@ -113,10 +113,8 @@ fn several_robots_share_a_world_without_touching_each_other() {
     use acro_physics::sim::RobotStart;
     let model = RobotModel::anymal_c();
     // Two robots overlapping in space: their own collision groups keep them apart.
-    let starts: Vec<RobotStart> = [[0.0, 0.0], [0.2, 0.0], [3.0, 0.0], [3.0, 3.0]]
-        .iter()
-        .map(|[x, y]| RobotStart { base_position: [*x, *y, 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS })
-        .collect();
+    let starts: Vec<RobotStart> =
+        [[0.0, 0.0], [0.2, 0.0], [3.0, 0.0], [3.0, 3.0]].iter().map(|[x, y]| RobotStart { base_position: [*x, *y, 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }).collect();
     let mut sim = Simulation::new_many(&model, &Terrain::flat(), SimConfig::default(), &starts).unwrap();
     assert_eq!(sim.robot_count(), 4);
     sim.set_robot_targets(3, [0.0, 0.8, -1.4, 0.0, 0.8, -1.4, 0.0, -0.8, 1.4, 0.0, -0.8, 1.4]); // crouch
@@ -147,7 +145,10 @@ fn added_base_mass_scales_the_described_inertial_and_the_robot_still_stands() {
     let model = acro_robot::RobotModel::anymal_c();
     for added in [-5.0, 0.0, 5.0] {
         let mut sim = Simulation::new(&model, &acro_terrain::Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.0, acro_robot::DEFAULT_JOINT_POSITIONS).unwrap();
-        let before = { sim.step(); sim.robot_base_mass(0) };
+        let before = {
+            sim.step();
+            sim.robot_base_mass(0)
+        };
         sim.set_robot_added_mass(0, added);
         for _ in 0..400 {
             sim.step();

@@ -23,13 +23,7 @@ fn assert_colliders_match(lane: &Lane, sim: &Simulation) {
                 continue;
             }
             let from_colliders = sim.collider_height_at(x, y);
-            assert!(
-                (from_colliders - h(x, y)).abs() < 2e-3,
-                "{:?} level {}: at ({x:.2}, {y:.2}) colliders {from_colliders:.4}, height function {:.4}",
-                lane.category,
-                lane.level,
-                h(x, y)
-            );
+            assert!((from_colliders - h(x, y)).abs() < 2e-3, "{:?} level {}: at ({x:.2}, {y:.2}) colliders {from_colliders:.4}, height function {:.4}", lane.category, lane.level, h(x, y));
             checked += 1;
         }
     }

@@ -126,21 +126,14 @@ impl ModelInfo {
 
     pub fn from_props(props: &BTreeMap<String, String>) -> Result<ModelInfo, MetadataError> {
         let get = |key: &'static str| props.get(key).ok_or(MetadataError::Missing(key));
-        let number = |key: &'static str| -> Result<f64, MetadataError> {
-            get(key)?.trim().parse::<f64>().map_err(|e| MetadataError::Malformed { key, reason: e.to_string() })
-        };
-        let json = |key: &'static str| -> Result<serde_json::Value, MetadataError> {
-            serde_json::from_str(get(key)?).map_err(|e| MetadataError::Malformed { key, reason: e.to_string() })
-        };
-        let format_version = get(keys::FORMAT_VERSION)?
-            .parse()
-            .map_err(|e: std::num::ParseIntError| MetadataError::Malformed { key: keys::FORMAT_VERSION, reason: e.to_string() })?;
+        let number = |key: &'static str| -> Result<f64, MetadataError> { get(key)?.trim().parse::<f64>().map_err(|e| MetadataError::Malformed { key, reason: e.to_string() }) };
+        let json = |key: &'static str| -> Result<serde_json::Value, MetadataError> { serde_json::from_str(get(key)?).map_err(|e| MetadataError::Malformed { key, reason: e.to_string() }) };
+        let format_version = get(keys::FORMAT_VERSION)?.parse().map_err(|e: std::num::ParseIntError| MetadataError::Malformed { key: keys::FORMAT_VERSION, reason: e.to_string() })?;
         let layout = Layout::from_json(get(keys::LAYOUT)?).map_err(|e| MetadataError::Malformed { key: keys::LAYOUT, reason: e.to_string() })?;
         layout.masked_ranges().map_err(|reason| MetadataError::Malformed { key: keys::LAYOUT, reason })?;
-        let joint_names: Vec<String> = serde_json::from_value(json(keys::JOINT_NAMES)?)
-            .map_err(|e| MetadataError::Malformed { key: keys::JOINT_NAMES, reason: e.to_string() })?;
-        let default_joint_positions: Vec<f64> = serde_json::from_value(json(keys::DEFAULT_JOINT_POSITIONS)?)
-            .map_err(|e| MetadataError::Malformed { key: keys::DEFAULT_JOINT_POSITIONS, reason: e.to_string() })?;
+        let joint_names: Vec<String> = serde_json::from_value(json(keys::JOINT_NAMES)?).map_err(|e| MetadataError::Malformed { key: keys::JOINT_NAMES, reason: e.to_string() })?;
+        let default_joint_positions: Vec<f64> =
+            serde_json::from_value(json(keys::DEFAULT_JOINT_POSITIONS)?).map_err(|e| MetadataError::Malformed { key: keys::DEFAULT_JOINT_POSITIONS, reason: e.to_string() })?;
         if !(OLDEST_READABLE_FORMAT..=FORMAT_VERSION).contains(&format_version) {
             return Err(MetadataError::Mismatch(format!("format version {format_version} (this node reads {OLDEST_READABLE_FORMAT} to {FORMAT_VERSION})")));
         }
@@ -203,7 +196,11 @@ impl ModelInfo {
         }
         let _ = writeln!(out, "joints (order of joint_pos, joint_vel, previous_action, actions): {}", self.joint_names.join(", "));
         let _ = writeln!(out, "feet (order of foot_contacts): {}", self.foot_names.join(", "));
-        let _ = writeln!(out, "action -> target: target_i = default_i + {} · clip(action_i, ±{}), then clamped into the joint limits; PD kp {} kd {} at the runner, every {} s", self.action_scale, self.action_clip, self.kp, self.kd, self.control_period);
+        let _ = writeln!(
+            out,
+            "action -> target: target_i = default_i + {} · clip(action_i, ±{}), then clamped into the joint limits; PD kp {} kd {} at the runner, every {} s",
+            self.action_scale, self.action_clip, self.kp, self.kd, self.control_period
+        );
         let _ = writeln!(out, "default pose: {:?}", self.default_joint_positions);
         let _ = writeln!(out, "joint limits: {:?}", self.joint_limits);
         let _ = writeln!(out, "PD torque: tau = clamp(kp (target - q) - kd qd, ±effort limit), effort limits {:?} Nm", self.effort_limits);

@@ -6,9 +6,8 @@
 use crate::metadata::ModelInfo;
 use crate::network::{self, ActorWeights};
 use crate::onnx::{
-    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, StringStringEntryProto, TensorProto, TensorShapeProto,
-    TypeProto, ValueInfoProto, attribute_proto::AttributeType, tensor_proto::DataType, tensor_shape_proto::Dimension,
-    tensor_shape_proto::dimension::Value as DimValue, type_proto,
+    AttributeProto, GraphProto, ModelProto, NodeProto, OperatorSetIdProto, StringStringEntryProto, TensorProto, TensorShapeProto, TypeProto, ValueInfoProto, attribute_proto::AttributeType,
+    tensor_proto::DataType, tensor_shape_proto::Dimension, tensor_shape_proto::dimension::Value as DimValue, type_proto,
 };
 use prost::Message;
 
@@ -64,7 +63,13 @@ fn int(name: &str, value: i64) -> AttributeProto {
 fn float_value_info(name: &str, dims: &[Option<i64>]) -> ValueInfoProto {
     let dim = dims
         .iter()
-        .map(|d| Dimension { value: Some(match d { Some(v) => DimValue::DimValue(*v), None => DimValue::DimParam("batch".into()) }), ..Default::default() })
+        .map(|d| Dimension {
+            value: Some(match d {
+                Some(v) => DimValue::DimValue(*v),
+                None => DimValue::DimParam("batch".into()),
+            }),
+            ..Default::default()
+        })
         .collect();
     ValueInfoProto {
         name: Some(name.into()),

@@ -5,9 +5,7 @@ use std::path::Path;
 
 /// Joint order wherever a fixed order is needed (the ANYbotics URDF's
 /// declaration order). On the wire joints are always matched by name.
-pub const JOINT_NAMES: [&str; 12] = [
-    "LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA", "RH_HFE", "RH_KFE",
-];
+pub const JOINT_NAMES: [&str; 12] = ["LF_HAA", "LF_HFE", "LF_KFE", "RF_HAA", "RF_HFE", "RF_KFE", "LH_HAA", "LH_HFE", "LH_KFE", "RH_HAA", "RH_HFE", "RH_KFE"];
 
 /// Foot collision names, in leg order.
 pub const FOOT_NAMES: [&str; 4] = ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"];
@@ -78,8 +76,7 @@ impl RobotModel {
     }
 
     pub fn from_file(path: &Path) -> Result<RobotModel, ModelError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| ModelError::Read { path: path.display().to_string(), reason: e.to_string() })?;
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Read { path: path.display().to_string(), reason: e.to_string() })?;
         RobotModel::from_urdf_str(&text)
     }
 
@@ -96,15 +93,7 @@ impl RobotModel {
             if !(l.upper > l.lower && l.effort > 0.0 && l.velocity > 0.0) {
                 return Err(ModelError::BadLimits { name: name.into(), lower: l.lower, upper: l.upper, effort: l.effort, velocity: l.velocity });
             }
-            joints.push(JointSpec {
-                name: name.into(),
-                parent: joint.parent.link.clone(),
-                child: joint.child.link.clone(),
-                lower: l.lower,
-                upper: l.upper,
-                effort: l.effort,
-                velocity: l.velocity,
-            });
+            joints.push(JointSpec { name: name.into(), parent: joint.parent.link.clone(), child: joint.child.link.clone(), lower: l.lower, upper: l.upper, effort: l.effort, velocity: l.velocity });
         }
         for foot in FOOT_NAMES {
             let found = urdf.links.iter().any(|l| l.collision.iter().any(|c| c.name.as_deref() == Some(foot)));

@@ -22,8 +22,8 @@ pub mod config;
 pub mod gate;
 
 pub use bounds::{Bounds, safe_interval};
-pub use gate::{GateReport, gate, robot_joint_limits};
 pub use config::{SafetyConfig, SafetyConfigError};
+pub use gate::{GateReport, gate, robot_joint_limits};
 
 use acro_robot::DEFAULT_JOINT_POSITIONS;
 
@@ -192,7 +192,10 @@ impl SafetyLayer {
                 }
                 let rearm = matches!(self.mode, Mode::Fault { .. });
                 if rearm && let Some((i, qd)) = state.velocities.iter().enumerate().find(|(_, v)| v.abs() > self.config.still_velocity) {
-                    return Some(self.refuse_arm(&format!("the robot is not still: {} moves at {qd:.2} rad/s (re-arming needs every joint below {} rad/s)", acro_robot::JOINT_NAMES[i], self.config.still_velocity), now));
+                    return Some(self.refuse_arm(
+                        &format!("the robot is not still: {} moves at {qd:.2} rad/s (re-arming needs every joint below {} rad/s)", acro_robot::JOINT_NAMES[i], self.config.still_velocity),
+                        now,
+                    ));
                 }
                 self.estop_latched = false;
                 Some(self.go(
@@ -328,10 +331,7 @@ impl SafetyLayer {
         let mut clipped = false;
         for i in 0..12 {
             let Some((lo, hi)) = safe_interval(&self.bounds, i, self.last_target.map(|t| t[i]), state.positions[i], state.velocities[i], kp, kd) else {
-                transition = self.fault(
-                    format!("no safe target for {}: limits, step bound and torque bound do not overlap at q = {:.3}", acro_robot::JOINT_NAMES[i], state.positions[i]),
-                    now,
-                );
+                transition = self.fault(format!("no safe target for {}: limits, step bound and torque bound do not overlap at q = {:.3}", acro_robot::JOINT_NAMES[i], state.positions[i]), now);
                 return (damping, transition);
             };
             targets[i] = wanted[i].clamp(lo, hi);

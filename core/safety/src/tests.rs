@@ -256,75 +256,77 @@ static ALL_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::
 static DAMPING_CYCLES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 fn check_sequence(steps: Vec<Step>) -> Result<(), TestCaseError> {
-        // A short soft start, so that sequences spend most cycles running.
-        let mut l = SafetyLayer::new(SafetyConfig { soft_start_duration: 0.1, soft_start_settle: 0.5, ..Default::default() }).unwrap();
-        let config = l.config().clone();
-        let bounds = Bounds::from_config(&config);
-        let mut state = standing(0.0);
-        let mut last: Option<[f64; 12]> = None;
-        let mut latest: Option<PolicyCommand> = None;
-        let mut now = 0.0;
-        l.request(Request::Arm, Some(&state), now);
-        for s in steps {
-            now += config.cycle_period;
-            match s {
-                Step::Request(r) => { l.request(r, Some(&RobotState { received: now, ..state }), now); }
-                Step::Cycle { command, velocities, drift, roll, stale, bad_joint } => {
-                    state.velocities = velocities;
-                    // A bad reading lasts one cycle (the sensor recovers).
-                    let healthy = state.positions;
-                    if let Some((i, q)) = bad_joint {
-                        state.positions[i] = q;
-                    }
-                    state.roll = roll;
-                    state.received = if stale { now - 1.0 } else { now };
-                    // A new command arrived, or the latest one ages.
-                    if let Some(targets) = command {
-                        latest = Some(PolicyCommand { targets, received: now });
-                    }
-                    let (out, _) = l.cycle(now, Some(&state), latest.as_ref());
-                    let measured = state.positions;
-                    state.positions = healthy;
-                    ALL_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    if matches!(l.mode(), Mode::Running) {
-                        RUNNING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    }
-                    match out {
-                        Output::Position { targets, kp, kd } => {
-                            for i in 0..12 {
-                                let t = targets[i];
-                                prop_assert!(t.is_finite());
-                                let (lo, hi) = bounds.soft[i];
-                                prop_assert!(t >= lo - 1e-9 && t <= hi + 1e-9, "joint {i}: {t} outside [{lo}, {hi}]");
-                                if let Some(last) = last {
-                                    prop_assert!((t - last[i]).abs() <= bounds.max_step[i] + 1e-9, "joint {i}: step {}", t - last[i]);
-                                    // The step bound never asks for more than the velocity limit.
-                                    prop_assert!((t - last[i]).abs() <= config.velocity_limit(i) * config.cycle_period + 1e-9);
-                                }
-                                let torque = kp * (t - measured[i]) - kd * state.velocities[i];
-                                prop_assert!(torque.abs() <= bounds.effort[i] + 1e-6, "joint {i}: torque {torque}");
+    // A short soft start, so that sequences spend most cycles running.
+    let mut l = SafetyLayer::new(SafetyConfig { soft_start_duration: 0.1, soft_start_settle: 0.5, ..Default::default() }).unwrap();
+    let config = l.config().clone();
+    let bounds = Bounds::from_config(&config);
+    let mut state = standing(0.0);
+    let mut last: Option<[f64; 12]> = None;
+    let mut latest: Option<PolicyCommand> = None;
+    let mut now = 0.0;
+    l.request(Request::Arm, Some(&state), now);
+    for s in steps {
+        now += config.cycle_period;
+        match s {
+            Step::Request(r) => {
+                l.request(r, Some(&RobotState { received: now, ..state }), now);
+            }
+            Step::Cycle { command, velocities, drift, roll, stale, bad_joint } => {
+                state.velocities = velocities;
+                // A bad reading lasts one cycle (the sensor recovers).
+                let healthy = state.positions;
+                if let Some((i, q)) = bad_joint {
+                    state.positions[i] = q;
+                }
+                state.roll = roll;
+                state.received = if stale { now - 1.0 } else { now };
+                // A new command arrived, or the latest one ages.
+                if let Some(targets) = command {
+                    latest = Some(PolicyCommand { targets, received: now });
+                }
+                let (out, _) = l.cycle(now, Some(&state), latest.as_ref());
+                let measured = state.positions;
+                state.positions = healthy;
+                ALL_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if matches!(l.mode(), Mode::Running) {
+                    RUNNING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                }
+                match out {
+                    Output::Position { targets, kp, kd } => {
+                        for i in 0..12 {
+                            let t = targets[i];
+                            prop_assert!(t.is_finite());
+                            let (lo, hi) = bounds.soft[i];
+                            prop_assert!(t >= lo - 1e-9 && t <= hi + 1e-9, "joint {i}: {t} outside [{lo}, {hi}]");
+                            if let Some(last) = last {
+                                prop_assert!((t - last[i]).abs() <= bounds.max_step[i] + 1e-9, "joint {i}: step {}", t - last[i]);
+                                // The step bound never asks for more than the velocity limit.
+                                prop_assert!((t - last[i]).abs() <= config.velocity_limit(i) * config.cycle_period + 1e-9);
                             }
-                            last = Some(targets);
-                            // The robot moves toward the target, with some error.
-                            for i in 0..12 {
-                                let (lo, hi) = bounds.hard[i];
-                                state.positions[i] = (targets[i] + drift * 0.1).clamp(lo, hi);
-                            }
+                            let torque = kp * (t - measured[i]) - kd * state.velocities[i];
+                            prop_assert!(torque.abs() <= bounds.effort[i] + 1e-6, "joint {i}: torque {torque}");
                         }
-                        Output::Damping { kd, hold } => {
-                            prop_assert!(kd > 0.0);
-                            // Damping on a position-only interface: finite, inside the limits, whatever was measured.
-                            for i in 0..12 {
-                                let (lo, hi) = bounds.soft[i];
-                                prop_assert!(hold[i].is_finite() && hold[i] >= lo - 1e-9 && hold[i] <= hi + 1e-9, "damping pose of joint {i}: {}", hold[i]);
-                            }
-                            DAMPING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            last = None; // a new soft start begins from the measured pose
+                        last = Some(targets);
+                        // The robot moves toward the target, with some error.
+                        for i in 0..12 {
+                            let (lo, hi) = bounds.hard[i];
+                            state.positions[i] = (targets[i] + drift * 0.1).clamp(lo, hi);
                         }
+                    }
+                    Output::Damping { kd, hold } => {
+                        prop_assert!(kd > 0.0);
+                        // Damping on a position-only interface: finite, inside the limits, whatever was measured.
+                        for i in 0..12 {
+                            let (lo, hi) = bounds.soft[i];
+                            prop_assert!(hold[i].is_finite() && hold[i] >= lo - 1e-9 && hold[i] <= hi + 1e-9, "damping pose of joint {i}: {}", hold[i]);
+                        }
+                        DAMPING_CYCLES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        last = None; // a new soft start begins from the measured pose
                     }
                 }
             }
         }
+    }
     Ok(())
 }
 

@@ -23,8 +23,8 @@ pub struct EvaluationSummary {
 /// normal value beyond 30).
 fn t95(dof: usize) -> f64 {
     const TABLE: [f64; 30] = [
-        6.314, 2.920, 2.353, 2.132, 2.015, 1.943, 1.895, 1.860, 1.833, 1.812, 1.796, 1.782, 1.771, 1.761, 1.753, 1.746, 1.740, 1.734,
-        1.729, 1.725, 1.721, 1.717, 1.714, 1.711, 1.708, 1.706, 1.703, 1.701, 1.699, 1.697,
+        6.314, 2.920, 2.353, 2.132, 2.015, 1.943, 1.895, 1.860, 1.833, 1.812, 1.796, 1.782, 1.771, 1.761, 1.753, 1.746, 1.740, 1.734, 1.729, 1.725, 1.721, 1.717, 1.714, 1.711, 1.708, 1.706, 1.703,
+        1.701, 1.699, 1.697,
     ];
     if dof == 0 { f64::INFINITY } else { TABLE.get(dof - 1).copied().unwrap_or(1.645) }
 }
@@ -77,7 +77,14 @@ pub fn comparison_csv(rows: &[(String, EvaluationSummary)]) -> String {
         let torque = s.mean_torque_squared.map(|t| format!("{t:.1}")).unwrap_or_default();
         out.push_str(&format!(
             "\"{}\",{},{:.2},{:.4},{:.4},{:.4},{torque},{:.3},{:.3}\n",
-            label.replace('"', "'"), s.runs, s.completion_percent, s.mean_score, s.score_interval.0, s.score_interval.1, s.mean_trips, s.mean_trajectory_length
+            label.replace('"', "'"),
+            s.runs,
+            s.completion_percent,
+            s.mean_score,
+            s.score_interval.0,
+            s.score_interval.1,
+            s.mean_trips,
+            s.mean_trajectory_length
         ));
     }
     out
@@ -85,11 +92,25 @@ pub fn comparison_csv(rows: &[(String, EvaluationSummary)]) -> String {
 
 /// One CSV row per run.
 pub fn csv(runs: &[RunMetrics]) -> String {
-    let mut out = String::from("run,completed,score,run_time,expected_time,commanded_speed,gates_passed,gates_total,obstacles_completed,obstacles_failed,trips,mean_torque_squared,trajectory_length,end_reason\n");
+    let mut out = String::from(
+        "run,completed,score,run_time,expected_time,commanded_speed,gates_passed,gates_total,obstacles_completed,obstacles_failed,trips,mean_torque_squared,trajectory_length,end_reason\n",
+    );
     for (i, r) in runs.iter().enumerate() {
         out.push_str(&format!(
             "{i},{},{:.4},{:.3},{:.3},{:.3},{},{},{},{},{},{:.1},{:.3},\"{}\"\n",
-            r.completed, r.score, r.run_time, r.expected_time, r.commanded_speed, r.gates_passed, r.gates_total, r.obstacles_completed, r.obstacles_failed, r.trips, r.mean_torque_squared, r.trajectory_length, r.end_reason.replace('"', "'")
+            r.completed,
+            r.score,
+            r.run_time,
+            r.expected_time,
+            r.commanded_speed,
+            r.gates_passed,
+            r.gates_total,
+            r.obstacles_completed,
+            r.obstacles_failed,
+            r.trips,
+            r.mean_torque_squared,
+            r.trajectory_length,
+            r.end_reason.replace('"', "'")
         ));
     }
     out

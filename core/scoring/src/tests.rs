@@ -16,12 +16,7 @@ fn drive(waypoints: &[[f64; 3]], speed: f64) -> Vec<Sample> {
         let steps = ((length / speed) / 0.005).ceil().max(1.0) as usize;
         for k in 0..steps {
             let f = k as f64 / steps as f64;
-            samples.push(Sample {
-                time: t,
-                base_position: [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])],
-                joint_torques: vec![10.0; 12],
-                ..Default::default()
-            });
+            samples.push(Sample { time: t, base_position: [a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), a[2] + f * (b[2] - a[2])], joint_torques: vec![10.0; 12], ..Default::default() });
             t += length / speed / steps as f64;
         }
     }

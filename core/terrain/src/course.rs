@@ -93,11 +93,7 @@ impl CourseFile {
         let mut gates = Vec::new();
         let mut names = Vec::new();
         let mut previous_end = f64::NEG_INFINITY;
-        let box_at = |x0: f64, x1: f64, top: f64, half_width: f64| Shape::Box {
-            center: [(x0 + x1) / 2.0, 0.0, top / 2.0],
-            half_extents: [(x1 - x0) / 2.0, half_width, top / 2.0],
-            rpy: [0.0; 3],
-        };
+        let box_at = |x0: f64, x1: f64, top: f64, half_width: f64| Shape::Box { center: [(x0 + x1) / 2.0, 0.0, top / 2.0], half_extents: [(x1 - x0) / 2.0, half_width, top / 2.0], rpy: [0.0; 3] };
         for obstacle in &self.obstacles {
             let (name, x, end) = match obstacle {
                 ObstacleSpec::Table { name, x, length, width, height } => {

@@ -42,10 +42,7 @@ impl ElevationGrid {
 
     /// Centre of cell (row, col) in the map frame.
     pub fn cell_position(&self, row: usize, col: usize) -> [f64; 2] {
-        [
-            self.center[0] + self.length_x() / 2.0 - self.resolution * (row as f64 + 0.5),
-            self.center[1] + self.length_y() / 2.0 - self.resolution * (col as f64 + 0.5),
-        ]
+        [self.center[0] + self.length_x() / 2.0 - self.resolution * (row as f64 + 0.5), self.center[1] + self.length_y() / 2.0 - self.resolution * (col as f64 + 0.5)]
     }
 
     pub fn at(&self, row: usize, col: usize) -> f32 {

@@ -104,7 +104,7 @@ impl crate::scan::HeightSource for HeightIndex {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lanes::{build_lane, Category};
+    use crate::lanes::{Category, build_lane};
 
     #[test]
     fn answers_exactly_as_the_terrain_does_on_every_category() {

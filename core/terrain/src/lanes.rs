@@ -23,16 +23,7 @@ pub enum Category {
 }
 
 impl Category {
-    pub const ALL: [Category; 8] = [
-        Category::Flat,
-        Category::Steps,
-        Category::Boxes,
-        Category::Stairs,
-        Category::Gaps,
-        Category::InclinedBoxes,
-        Category::Slopes,
-        Category::WeavePoles,
-    ];
+    pub const ALL: [Category; 8] = [Category::Flat, Category::Steps, Category::Boxes, Category::Stairs, Category::Gaps, Category::InclinedBoxes, Category::Slopes, Category::WeavePoles];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -2,20 +2,24 @@
 /// yaw (URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)) about their centre.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
-    Box { center: [f64; 3], half_extents: [f64; 3], rpy: [f64; 3] },
+    Box {
+        center: [f64; 3],
+        half_extents: [f64; 3],
+        rpy: [f64; 3],
+    },
     /// A vertical cylinder (a weave pole).
-    Cylinder { center: [f64; 3], radius: f64, half_height: f64 },
+    Cylinder {
+        center: [f64; 3],
+        radius: f64,
+        half_height: f64,
+    },
 }
 
 fn rotation(rpy: [f64; 3]) -> [[f64; 3]; 3] {
     let (sr, cr) = rpy[0].sin_cos();
     let (sp, cp) = rpy[1].sin_cos();
     let (sy, cy) = rpy[2].sin_cos();
-    [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
+    [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr], [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr], [-sp, cp * sr, cp * cr]]
 }
 
 impl Shape {

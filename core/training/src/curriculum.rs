@@ -24,13 +24,7 @@ pub struct CurriculumConfig {
 
 impl Default for CurriculumConfig {
     fn default() -> Self {
-        CurriculumConfig {
-            categories: Category::ALL.iter().map(|c| c.name().to_string()).collect(),
-            max_initial_level: 3,
-            window: 20.0,
-            promote_above: 0.8,
-            demote_below: 0.4,
-        }
+        CurriculumConfig { categories: Category::ALL.iter().map(|c| c.name().to_string()).collect(), max_initial_level: 3, window: 20.0, promote_above: 0.8, demote_below: 0.4 }
     }
 }
 
@@ -39,10 +33,7 @@ impl CurriculumConfig {
         if self.categories.is_empty() {
             return Err("curriculum.categories: name at least one".into());
         }
-        self.categories
-            .iter()
-            .map(|c| Category::parse(c).ok_or_else(|| format!("curriculum.categories: '{c}' is none of {:?}", Category::ALL.map(|c| c.name()))))
-            .collect()
+        self.categories.iter().map(|c| Category::parse(c).ok_or_else(|| format!("curriculum.categories: '{c}' is none of {:?}", Category::ALL.map(|c| c.name())))).collect()
     }
 
     pub fn validate(&self) -> Result<(), String> {
@@ -107,11 +98,7 @@ impl Curriculum {
         let expected = command * self.config.window;
         let level = self.agents[k].1;
         let change = if distance > self.config.promote_above * expected {
-            if level + 1 >= LEVELS {
-                LevelChange::Recycled
-            } else {
-                LevelChange::Promoted
-            }
+            if level + 1 >= LEVELS { LevelChange::Recycled } else { LevelChange::Promoted }
         } else if distance < self.config.demote_below * expected && level > 0 {
             LevelChange::Demoted
         } else {

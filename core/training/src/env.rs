@@ -10,9 +10,9 @@ use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
 use acro_physics::{RobotStart, SimConfig, Simulation};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
-use acro_terrain::{HeightIndex, Terrain};
 use acro_terrain::lanes::{Category, LEVELS, Lane, build_lane};
 use acro_terrain::scan::HeightSource;
+use acro_terrain::{HeightIndex, Terrain};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
@@ -188,19 +188,7 @@ struct Agent {
 impl Agent {
     /// An agent at the start of an episode.
     fn new(tile: usize, goals: GoalTracker, command: f64, start: [f64; 3], next_push: f64) -> Agent {
-        Agent {
-            tile,
-            goals,
-            command,
-            time: 0.0,
-            start,
-            previous_actions: [0.0; 12],
-            previous_velocities: [0.0; 12],
-            previous_torques: [0.0; 12],
-            air_time: [0.0; 4],
-            next_push,
-            episode_return: 0.0,
-        }
+        Agent { tile, goals, command, time: 0.0, start, previous_actions: [0.0; 12], previous_velocities: [0.0; 12], previous_torques: [0.0; 12], air_time: [0.0; 4], next_push, episode_return: 0.0 }
     }
 }
 
@@ -460,7 +448,17 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
 /// The robot's joint limits, read once.
 static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
 
-fn step_world(world: &mut World, actions: &[f32], tiles: &[Tile], config: &EnvConfig, pretraining: bool, obs: &mut [f32], rewards_out: &mut [f32], dones: &mut [bool], timeouts: &mut [bool]) -> Vec<Episode> {
+fn step_world(
+    world: &mut World,
+    actions: &[f32],
+    tiles: &[Tile],
+    config: &EnvConfig,
+    pretraining: bool,
+    obs: &mut [f32],
+    rewards_out: &mut [f32],
+    dones: &mut [bool],
+    timeouts: &mut [bool],
+) -> Vec<Episode> {
     let n = world.agents.len();
     let size = obs.len() / n.max(1);
     let mut clipped = vec![[0f64; 12]; n];

@@ -257,7 +257,20 @@ mod tests {
     #[test]
     fn regularisers_are_zero_at_rest_in_the_default_pose() {
         let d = standing();
-        for name in ["linear_velocity_z", "base_angular_velocity", "orientation", "joint_acceleration", "collision", "action_rate", "torque_variation", "torques", "hip_position", "dof_error", "stumbling", "all_feet_in_air"] {
+        for name in [
+            "linear_velocity_z",
+            "base_angular_velocity",
+            "orientation",
+            "joint_acceleration",
+            "collision",
+            "action_rate",
+            "torque_variation",
+            "torques",
+            "hip_position",
+            "dof_error",
+            "stumbling",
+            "all_feet_in_air",
+        ] {
             assert_eq!(term(name, &d), 0.0, "{name}");
         }
         assert_eq!(term("tracking_yaw", &d), 1.0);

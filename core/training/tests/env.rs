@@ -1,7 +1,7 @@
 //! The vectorised environment on the real physics: resets, observations
 //! from the shared builder, rewards, terminations, curriculum moves.
 
-use acro_obs::{GoalTracker, ObservationBuilder, OBS_SIZE};
+use acro_obs::{GoalTracker, OBS_SIZE, ObservationBuilder};
 use acro_training::env::{EnvConfig, NoiseConfig};
 use acro_training::{CurriculumConfig, VecEnv};
 
@@ -131,7 +131,6 @@ fn a_masked_proprioception_block_is_zero_in_the_history_too() {
         assert!(obs[slot..slot + 12].iter().any(|x| *x != 0.0), "joint velocities stay in history slot {k}");
     }
 }
-
 
 #[test]
 fn an_agent_on_a_lane_away_from_the_grid_origin_sees_its_own_lanes_obstacles() {

@@ -26,12 +26,7 @@ ros_message!(Bool, BOOL, "std_msgs", []);
 pub struct StringMsg {
     pub data: String,
 }
-pub static STRING: crate::MsgDef = crate::MsgDef {
-    package: "std_msgs",
-    name: "String",
-    text: include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/defs/std_msgs/msg/String.msg")),
-    dependencies: &[],
-};
+pub static STRING: crate::MsgDef = crate::MsgDef { package: "std_msgs", name: "String", text: include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/defs/std_msgs/msg/String.msg")), dependencies: &[] };
 impl crate::RosMessage for StringMsg {
     fn definition() -> &'static crate::MsgDef {
         &STRING

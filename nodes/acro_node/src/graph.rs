@@ -42,12 +42,8 @@ pub fn ros_type_name(dds_type: &str) -> String {
 impl AcroNode {
     /// ROS topics seen so far (ours included), sorted, each once.
     pub fn discovered_topics(&self) -> Vec<TopicInfo> {
-        let mut topics: Vec<TopicInfo> = self
-            .context()
-            .discovered_topics()
-            .into_iter()
-            .filter_map(|t| Some(TopicInfo { name: ros_topic_name(&t.name)?, type_name: ros_type_name(&t.type_name) }))
-            .collect();
+        let mut topics: Vec<TopicInfo> =
+            self.context().discovered_topics().into_iter().filter_map(|t| Some(TopicInfo { name: ros_topic_name(&t.name)?, type_name: ros_type_name(&t.type_name) })).collect();
         topics.sort();
         topics.dedup();
         topics

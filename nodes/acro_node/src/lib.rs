@@ -15,7 +15,7 @@ pub use clock::Clock;
 pub use node::{AcroNode, NodeError, NodeSettings, Pub, Sub, domain_id_from_env};
 pub use params::{ParamError, Params};
 pub use qos::{QosPreset, SENSOR_WRITER_DEPTH};
-pub use stats::{SubscriptionStats, StatsSnapshot};
+pub use stats::{StatsSnapshot, SubscriptionStats};
 pub use timer::{Rate, Tick};
 
 /// Resolves once SIGINT or SIGTERM has arrived, so nodes can leave the

@@ -7,7 +7,7 @@ use crate::qos::QosPreset;
 use crate::stats::SubscriptionStats;
 use acro_msgs::{RosMessage, builtin_interfaces::Time, rosgraph_msgs::Clock as ClockMsg};
 use futures::StreamExt;
-use ros2_client::{Context, ContextOptions, QosProfile, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue};
+use ros2_client::{Context, ContextOptions, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
 
@@ -75,21 +75,16 @@ impl AcroNode {
             Some(id) => id,
             None => domain_id_from_env()?,
         };
-        let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
-            .map_err(|e| NodeError::Dds(format!("cannot create DDS participant on domain {domain_id}: {e}")))?;
-        let node_name = NodeName::new(&settings.namespace, &settings.name).map_err(|e| NodeError::BadName {
-            namespace: settings.namespace.clone(),
-            name: settings.name.clone(),
-            reason: format!("{e:?}"),
-        })?;
+        let context = Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(|e| NodeError::Dds(format!("cannot create DDS participant on domain {domain_id}: {e}")))?;
+        let node_name =
+            NodeName::new(&settings.namespace, &settings.name).map_err(|e| NodeError::BadName { namespace: settings.namespace.clone(), name: settings.name.clone(), reason: format!("{e:?}") })?;
         let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
         for (name, value) in settings.params.iter() {
             options = options.declare_parameter(name, value.clone());
         }
         let mut node = context.new_node(node_name, options).map_err(|e| NodeError::Dds(format!("cannot create node: {e:?}")))?;
         if settings.use_sim_time {
-            node.set_parameter("use_sim_time", ParameterValue::Boolean(true))
-                .map_err(|e| NodeError::Dds(format!("cannot set use_sim_time: {e}")))?;
+            node.set_parameter("use_sim_time", ParameterValue::Boolean(true)).map_err(|e| NodeError::Dds(format!("cannot set use_sim_time: {e}")))?;
         }
         let spinner = node.spinner().map_err(|e| NodeError::Dds(format!("cannot start spinner: {e}")))?;
         let mut tasks = vec![tokio::spawn(async move {
@@ -186,13 +181,7 @@ impl AcroNode {
     /// The absolute name of `topic` under this node's namespace, after remaps.
     pub fn resolve(&self, topic: &str) -> Result<String, NodeError> {
         let full = absolute_topic(topic, &self.settings.namespace);
-        let full = self
-            .settings
-            .remaps
-            .iter()
-            .find(|(from, _)| absolute_topic(from, &self.settings.namespace) == full)
-            .map(|(_, to)| absolute_topic(to, &self.settings.namespace))
-            .unwrap_or(full);
+        let full = self.settings.remaps.iter().find(|(from, _)| absolute_topic(from, &self.settings.namespace) == full).map(|(_, to)| absolute_topic(to, &self.settings.namespace)).unwrap_or(full);
         parse_topic(&full, "/")?;
         Ok(full)
     }
@@ -200,9 +189,7 @@ impl AcroNode {
     fn topic<M: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<ros2_client::dds::rustdds::Topic, NodeError> {
         let name = parse_topic(&self.resolve(topic)?, "/")?;
         let def = M::definition();
-        self.ros_node()
-            .create_topic(&name, MessageTypeName::new(def.package, def.name), qos)
-            .map_err(|e| NodeError::Dds(format!("cannot create topic {topic}: {e}")))
+        self.ros_node().create_topic(&name, MessageTypeName::new(def.package, def.name), qos).map_err(|e| NodeError::Dds(format!("cannot create topic {topic}: {e}")))
     }
 
     pub fn publisher<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Pub<M>, NodeError> {
@@ -211,10 +198,7 @@ impl AcroNode {
 
     pub fn publisher_with_profile<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Pub<M>, NodeError> {
         let dds_topic = self.topic::<M>(topic, &qos)?;
-        let inner = self
-            .ros_node()
-            .create_publisher(&dds_topic, Some(qos))
-            .map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
+        let inner = self.ros_node().create_publisher(&dds_topic, Some(qos)).map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
         Ok(Pub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, failures: Default::default(), published: Default::default() })
     }
 
@@ -224,10 +208,7 @@ impl AcroNode {
 
     pub fn subscribe_with_profile<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Sub<M>, NodeError> {
         let dds_topic = self.topic::<M>(topic, &qos)?;
-        let inner = self
-            .ros_node()
-            .create_subscription(&dds_topic, Some(qos))
-            .map_err(|e| NodeError::Dds(format!("cannot subscribe {topic}: {e}")))?;
+        let inner = self.ros_node().create_subscription(&dds_topic, Some(qos)).map_err(|e| NodeError::Dds(format!("cannot subscribe {topic}: {e}")))?;
         let stats = Arc::new(SubscriptionStats::default());
         self.stats.lock().unwrap_or_else(|p| p.into_inner()).insert(topic.to_string(), stats.clone());
         Ok(Sub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, stats })

@@ -68,9 +68,7 @@ fn to_parameter(name: &str, value: &toml::Value) -> Result<ParameterValue, Param
             } else if all(|v| v.is_integer()) {
                 ParameterValue::IntegerArray(items.iter().filter_map(|v| v.as_integer()).collect())
             } else if all(|v| v.is_float() || v.is_integer()) {
-                ParameterValue::DoubleArray(
-                    items.iter().filter_map(|v| v.as_float().or(v.as_integer().map(|i| i as f64))).collect(),
-                )
+                ParameterValue::DoubleArray(items.iter().filter_map(|v| v.as_float().or(v.as_integer().map(|i| i as f64))).collect())
             } else if all(|v| v.is_str()) {
                 ParameterValue::StringArray(items.iter().filter_map(|v| v.as_str().map(str::to_string)).collect())
             } else {

@@ -25,14 +25,9 @@ impl QosPreset {
         let reliable = Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) };
         let base = QosProfile::subscription_default();
         match self {
-            QosPreset::SensorData => base
-                .reliability(Reliability::BestEffort)
-                .durability(Durability::Volatile)
-                .history(History::KeepLast { depth: 5 }),
+            QosPreset::SensorData => base.reliability(Reliability::BestEffort).durability(Durability::Volatile).history(History::KeepLast { depth: 5 }),
             QosPreset::Command => base.reliability(reliable).durability(Durability::Volatile).history(History::KeepLast { depth: 1 }),
-            QosPreset::Latched => {
-                base.reliability(reliable).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
-            }
+            QosPreset::Latched => base.reliability(reliable).durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 }),
             QosPreset::Default => base.reliability(reliable).durability(Durability::Volatile).history(History::KeepLast { depth: 10 }),
         }
     }

@@ -114,10 +114,7 @@ impl BagContents {
                 break;
             }
             if len > (rest.len() - 9) as u64 {
-                contents.damage.push(Damage {
-                    offset: offset as u64,
-                    what: format!("record {} claims {len} bytes but only {} remain (truncated)", op_name(op), rest.len() - 9),
-                });
+                contents.damage.push(Damage { offset: offset as u64, what: format!("record {} claims {len} bytes but only {} remain (truncated)", op_name(op), rest.len() - 9) });
                 break;
             }
             let body = &rest[9..9 + len as usize];
@@ -156,12 +153,7 @@ impl BagContents {
                 // The decompressor allocates what the header claims: refuse
                 // sizes no real chunk has (zstd and lz4 stay far below 1000:1).
                 if header.compressed_size > data.len() as u64 || header.uncompressed_size > header.compressed_size.saturating_mul(1000).saturating_add(1 << 20) {
-                    return Err(format!(
-                        "chunk header is corrupted (compressed {} bytes of {} present, uncompressed {} bytes)",
-                        header.compressed_size,
-                        data.len(),
-                        header.uncompressed_size
-                    ));
+                    return Err(format!("chunk header is corrupted (compressed {} bytes of {} present, uncompressed {} bytes)", header.compressed_size, data.len(), header.uncompressed_size));
                 }
                 // Decompress and check the CRC before reading any record: a
                 // record length inside a damaged chunk would otherwise be
@@ -199,22 +191,13 @@ impl BagContents {
                 if c.schema_id != 0 && schema_name.is_empty() {
                     return Err(format!("channel {} names schema {}, which came before it in no record", c.topic, c.schema_id));
                 }
-                self.channels.insert(
-                    c.id,
-                    ChannelInfo { id: c.id, topic: c.topic, message_encoding: c.message_encoding, metadata: c.metadata, schema_name, schema_encoding, schema_data },
-                );
+                self.channels.insert(c.id, ChannelInfo { id: c.id, topic: c.topic, message_encoding: c.message_encoding, metadata: c.metadata, schema_name, schema_encoding, schema_data });
             }
             Record::Message { header, data } => {
                 if !self.channels.contains_key(&header.channel_id) {
                     return Err(format!("message on unknown channel {}", header.channel_id));
                 }
-                self.messages.push(BagMessage {
-                    channel: header.channel_id,
-                    sequence: header.sequence,
-                    log_time: header.log_time,
-                    publish_time: header.publish_time,
-                    data: data.into_owned(),
-                });
+                self.messages.push(BagMessage { channel: header.channel_id, sequence: header.sequence, log_time: header.log_time, publish_time: header.publish_time, data: data.into_owned() });
             }
             _ => {}
         }

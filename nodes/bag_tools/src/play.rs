@@ -5,10 +5,10 @@
 //! message is counted and not sent), any other type goes out as the CDR bytes
 //! the bag holds, under ROS 2's DDS name for it, as rosbag2 plays.
 
+use crate::bag_file::{BagContents, ChannelInfo};
 use acro_msgs::registry::{self, MessageVisitor};
 use acro_msgs::{RosMessage, rosgraph_msgs::Clock};
 use acro_node::{AcroNode, Pub, QosPreset};
-use crate::bag_file::{BagContents, ChannelInfo};
 use anyhow::{Result, bail};
 use clap::Args;
 use std::collections::BTreeMap;
@@ -62,11 +62,7 @@ pub(crate) fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::
 /// A typed writer for a registered type, else a raw one (`first` is a
 /// message of the channel: it names the byte order).
 pub(crate) fn sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile, first: &[u8]) -> Result<Sender> {
-    if registry::definition(type_name).is_ok() {
-        typed_sender(node, type_name, topic, qos)
-    } else {
-        raw_sender(node, type_name, topic, qos, first)
-    }
+    if registry::definition(type_name).is_ok() { typed_sender(node, type_name, topic, qos) } else { raw_sender(node, type_name, topic, qos, first) }
 }
 
 fn typed_sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile) -> Result<Sender> {
@@ -157,9 +153,7 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
     // first messages are not sent into the void; then let matching settle.
     let topics: std::collections::BTreeSet<String> = messages.iter().filter(|m| matches!(senders.get(&m.channel.id), Some(Some(_)))).map(|m| m.channel.topic.clone()).collect();
     let give_up = tokio::time::Instant::now() + Duration::from_secs_f64(args.wait.max(0.0));
-    while tokio::time::Instant::now() < give_up
-        && !topics.iter().all(|t| node.endpoints(t).iter().any(|e| e.kind == acro_node::graph::EndpointKind::Subscription))
-    {
+    while tokio::time::Instant::now() < give_up && !topics.iter().all(|t| node.endpoints(t).iter().any(|e| e.kind == acro_node::graph::EndpointKind::Subscription)) {
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     tokio::time::sleep(Duration::from_millis(300)).await;

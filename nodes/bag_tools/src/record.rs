@@ -125,12 +125,8 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
                     .durability(if transient { Durability::TransientLocal } else { Durability::Volatile })
                     .history(History::KeepLast { depth: 1000 })
                     .build();
-                let dds_topic = participant
-                    .create_topic(format!("rt{}", topic.name), def.dds_type_name(), &qos, TopicKind::NoKey)
-                    .map_err(|e| anyhow::anyhow!("topic {}: {e:?}", topic.name))?;
-                let reader = subscriber
-                    .create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos))
-                    .map_err(|e| anyhow::anyhow!("reader {}: {e:?}", topic.name))?;
+                let dds_topic = participant.create_topic(format!("rt{}", topic.name), def.dds_type_name(), &qos, TopicKind::NoKey).map_err(|e| anyhow::anyhow!("topic {}: {e:?}", topic.name))?;
+                let reader = subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos)).map_err(|e| anyhow::anyhow!("reader {}: {e:?}", topic.name))?;
                 let ros_name = def.ros_name();
                 let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(reliable, transient))]);
                 let index = writer.add_channel(ChannelSpec {

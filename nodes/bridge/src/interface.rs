@@ -47,11 +47,7 @@ pub fn command(config: &BridgeConfig, order: &[usize], output: &Output, stamp: T
         "joint_trajectory" => RobotCommand::Trajectory(JointTrajectory {
             header: Header::new(stamp, ""),
             joint_names: config.robot.joint_names.clone(),
-            points: vec![JointTrajectoryPoint {
-                positions: in_order,
-                time_from_start: RosDuration::from_nanos((1e9 / config.rate_hz) as i64),
-                ..Default::default()
-            }],
+            points: vec![JointTrajectoryPoint { positions: in_order, time_from_start: RosDuration::from_nanos((1e9 / config.rate_hz) as i64), ..Default::default() }],
         }),
         "pd_command" => RobotCommand::Pd(JointPdCommand {
             header: Header::new(stamp, ""),

@@ -47,14 +47,7 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
             steps += 1;
             let s = sim.state();
             let [roll, pitch, _] = acro_obs::roll_pitch_yaw(s.base_orientation);
-            scorer.update(Sample {
-                time: steps as f64 * acro_robot::PHYSICS_DT,
-                base_position: s.base_position,
-                roll,
-                pitch,
-                body_contacts: s.body_contacts,
-                joint_torques: s.joint_torques.to_vec(),
-            });
+            scorer.update(Sample { time: steps as f64 * acro_robot::PHYSICS_DT, base_position: s.base_position, roll, pitch, body_contacts: s.body_contacts, joint_torques: s.joint_torques.to_vec() });
             if scorer.finished() {
                 break;
             }
@@ -121,10 +114,7 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// first run.
 pub fn compare(config: &CourseConfig, models: &[PathBuf]) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
-    let mut runtimes = models
-        .iter()
-        .map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display())))
-        .collect::<Result<Vec<_>>>()?;
+    let mut runtimes = models.iter().map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
     for ((model, runtime), label) in models.iter().zip(&mut runtimes).zip(model_labels(models)) {
         println!("== {label}: {}", model.display());
@@ -149,7 +139,8 @@ mod tests {
 
     #[test]
     fn labels_name_the_run_folder_of_a_policy_onnx_and_never_repeat() {
-        let models: Vec<PathBuf> = ["runs/mask_history/policy.onnx", "runs/no_torques/policy.onnx", "policy_models/stand_still.onnx", "other/stand_still.onnx", "policy.onnx"].iter().map(PathBuf::from).collect();
+        let models: Vec<PathBuf> =
+            ["runs/mask_history/policy.onnx", "runs/no_torques/policy.onnx", "policy_models/stand_still.onnx", "other/stand_still.onnx", "policy.onnx"].iter().map(PathBuf::from).collect();
         assert_eq!(model_labels(&models), ["mask_history", "no_torques", "stand_still", "stand_still_2", "policy"]);
     }
 }

@@ -40,10 +40,7 @@ pub struct RunRecord {
 }
 
 fn goals_message(course: &Course) -> PoseArray {
-    PoseArray {
-        header: Header::new(Time::ZERO, "odom"),
-        poses: course.goals.iter().map(|g| Pose { position: Point { x: g[0], y: g[1], z: g[2] }, orientation: Quaternion::default() }).collect(),
-    }
+    PoseArray { header: Header::new(Time::ZERO, "odom"), poses: course.goals.iter().map(|g| Pose { position: Point { x: g[0], y: g[1], z: g[2] }, orientation: Quaternion::default() }).collect() }
 }
 
 fn event_message(run: u32, event: &Event, stamp: Time, position: [f64; 3]) -> CourseEvent {
@@ -57,16 +54,7 @@ fn event_message(run: u32, event: &Event, stamp: Time, position: [f64; 3]) -> Co
         Event::Fall { time, detail } => (CourseEvent::TRIP, *time, String::new(), 0, format!("fall: {detail}")),
         Event::Timeout { time } => (CourseEvent::TIMEOUT, *time, String::new(), 0, String::new()),
     };
-    CourseEvent {
-        header: Header::new(stamp, "odom"),
-        kind,
-        run_index: run,
-        obstacle,
-        gate_index: gate,
-        run_time: time,
-        position: Point { x: position[0], y: position[1], z: position[2] },
-        detail,
-    }
+    CourseEvent { header: Header::new(stamp, "odom"), kind, run_index: run, obstacle, gate_index: gate, run_time: time, position: Point { x: position[0], y: position[1], z: position[2] }, detail }
 }
 
 fn score_message(run: u32, seed: u64, m: &RunMetrics, stamp: Time) -> BarkourScore {

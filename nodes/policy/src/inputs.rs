@@ -117,9 +117,11 @@ impl Inputs {
     /// Why the inputs cannot be used now, or None.
     pub fn stale_reason(&self, now: Time, max_age: f64) -> Option<String> {
         let ages = self.ages(now);
-        REQUIRED.iter().zip(ages).find(|(_, age)| *age > max_age).map(|(name, age)| {
-            if age.is_infinite() { format!("no {name} received yet") } else { format!("{name} is {age:.3} s old (limit {max_age} s)") }
-        })
+        REQUIRED.iter().zip(ages).find(|(_, age)| *age > max_age).map(
+            |(name, age)| {
+                if age.is_infinite() { format!("no {name} received yet") } else { format!("{name} is {age:.3} s old (limit {max_age} s)") }
+            },
+        )
     }
 
     /// The robot as the observation builder takes it (all required inputs present).

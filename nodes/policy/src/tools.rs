@@ -87,11 +87,8 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
         ModelCommand::Run { model, input } => {
             use std::io::BufRead;
             let mut runtime = crate::PolicyRuntime::load(model, &ModelInfo::standard())?;
-            let reader: Box<dyn BufRead> = if input == "-" {
-                Box::new(std::io::stdin().lock())
-            } else {
-                Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?))
-            };
+            let reader: Box<dyn BufRead> =
+                if input == "-" { Box::new(std::io::stdin().lock()) } else { Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?)) };
             for (n, line) in reader.lines().enumerate() {
                 let line = line?;
                 if line.trim().is_empty() {
@@ -105,4 +102,3 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
         }
     }
 }
-

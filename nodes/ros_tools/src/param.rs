@@ -44,13 +44,7 @@ where
     let qos = acro_node::QosPreset::Default.profile();
     let client = node
         .ros_node()
-        .create_client::<Req, Resp>(
-            ServiceMapping::Enhanced,
-            &service_name(target, service)?,
-            &ServiceTypeName::new("rcl_interfaces", type_name),
-            qos.clone(),
-            qos,
-        )
+        .create_client::<Req, Resp>(ServiceMapping::Enhanced, &service_name(target, service)?, &ServiceTypeName::new("rcl_interfaces", type_name), qos.clone(), qos)
         .map_err(|e| anyhow::anyhow!("cannot create {service} client: {e:?}"))?;
     let deadline = Duration::from_secs_f64(timeout);
     tokio::time::timeout(deadline, async {

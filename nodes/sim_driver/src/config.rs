@@ -202,10 +202,8 @@ impl SimDriverConfig {
     }
 
     pub fn category(&self) -> Result<Category, ConfigError> {
-        Category::parse(&self.terrain.category).ok_or_else(|| ConfigError::Invalid {
-            field: "terrain.category",
-            reason: format!("'{}' is not one of {:?}", self.terrain.category, Category::ALL.map(|c| c.name())),
-        })
+        Category::parse(&self.terrain.category)
+            .ok_or_else(|| ConfigError::Invalid { field: "terrain.category", reason: format!("'{}' is not one of {:?}", self.terrain.category, Category::ALL.map(|c| c.name())) })
     }
 
     pub fn divisors(&self) -> Result<Divisors, ConfigError> {

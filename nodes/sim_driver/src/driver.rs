@@ -17,9 +17,9 @@ use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
 use acro_physics::imu::Imu;
 use acro_physics::{ImuNoise, SimConfig, Simulation};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
-use acro_terrain::grid_map::ElevationGrid;
 use acro_terrain::Terrain;
 use acro_terrain::course::CourseFile;
+use acro_terrain::grid_map::ElevationGrid;
 use acro_terrain::lanes::build_lane;
 use anyhow::{Context, Result};
 use std::time::Duration;
@@ -41,12 +41,7 @@ impl Arena {
             return Ok(Arena { description: format!("course {} ({} m)", course.name, course.length), terrain: course.terrain, start: course.start, goals: course.goals });
         }
         let lane = build_lane(config.category()?, config.terrain.level, seed);
-        Ok(Arena {
-            description: format!("{} level {} (D = {:.3})", lane.category.name(), lane.level, lane.difficulty),
-            terrain: lane.terrain,
-            start: lane.start,
-            goals: lane.goals,
-        })
+        Ok(Arena { description: format!("{} level {} (D = {:.3})", lane.category.name(), lane.level, lane.difficulty), terrain: lane.terrain, start: lane.start, goals: lane.goals })
     }
 }
 
@@ -214,11 +209,7 @@ fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<Jo
     if message.data.len() != order.len() {
         return Err(format!("has {} values for {} joints", message.data.len(), order.len()));
     }
-    Ok(JointState {
-        name: order.iter().map(|&i| acro_robot::JOINT_NAMES[i].to_string()).collect(),
-        position: message.data.clone(),
-        ..Default::default()
-    })
+    Ok(JointState { name: order.iter().map(|&i| acro_robot::JOINT_NAMES[i].to_string()).collect(), position: message.data.clone(), ..Default::default() })
 }
 
 /// Target values clamped into the joint limits (reported at the end).
@@ -233,11 +224,7 @@ fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, messag
         stats.note_dropped();
         let dropped = stats.snapshot().dropped;
         if dropped.is_power_of_two() {
-            tracing::warn!(
-                "/joint_targets: ignored unknown joints {:?} and {} bad values ({dropped} such messages so far)",
-                report.unknown_names,
-                report.rejected_values
-            );
+            tracing::warn!("/joint_targets: ignored unknown joints {:?} and {} bad values ({dropped} such messages so far)", report.unknown_names, report.rejected_values);
         }
     }
 }
@@ -271,13 +258,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     if let Some(h) = &config.hardware {
         tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
     }
-    tracing::info!(
-        "sim: {}, seed {}, {} joints, {:?} mode",
-        world.arena.description,
-        world.seed,
-        config.backend,
-        mode
-    );
+    tracing::info!("sim: {}, seed {}, {} joints, {:?} mode", world.arena.description, world.seed, config.backend, mode);
     outputs.publish(&mut world, true);
     let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
     let started = std::time::Instant::now();

@@ -87,10 +87,7 @@ pub fn grid_map(grid: &ElevationGrid, stamp: Time) -> GridMap {
         basic_layers: vec!["elevation".into()],
         data: vec![Float32MultiArray {
             layout: MultiArrayLayout {
-                dim: vec![
-                    MultiArrayDimension { label: "column_index".into(), size: cols, stride: rows * cols },
-                    MultiArrayDimension { label: "row_index".into(), size: rows, stride: rows },
-                ],
+                dim: vec![MultiArrayDimension { label: "column_index".into(), size: cols, stride: rows * cols }, MultiArrayDimension { label: "row_index".into(), size: rows, stride: rows }],
                 data_offset: 0,
             },
             data: grid.data.clone(),

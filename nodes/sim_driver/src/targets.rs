@@ -46,11 +46,7 @@ mod tests {
     #[test]
     fn matched_by_name_in_any_order() {
         let mut targets = [0.0; 12];
-        let message = JointState {
-            name: vec!["RH_KFE".into(), "LF_HAA".into(), "NOPE".into(), "LF_HFE".into()],
-            position: vec![0.8, 0.1, 5.0, f64::NAN],
-            ..Default::default()
-        };
+        let message = JointState { name: vec!["RH_KFE".into(), "LF_HAA".into(), "NOPE".into(), "LF_HFE".into()], position: vec![0.8, 0.1, 5.0, f64::NAN], ..Default::default() };
         let report = apply_targets(&message, &mut targets);
         assert_eq!(targets[11], 0.8);
         assert_eq!(targets[0], 0.1);

@@ -100,10 +100,7 @@ pub async fn run(node: &mut AcroNode, args: HzArgs) -> Result<()> {
 
 fn print_stats(periods: &VecDeque<f64>) {
     match rate_stats(periods) {
-        Some(s) => println!(
-            "average rate: {:.3}\n\tmin: {:.3}s max: {:.3}s std dev: {:.5}s window: {}",
-            s.average_rate, s.min_period, s.max_period, s.std_dev, s.window
-        ),
+        Some(s) => println!("average rate: {:.3}\n\tmin: {:.3}s max: {:.3}s std dev: {:.5}s window: {}", s.average_rate, s.min_period, s.max_period, s.std_dev, s.window),
         None => println!("no new messages"),
     }
 }

@@ -83,10 +83,7 @@ pub async fn run(command: TopicCommand, node: &mut AcroNode) -> Result<()> {
 }
 
 async fn info(node: &AcroNode, topic: &str, spin_time: f64) -> Result<()> {
-    let type_name = node
-        .wait_for_topic(topic, Duration::from_secs_f64(spin_time))
-        .await
-        .with_context(|| format!("topic {topic} not seen on domain {} within {spin_time} s", node.domain_id()))?;
+    let type_name = node.wait_for_topic(topic, Duration::from_secs_f64(spin_time)).await.with_context(|| format!("topic {topic} not seen on domain {} within {spin_time} s", node.domain_id()))?;
     tokio::time::sleep(Duration::from_millis(300)).await; // let endpoint discovery settle
     let endpoints = node.endpoints(topic);
     let count = |kind| endpoints.iter().filter(|e| e.kind == kind).count();
@@ -94,12 +91,7 @@ async fn info(node: &AcroNode, topic: &str, spin_time: f64) -> Result<()> {
     println!("Publisher count: {}", count(acro_node::graph::EndpointKind::Publisher));
     println!("Subscription count: {}", count(acro_node::graph::EndpointKind::Subscription));
     for e in &endpoints {
-        println!(
-            "  {:?}: {} {}",
-            e.kind,
-            if e.reliable { "RELIABLE" } else { "BEST_EFFORT" },
-            if e.transient_local { "TRANSIENT_LOCAL" } else { "VOLATILE" }
-        );
+        println!("  {:?}: {} {}", e.kind, if e.reliable { "RELIABLE" } else { "BEST_EFFORT" }, if e.transient_local { "TRANSIENT_LOCAL" } else { "VOLATILE" });
     }
     Ok(())
 }
@@ -108,9 +100,10 @@ async fn info(node: &AcroNode, topic: &str, spin_time: f64) -> Result<()> {
 pub(crate) async fn resolve_type(node: &AcroNode, topic: &str, given: Option<String>, wait: Duration) -> Result<String> {
     let type_name = match given {
         Some(t) => t,
-        None => node.wait_for_topic(topic, wait).await.with_context(|| {
-            format!("topic {topic} not seen on domain {} within {:.1} s; pass --type to subscribe anyway", node.domain_id(), wait.as_secs_f64())
-        })?,
+        None => node
+            .wait_for_topic(topic, wait)
+            .await
+            .with_context(|| format!("topic {topic} not seen on domain {} within {:.1} s; pass --type to subscribe anyway", node.domain_id(), wait.as_secs_f64()))?,
     };
     registry::definition(&type_name)?;
     Ok(type_name)
