@@ -126,7 +126,7 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
                     let (sr, cr) = ((now.roll / 2.0).sin(), (now.roll / 2.0).cos());
                     imu_pub.publish(Imu { header: Header::new(stamp, "base"), orientation: Quaternion { x: sr, y: 0.0, z: 0.0, w: cr }, ..Default::default() });
                 }
-                if now.send_targets && k % 4 == 0 {
+                if now.send_targets && k.is_multiple_of(4) {
                     targets_pub.publish(JointState { header: Header::new(stamp, ""), name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: now.targets.to_vec(), ..Default::default() });
                 }
             }

@@ -72,9 +72,12 @@ const HEADER: &str = "iteration,steps,mean_return,mean_episode_length_s,steps_pe
 /// them, empty, when its run is resumed).
 const TRAILER: &[&str] = &["beyond_clip", "bound_loss"];
 
+/// What the curves need of a row: iteration, return, length, levels.
+type PlotRow = (usize, f64, f64, Vec<(Category, f64)>);
+
 pub struct TrainLog {
     file: std::fs::File,
-    rows: Vec<(usize, f64, f64, Vec<(Category, f64)>)>,
+    rows: Vec<PlotRow>,
 }
 
 impl TrainLog {

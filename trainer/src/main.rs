@@ -200,7 +200,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
             let mut rewards = Tensor::from_slice(&step.rewards);
             // Timeouts are not failures: bootstrap with the value (rsl_rl).
             let timeouts = Tensor::from_slice(&step.timeouts.iter().map(|t| *t as u8 as f32).collect::<Vec<_>>());
-            rewards = rewards + &value * &timeouts * config.ppo.gamma;
+            rewards += &value * &timeouts * config.ppo.gamma;
             let dones = Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>());
             rollout.observations.push(obs);
             rollout.actions.push(actions);
@@ -231,7 +231,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         bar.set_position(state.iteration as u64);
         bar.set_message(row.summary());
         log.append(&row)?;
-        if state.iteration % config.run.checkpoint_every == 0 || state.iteration == stop_at {
+        if state.iteration.is_multiple_of(config.run.checkpoint_every) || state.iteration == stop_at {
             state.levels = env.levels();
             save_checkpoint(&run, &vs, &state, &config)?;
             log.plot(&run)?;

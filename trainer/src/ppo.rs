@@ -18,6 +18,12 @@ pub struct Rollout {
     pub dones: Vec<Tensor>,
 }
 
+impl Default for Rollout {
+    fn default() -> Self {
+        Rollout::new()
+    }
+}
+
 impl Rollout {
     pub fn new() -> Rollout {
         Rollout { observations: Vec::new(), actions: Vec::new(), log_probs: Vec::new(), values: Vec::new(), means: Vec::new(), rewards: Vec::new(), dones: Vec::new() }

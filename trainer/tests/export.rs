@@ -20,7 +20,7 @@ fn exported_actor_matches_the_tch_forward_within_1e_5() {
     tch::no_grad(|| {
         for (name, mut var) in vs.variables() {
             if name.starts_with("actor.mlp.3") {
-                let _ = var.copy_(&(Tensor::randn(var.size(), (Kind::Float, Device::Cpu)) * 0.2));
+                var.copy_(&(Tensor::randn(var.size(), (Kind::Float, Device::Cpu)) * 0.2));
             }
         }
     });

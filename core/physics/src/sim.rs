@@ -335,7 +335,7 @@ impl Simulation {
         let Some((multibody, _)) = world.multibody_joints.get_mut(handle) else { return };
         // Generalised coordinates: the free root, then one per revolute link.
         let mut dof = 0;
-        let mut displacement = vec![0.0 as Real; multibody.ndofs()];
+        let mut displacement = vec![0.0_f32; multibody.ndofs()];
         let links: Vec<(RigidBodyHandle, usize)> = multibody.links().map(|l| (l.rigid_body_handle(), l.joint().ndofs())).collect();
         // The root is a free joint starting at the identity: displace it by
         // the base pose (translation, then rotation vector).

@@ -228,6 +228,7 @@ fn command() -> impl Strategy<Value = [f64; 12]> {
 }
 
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant, reason = "a test's generated steps, held by value in a Vec")]
 enum Step {
     Cycle { command: Option<[f64; 12]>, velocities: [f64; 12], drift: f64, roll: f64, stale: bool, bad_joint: Option<(usize, f64)> },
     Request(Request),

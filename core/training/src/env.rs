@@ -261,7 +261,7 @@ impl VecEnv {
         let mut first = 0;
         for w in 0..count {
             let n = config.agents / count + usize::from(w < config.agents % count);
-            let curriculum = Curriculum::new(config.curriculum.clone(), n, config.seed ^ (w as u64 + 1) * 0x9E37)?;
+            let curriculum = Curriculum::new(config.curriculum.clone(), n, config.seed ^ ((w as u64 + 1) * 0x9E37))?;
             let starts: Vec<RobotStart> = (0..n)
                 .map(|k| {
                     let (category, level, _) = curriculum.lane(k);
@@ -448,6 +448,7 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
 /// The robot's joint limits, read once.
 static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
 
+#[allow(clippy::too_many_arguments, reason = "one world's step takes its slices of the batch: grouping them would be a struct built and torn down every step")]
 fn step_world(
     world: &mut World,
     actions: &[f32],

@@ -90,7 +90,7 @@ fn episodes_time_out_at_the_configured_length() {
     for _ in 0..60 {
         ended.extend(env.step(&zeros).episodes);
     }
-    assert_eq!(ended.len(), 2 * 1, "each agent times out once in 1.2 s: {ended:?}");
+    assert_eq!(ended.len(), 2, "each agent times out once in 1.2 s: {ended:?}");
     assert!(ended.iter().all(|e| e.timeout && (e.length - 1.0).abs() < 0.021));
 }
 

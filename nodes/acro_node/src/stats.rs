@@ -32,10 +32,10 @@ impl SubscriptionStats {
         self.received.fetch_add(1, Ordering::Relaxed);
         let sequence = info.sequence_number();
         let mut last = self.last_sequence.lock().unwrap_or_else(|p| p.into_inner());
-        if let Some(previous) = last.insert(info.publisher_gid(), sequence) {
-            if sequence > previous + 1 {
-                self.lost.fetch_add((sequence - previous - 1) as u64, Ordering::Relaxed);
-            }
+        if let Some(previous) = last.insert(info.publisher_gid(), sequence)
+            && sequence > previous + 1
+        {
+            self.lost.fetch_add((sequence - previous - 1) as u64, Ordering::Relaxed);
         }
     }
 

@@ -113,9 +113,9 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
 
     let mut senders: BTreeMap<u16, Sender> = BTreeMap::new();
     for (m, _) in &inputs {
-        if !senders.contains_key(&m.channel) {
+        if let std::collections::btree_map::Entry::Vacant(e) = senders.entry(m.channel) {
             let channel = &contents.channels[&m.channel];
-            senders.insert(m.channel, sender(node, &channel.schema_name, &channel.topic, recorded_qos(&channel.metadata), &m.data)?);
+            e.insert(sender(node, &channel.schema_name, &channel.topic, recorded_qos(&channel.metadata), &m.data)?);
         }
     }
     let answers: Sub<JointState> = node.subscribe(&args.targets, QosPreset::Command)?;

@@ -169,12 +169,12 @@ pub async fn play(node: &mut AcroNode, args: PlayArgs) -> Result<()> {
             if let Some(clock) = &clock {
                 clock.publish(Clock { clock: acro_msgs::builtin_interfaces::Time::from_nanos(m.log_time as i64) });
             }
-            if let Some(Some(send)) = senders.get(&m.channel.id) {
-                if let Err(e) = send(m.data) {
-                    malformed += 1;
-                    if malformed.is_power_of_two() {
-                        tracing::warn!("{}: message not sent ({malformed} so far): {e}", m.channel.topic);
-                    }
+            if let Some(Some(send)) = senders.get(&m.channel.id)
+                && let Err(e) = send(m.data)
+            {
+                malformed += 1;
+                if malformed.is_power_of_two() {
+                    tracing::warn!("{}: message not sent ({malformed} so far): {e}", m.channel.topic);
                 }
             }
         }

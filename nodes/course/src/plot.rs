@@ -61,10 +61,10 @@ pub fn trajectories(course: &Course, runs: &[RunRecord], path: &std::path::Path)
                 chart.draw_series(std::iter::once(Cross::new((position[0], position[1]), 7, RED.stroke_width(3))))?;
             }
         }
-        if !run.metrics.completed {
-            if let Some(end) = run.trajectory.last() {
-                chart.draw_series(std::iter::once(Circle::new((end[0], end[1]), 6, BLACK.filled())))?;
-            }
+        if !run.metrics.completed
+            && let Some(end) = run.trajectory.last()
+        {
+            chart.draw_series(std::iter::once(Circle::new((end[0], end[1]), 6, BLACK.filled())))?;
         }
     }
     root.present()?;

@@ -46,10 +46,10 @@ fn signal_all(children: &mut [Running], signal: Signal, timeout: Duration) -> bo
     let deadline = Instant::now() + timeout;
     loop {
         for running in children.iter_mut() {
-            if running.exit.is_none() {
-                if let Ok(Some(status)) = running.child.try_wait() {
-                    running.exit = Some(code(status));
-                }
+            if running.exit.is_none()
+                && let Ok(Some(status)) = running.child.try_wait()
+            {
+                running.exit = Some(code(status));
             }
         }
         if children.iter().all(|r| r.exit.is_some()) {
@@ -112,15 +112,15 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
         }
         let mut ended_by = None;
         for running in children.iter_mut() {
-            if running.exit.is_none() {
-                if let Some(status) = running.child.try_wait()? {
-                    let exit = code(status);
-                    running.exit = Some(exit);
-                    if running.required {
-                        ended_by = Some((running.name.clone(), exit));
-                    } else if exit != 0 {
-                        tracing::warn!("node {} exited with {exit}", running.name);
-                    }
+            if running.exit.is_none()
+                && let Some(status) = running.child.try_wait()?
+            {
+                let exit = code(status);
+                running.exit = Some(exit);
+                if running.required {
+                    ended_by = Some((running.name.clone(), exit));
+                } else if exit != 0 {
+                    tracing::warn!("node {} exited with {exit}", running.name);
                 }
             }
         }

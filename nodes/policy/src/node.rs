@@ -82,6 +82,7 @@ impl PolicyState {
 }
 
 /// One message of any input, applied to the state.
+#[allow(clippy::large_enum_variant, reason = "one message at a time, moved straight into the state: boxing it would allocate per message")]
 enum Arrival {
     JointStates(JointState),
     Imu(Imu),

@@ -156,7 +156,7 @@ impl Outputs {
     /// Everything due after the world's latest step (all of it at step 0).
     fn publish(&self, world: &mut World, force_all: bool) {
         let stamp = world.time();
-        let due = |divisor: u64| force_all || world.steps % divisor == 0;
+        let due = |divisor: u64| force_all || world.steps.is_multiple_of(divisor);
         self.clock.publish(Clock { clock: stamp });
         let d = self.divisors;
         let state = world.sim.state();

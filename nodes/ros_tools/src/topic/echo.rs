@@ -46,7 +46,7 @@ pub async fn run(node: &mut AcroNode, args: EchoArgs) -> Result<()> {
                     tokio::select! {
                         (message, _) = sub.recv() => {
                             let mut out = stdout.lock();
-                            write!(out, "{}---\n", registry::to_yaml(&message))?;
+                            writeln!(out, "{}---", registry::to_yaml(&message))?;
                             out.flush()?;
                             printed += 1;
                         }
