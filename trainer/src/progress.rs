@@ -138,7 +138,8 @@ pub fn csv(points: &[Point]) -> String {
 pub fn write(run: &Path) -> Result<()> {
     let points = collect(run)?;
     std::fs::write(run.join("progress.csv"), csv(&points))?;
-    plot(run, &points)?;
+    let log = read_csv(&run.join("log.csv")).unwrap_or_default();
+    plot(run, &points, &log)?;
     match points.last() {
         Some(p) => println!(
             "{} snapshots; the last, iteration {}: completion {:.0} %, score {:.3}, gates {:.1} (max {}), path {:.1} m; progress.csv and progress.png in {}",
@@ -156,7 +157,9 @@ pub fn write(run: &Path) -> Result<()> {
     Ok(())
 }
 
-fn plot(run: &Path, points: &[Point]) -> Result<()> {
+/// The snapshots' figures; from the training log (every iteration) the
+/// share beyond the clip and the levels.
+fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>]) -> Result<()> {
     use plotters::prelude::*;
     if points.is_empty() || !crate::log::font_available() {
         return Ok(());
@@ -166,7 +169,9 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
     root.fill(&WHITE)?;
     let areas = root.split_evenly((5, 1));
     let first = points[0].iteration as f64;
-    let last = (points[points.len() - 1].iteration as f64).max(first + 1.0);
+    let last_log = log.last().map(|r| number(r, "iteration")).filter(|v| v.is_finite()).unwrap_or(0.0);
+    let last = (points[points.len() - 1].iteration as f64).max(last_log).max(first + 1.0);
+    let from_log = |key: &str, factor: f64| -> Vec<(f64, f64)> { log.iter().map(|r| (number(r, "iteration"), number(r, key) * factor)).filter(|(x, y)| x.is_finite() && y.is_finite()).collect() };
     let x = |p: &Point| p.iteration as f64;
     type Series = Vec<(String, Vec<(f64, f64)>)>;
     let panels: [(&str, f64, Series); 4] = [
@@ -177,7 +182,7 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
         ),
         ("gates passed (of 11)", 11.0, vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())]),
         ("mean path length on the course [m]", points.iter().map(|p| p.mean_path_length).fold(1.0, f64::max) * 1.1, vec![("path".into(), points.iter().map(|p| (x(p), p.mean_path_length)).collect())]),
-        ("raw mean actions beyond the clip [% of values]", 100.0, vec![("beyond clip".into(), points.iter().filter(|p| p.beyond_clip.is_finite()).map(|p| (x(p), p.beyond_clip * 100.0)).collect())]),
+        ("raw mean actions beyond the clip [% of values], every iteration (training log)", 100.0, vec![("beyond clip".into(), from_log("beyond_clip", 100.0))]),
     ];
     for (area, (title, top, series)) in areas.iter().zip(panels) {
         let mut chart = ChartBuilder::on(area).caption(title, ("sans-serif", 20)).margin(8).x_label_area_size(28).y_label_area_size(50).build_cartesian_2d(first..last, 0.0..top)?;
@@ -185,12 +190,14 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
         for (k, (name, pts)) in series.into_iter().enumerate() {
             let color = Palette99::pick(k).to_rgba();
             chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))?.label(name).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
-            chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
+            if pts.len() <= 100 {
+                chart.draw_series(pts.into_iter().map(|p| Circle::new(p, 3, color.filled())))?;
+            }
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
     let mut chart = ChartBuilder::on(&areas[4])
-        .caption("mean curriculum level per category", ("sans-serif", 20))
+        .caption("mean curriculum level per category, every iteration (training log)", ("sans-serif", 20))
         .margin(8)
         .x_label_area_size(28)
         .y_label_area_size(50)
@@ -198,7 +205,7 @@ fn plot(run: &Path, points: &[Point]) -> Result<()> {
     chart.configure_mesh().x_desc("iteration").draw()?;
     for (k, c) in Category::ALL.iter().enumerate() {
         let color = Palette99::pick(k).to_rgba();
-        let pts: Vec<(f64, f64)> = points.iter().filter_map(|p| p.levels.iter().find(|(q, _)| q == c).map(|(_, l)| (x(p), *l))).collect();
+        let pts = from_log(&format!("level_{}", c.name()), 1.0);
         chart.draw_series(LineSeries::new(pts, color.stroke_width(2)))?.label(c.name()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
