@@ -444,3 +444,78 @@ fn policy_bridge_and_sim_in_hardware_mode_run_end_to_end_and_a_killed_policy_is_
         drop(reset_pub);
     });
 }
+
+/// A robot played by an independent DDS implementation (Cyclone DDS, in
+/// Python) that reports NaN for one joint and a leg past its limit: every
+/// command the disarmed bridge sends it is finite and inside the limits,
+/// and the status counts the values its gate replaced.
+#[test]
+fn a_cyclone_robot_reporting_nan_and_out_of_limit_joints_gets_only_finite_in_limit_commands() {
+    let domain = 93;
+    let dir = scratch_dir("bridge_cyclone_robot");
+    let mut bridge = command_in_domain(acro(), domain);
+    bridge.args(["bridge", "--config", bridge_config(&dir, "forward_position").to_str().unwrap()]);
+    let bridge = ChildGuard::spawn("acro bridge", bridge);
+    // The robot's state in its own names and order: LF_HFE NaN, LF_HAA at 1.018 rad (limit 0.49).
+    let index = |name: &str| JOINT_NAMES.iter().position(|j| robot_name(j) == name).unwrap();
+    let positions: Vec<String> = ROBOT_STATE_ORDER
+        .iter()
+        .map(|n| match *n {
+            "lf_hfe" => ".nan".to_string(),
+            "lf_haa" => "1.018".to_string(),
+            n => format!("{}", DEFAULT[index(n)]),
+        })
+        .collect();
+    let joints = dir.join("joints.yaml");
+    std::fs::write(&joints, format!("name: {:?}\nposition: [{}]\nvelocity: [{}]\neffort: []\n", ROBOT_STATE_ORDER, positions.join(", "), vec!["0.0"; 12].join(", "))).unwrap();
+    let imu = dir.join("imu.yaml");
+    let nine = vec!["0.0"; 9].join(", ");
+    std::fs::write(
+        &imu,
+        format!("orientation: {{x: 0.0, y: 0.0, z: 0.0, w: 1.0}}\norientation_covariance: [{nine}]\nangular_velocity_covariance: [{nine}]\nlinear_acceleration_covariance: [{nine}]\n"),
+    )
+    .unwrap();
+    let peer = |topic: &str, kind: &str, file: &std::path::Path| {
+        let mut c = command_in_domain(python(), domain);
+        c.arg(peer_script("cyclone_peer.py")).args(["publish", "--topic", topic, "--type", kind, "--values-file", file.to_str().unwrap(), "--count", "1200", "--rate", "200", "--timeout", "40"]);
+        ChildGuard::spawn("cyclone robot", c)
+    };
+    let joint_peer = peer("/robot/joint_states", "JointState", &joints);
+    let imu_peer = peer("/robot/imu", "Imu", &imu);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let limits = acro_safety::robot_joint_limits();
+    let margin = acro_safety::SafetyConfig::default().limit_margin;
+    runtime.block_on(async move {
+        let mut settings = NodeSettings::new("cyclone_robot_observer");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let commands = node.subscribe::<Float64MultiArray>("/robot/command", QosPreset::Command).unwrap();
+        let status = node.subscribe::<BridgeStatus>("/bridge/status", QosPreset::Latched).unwrap();
+        let gated = wait_status(&status, "gated damping values", Duration::from_secs(40), |s| s.damping_values_gated > 100).await;
+        assert_eq!(gated.state, BridgeStatus::DISARMED, "{gated:?}");
+        let mut seen = 0;
+        let until = Instant::now() + Duration::from_secs(2);
+        while Instant::now() < until {
+            if let Ok((c, _)) = tokio::time::timeout(Duration::from_millis(200), commands.recv()).await {
+                seen += 1;
+                for (k, name) in CONTROLLER_ORDER.iter().enumerate() {
+                    let (lo, hi) = limits[index(name)];
+                    assert!(c.data[k].is_finite() && c.data[k] >= lo + margin - 1e-9 && c.data[k] <= hi - margin + 1e-9, "slot {k} ({name}) got {}", c.data[k]);
+                }
+            }
+        }
+        assert!(seen > 50, "{seen} commands in 2 s at 200 Hz");
+        // Arming on that state is refused, naming the NaN joint.
+        let arm = node.publisher::<Bool>("/bridge/arm", QosPreset::Command).unwrap();
+        tokio::time::sleep(Duration::from_millis(500)).await;
+        arm.publish(Bool { data: true });
+        let refused = wait_status(&status, "arm refused", Duration::from_secs(10), |s| s.reason.starts_with("arm refused")).await;
+        assert!(refused.reason.contains("non-finite robot state (position of LF_HFE)"), "{}", refused.reason);
+        drop((commands, status, arm));
+        node.close().await;
+    });
+    drop((joint_peer, imu_peer));
+    bridge.interrupt();
+    let (ok, out, err) = bridge.finish(Duration::from_secs(10));
+    assert!(ok, "{out}\n{err}");
+}

@@ -333,7 +333,8 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     }
     let stats = node.subscription_stats();
     tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
-    tracing::info!("published {}; {} target values clamped into the joint limits", outputs.counts(), CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
+    tracing::info!("published {}", outputs.counts());
+    tracing::info!("{} target values clamped into the joint limits", CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
     // Endpoints leave before the node and its participant.
     drop(outputs);
     drop(inputs);
