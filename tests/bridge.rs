@@ -467,9 +467,9 @@ fn a_cyclone_robot_reporting_nan_and_out_of_limit_joints_gets_only_finite_in_lim
         })
         .collect();
     let joints = dir.join("joints.yaml");
-    std::fs::write(&joints, format!("name: {:?}\nposition: [{}]\nvelocity: [{}]\neffort: []\n", ROBOT_STATE_ORDER, positions.join(", "), vec!["0.0"; 12].join(", "))).unwrap();
+    std::fs::write(&joints, format!("name: {:?}\nposition: [{}]\nvelocity: [{}]\neffort: []\n", ROBOT_STATE_ORDER, positions.join(", "), ["0.0"; 12].join(", "))).unwrap();
     let imu = dir.join("imu.yaml");
-    let nine = vec!["0.0"; 9].join(", ");
+    let nine = ["0.0"; 9].join(", ");
     std::fs::write(
         &imu,
         format!("orientation: {{x: 0.0, y: 0.0, z: 0.0, w: 1.0}}\norientation_covariance: [{nine}]\nangular_velocity_covariance: [{nine}]\nlinear_acceleration_covariance: [{nine}]\n"),

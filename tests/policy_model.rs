@@ -171,9 +171,12 @@ fn the_format_documents_action_example_holds_and_format_1_files_load() {
     });
     let targets = runtime.targets(&raw.map(|a| a.clamp(-clip, clip)));
     assert!((targets[2] - -0.2).abs() < 1e-12 && (targets[0] - 0.49).abs() < 1e-12 && (targets[3] - -0.15).abs() < 1e-12, "{targets:?}");
+    // stand_still.onnx stays at format 1: the compatibility fixture. The shipped actor is format 2.
+    let old = PolicyRuntime::load(&repo_root().join("policy_models/stand_still.onnx"), &ModelInfo::standard()).unwrap();
+    assert_eq!((old.info.format_version, old.info.upgraded_from(), old.info.action_clip), (1, Some(1), 1.2));
     let shipped = PolicyRuntime::load(&repo_root().join("policy_models/cpu_small/policy.onnx"), &ModelInfo::standard()).unwrap();
-    assert_eq!((shipped.info.format_version, shipped.info.upgraded_from(), shipped.info.action_clip), (1, Some(1), 1.2));
-    let out = Command::new(acro()).args(["model", "info"]).arg(repo_root().join("policy_models/cpu_small/policy.onnx")).output().unwrap();
+    assert_eq!((shipped.info.format_version, shipped.info.upgraded_from()), (2, None));
+    let out = Command::new(acro()).args(["model", "info"]).arg(repo_root().join("policy_models/stand_still.onnx")).output().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("format 1 (older") && stdout.contains("accepted by this policy node") && stdout.contains("clip(action_i, ±1.2)"), "{stdout}");
     assert!(String::from_utf8_lossy(&out.stderr).contains("format-1 model"), "the log says so");

@@ -12,7 +12,7 @@ mod support;
 use std::time::Duration;
 use support::*;
 
-fn record(domain: u16, name: &str, mask: &[&str]) -> (std::path::PathBuf, std::path::PathBuf) {
+fn record(domain: u16, name: &str, mask: &[&str], seconds: &str) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = scratch_dir(&format!("reference_{name}"));
     let model = dir.join("model.onnx");
     let bag = dir.join("run.mcap");
@@ -26,7 +26,7 @@ fn record(domain: u16, name: &str, mask: &[&str]) -> (std::path::PathBuf, std::p
     std::fs::write(&config, format!("model = {:?}\nmode = \"lockstep\"\nvelocity_command = 0.5\n", model.to_str().unwrap())).unwrap();
     let course = repo_root().join("launch_configs/courses/barkour_adapted.toml");
     let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--mode", "lockstep", "--duration", "3", "--course", course.to_str().unwrap()]);
+    sim.args(["sim", "--mode", "lockstep", "--duration", seconds, "--course", course.to_str().unwrap()]);
     let sim = ChildGuard::spawn("acro sim", sim);
     let mut recorder = command_in_domain(acro(), domain);
     recorder.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
@@ -55,20 +55,21 @@ fn reference(bag: &std::path::Path, model: &std::path::Path, variant: &str) -> s
     serde_json::from_str(out.trim().lines().last().unwrap()).unwrap_or_else(|e| panic!("{e}: {out}"))
 }
 
-fn check(domain: u16, name: &str, mask: &[&str]) {
-    let (bag, model) = record(domain, name, mask);
+fn check(domain: u16, name: &str, mask: &[&str], seconds: &str, at_least: u64) {
+    let (bag, model) = record(domain, name, mask, seconds);
     let same = reference(&bag, &model, "none");
     let compared = same["compared"].as_u64().unwrap();
-    assert!(compared >= 100, "{same}");
+    assert!(compared >= at_least, "{same}");
     assert!(same["worst"].as_f64().unwrap() <= 1e-6, "the reference runner disagrees with the policy node: {same}");
     assert_eq!(same["masked"].as_array().unwrap().len(), mask.len());
     // ... and on to the torque the sim applied, step by step.
-    assert!(same["torque_compared"].as_u64().unwrap() >= 300, "{same}");
+    assert!(same["torque_compared"].as_u64().unwrap() >= 3 * at_least, "{same}");
     assert!(same["torque_worst"].as_f64().unwrap() <= 1e-6, "the sim's torques differ from the metadata's PD: {same}");
     // Each broken convention is noticed.
     for variant in ["no_clip", "newest_first", "contacts_permuted", "heights_transposed"] {
-        if mask.contains(&"history") && variant == "newest_first" {
-            continue; // a masked history has no order
+        // A masked block is zeros whatever its convention says.
+        if (mask.contains(&"history") && variant == "newest_first") || (mask.contains(&"foot_contacts") && variant == "contacts_permuted") {
+            continue;
         }
         let broken = reference(&bag, &model, variant);
         assert!(broken["worst"].as_f64().unwrap() > 1e-4, "{variant} went unnoticed: {broken}");
@@ -77,10 +78,15 @@ fn check(domain: u16, name: &str, mask: &[&str]) {
 
 #[test]
 fn an_independent_runner_from_the_format_document_gives_the_policy_nodes_targets() {
-    check(61, "plain", &[]);
+    check(61, "plain", &[], "3", 100);
 }
 
+/// Every input ablation of the paper's Table 3 (trainer/configs/paper/mask_*.toml).
 #[test]
-fn the_same_holds_for_a_masked_layout() {
-    check(62, "masked", &["history", "base_lin_vel"]);
+fn the_same_holds_for_every_masked_layout_of_the_ablations() {
+    let blocks = ["base_lin_vel", "base_ang_vel", "roll_pitch", "joint_pos", "joint_vel", "previous_action", "foot_contacts", "history"];
+    for (k, block) in blocks.iter().enumerate() {
+        assert!(repo_root().join(format!("trainer/configs/paper/mask_{block}.toml")).exists(), "{block} is no ablation of the paper's");
+        check(62, &format!("masked_{k}"), &[block], "1.2", 40);
+    }
 }
