@@ -74,6 +74,30 @@ pub struct RunConfig {
     /// actor and std frozen), so that a warm-started actor is not pushed
     /// around by a critic that knows nothing yet.
     pub critic_warmup_iterations: usize,
+    /// Where the networks and the PPO update run: "auto" (a CUDA GPU where
+    /// libtorch sees one, else the CPU), "cpu" or "cuda". The environments
+    /// always step on the CPU.
+    pub device: TrainDevice,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TrainDevice {
+    #[default]
+    Auto,
+    Cpu,
+    Cuda,
+}
+
+impl TrainDevice {
+    pub fn resolve(self) -> anyhow::Result<tch::Device> {
+        match self {
+            TrainDevice::Auto => Ok(tch::Device::cuda_if_available()),
+            TrainDevice::Cpu => Ok(tch::Device::Cpu),
+            TrainDevice::Cuda if tch::Cuda::is_available() => Ok(tch::Device::Cuda(0)),
+            TrainDevice::Cuda => anyhow::bail!("run.device = \"cuda\", but libtorch sees no CUDA device"),
+        }
+    }
 }
 
 impl Default for PpoConfig {
@@ -105,7 +129,7 @@ impl Default for NetworkConfig {
 
 impl Default for RunConfig {
     fn default() -> Self {
-        RunConfig { iterations: 1000, pretrain_iterations: 0, checkpoint_every: 10, threads: 0, seed: 1, init_actor: None, critic_warmup_iterations: 0 }
+        RunConfig { iterations: 1000, pretrain_iterations: 0, checkpoint_every: 10, threads: 0, seed: 1, init_actor: None, critic_warmup_iterations: 0, device: TrainDevice::Auto }
     }
 }
 
@@ -195,6 +219,22 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
                 base.insert(key, value);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod device_tests {
+    use super::*;
+
+    #[test]
+    fn the_device_is_an_enum_and_auto_falls_back_to_the_cpu() {
+        let config: TrainConfig = toml::from_str("[run]\ndevice = \"cpu\"").unwrap();
+        assert_eq!(config.run.device.resolve().unwrap(), tch::Device::Cpu);
+        let err = toml::from_str::<TrainConfig>("[run]\ndevice = \"gpu\"").unwrap_err().to_string();
+        assert!(err.contains("gpu") && err.contains("cuda"), "{err}");
+        let auto = TrainDevice::Auto.resolve().unwrap();
+        assert_eq!(auto == tch::Device::Cpu, !tch::Cuda::is_available());
+        assert_eq!(TrainDevice::Cuda.resolve().is_ok(), tch::Cuda::is_available());
     }
 }
 

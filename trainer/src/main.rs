@@ -160,7 +160,9 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     tch::manual_seed(config.run.seed as i64);
     tracing::info!("PPO update precision: {:?} (ppo.precision = {:?}; native bf16 on this CPU: {})", config.ppo.precision.resolve(), config.ppo.precision, acro_train::autocast::cpu_has_native_bf16());
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
-    let mut vs = nn::VarStore::new(Device::Cpu);
+    let device = config.run.device.resolve()?;
+    tracing::info!("networks and PPO update on {device:?} (run.device = {:?}); environments on the CPU", config.run.device);
+    let mut vs = nn::VarStore::new(device);
     let ac = acro_train::model(&vs, &config);
     let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Default::default() };
     if resume {
@@ -181,7 +183,9 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} it {pos}/{len} {msg} (eta {eta})").expect("template"));
     bar.set_position(state.iteration as u64);
-    let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
+    // Host data onto the networks' device (a no-op on the CPU).
+    let on = |t: Tensor| t.to_device(device);
+    let mut obs = on(Tensor::from_slice(&env.observe()).view([agents as i64, -1]));
     let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         // SIGINT / SIGTERM: finish the iteration, checkpoint, stop.
@@ -194,14 +198,14 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         let mut rollout = Rollout::new();
         for _ in 0..config.ppo.steps_per_env {
             let (actions, log_prob, value, mean) = ac.act(&obs);
-            let flat: Vec<f32> = Vec::try_from(&actions.to_kind(Kind::Float).view([-1]))?;
+            let flat: Vec<f32> = Vec::try_from(&actions.to_kind(Kind::Float).view([-1]).to_device(Device::Cpu))?;
             let step = env.step(&flat);
-            let next = Tensor::from_slice(&step.observations).view([agents as i64, -1]);
-            let mut rewards = Tensor::from_slice(&step.rewards);
+            let next = on(Tensor::from_slice(&step.observations).view([agents as i64, -1]));
+            let mut rewards = on(Tensor::from_slice(&step.rewards));
             // Timeouts are not failures: bootstrap with the value (rsl_rl).
-            let timeouts = Tensor::from_slice(&step.timeouts.iter().map(|t| *t as u8 as f32).collect::<Vec<_>>());
+            let timeouts = on(Tensor::from_slice(&step.timeouts.iter().map(|t| *t as u8 as f32).collect::<Vec<_>>()));
             rewards += &value * &timeouts * config.ppo.gamma;
-            let dones = Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>());
+            let dones = on(Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>()));
             rollout.observations.push(obs);
             rollout.actions.push(actions);
             rollout.log_probs.push(log_prob);

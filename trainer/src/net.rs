@@ -142,7 +142,7 @@ pub fn actor_weights(vs: &nn::VarStore) -> ActorWeights {
         .into_iter()
         .map(|(name, shape)| {
             let t = vars.get(&format!("actor.{name}")).unwrap_or_else(|| panic!("the actor has {name}"));
-            let t = t.to_kind(Kind::Float).contiguous().view([-1]);
+            let t = t.to_kind(Kind::Float).to_device(tch::Device::Cpu).contiguous().view([-1]);
             let data: Vec<f32> = Vec::<f32>::try_from(&t).expect("float data");
             NamedTensor { name: name.to_string(), shape, data }
         })
@@ -167,7 +167,7 @@ pub fn load_actor(vs: &nn::VarStore, weights: &ActorWeights) -> anyhow::Result<(
         if var.size() != shape {
             anyhow::bail!("{}: the actor's variable is {:?}, the weights are {:?}", t.name, var.size(), shape);
         }
-        tch::no_grad(|| var.copy_(&Tensor::from_slice(&t.data).view(shape.as_slice())));
+        tch::no_grad(|| var.copy_(&Tensor::from_slice(&t.data).view(shape.as_slice()).to_device(var.device())));
     }
     Ok(())
 }
