@@ -25,26 +25,7 @@ fn record(domain: u16, name: &str, mask: &[&str], seconds: &str) -> (std::path::
     let config = dir.join("policy.toml");
     std::fs::write(&config, format!("model = {:?}\nmode = \"lockstep\"\nvelocity_command = 0.5\n", model.to_str().unwrap())).unwrap();
     let course = repo_root().join("launch_configs/courses/barkour_adapted.toml");
-    let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--mode", "lockstep", "--duration", seconds, "--course", course.to_str().unwrap()]);
-    let sim = ChildGuard::spawn("acro sim", sim);
-    let mut recorder = command_in_domain(acro(), domain);
-    recorder.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
-    let recorder = ChildGuard::spawn("acro bag record", recorder);
-    // The lock-step sim repeats its first sensor set until targets come: the
-    // recorder is subscribed before the policy starts driving.
-    std::thread::sleep(Duration::from_secs(3));
-    let mut policy = command_in_domain(acro(), domain);
-    policy.args(["policy", "--config", config.to_str().unwrap()]);
-    let policy = ChildGuard::spawn("acro policy", policy);
-    let (ok, _, err) = sim.finish(Duration::from_secs(120));
-    assert!(ok, "{err}");
-    std::thread::sleep(Duration::from_millis(800));
-    policy.interrupt();
-    recorder.interrupt();
-    let _ = policy.finish(Duration::from_secs(10));
-    let (ok, out, err) = recorder.finish(Duration::from_secs(20));
-    assert!(ok, "{out}\n{err}");
+    record_lockstep_run(domain, &["--duration", seconds, "--course", course.to_str().unwrap()], &["--config", config.to_str().unwrap()], &bag);
     (bag, model)
 }
 

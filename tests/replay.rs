@@ -20,26 +20,7 @@ fn a_lockstep_recording_replays_into_the_policy_with_identical_targets() {
         run_ok("acro model random", write, Duration::from_secs(30));
     }
     // A random model: its targets depend on every input, so any difference shows.
-    let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--mode", "lockstep", "--duration", "3", "--terrain", "steps", "--level", "5"]);
-    let sim = ChildGuard::spawn("acro sim", sim);
-    let mut record = command_in_domain(acro(), domain);
-    record.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
-    let recorder = ChildGuard::spawn("acro bag record", record);
-    // The sim waits for targets, repeating its first sensor set: the recorder
-    // is subscribed before the policy starts driving.
-    std::thread::sleep(Duration::from_secs(3));
-    let mut policy = command_in_domain(acro(), domain);
-    policy.args(["policy", "--mode", "lockstep", "--model", model.to_str().unwrap()]);
-    let policy = ChildGuard::spawn("acro policy", policy);
-    let (ok, _, err) = sim.finish(Duration::from_secs(120));
-    assert!(ok, "{err}");
-    std::thread::sleep(Duration::from_millis(800));
-    policy.interrupt();
-    recorder.interrupt();
-    let _ = policy.finish(Duration::from_secs(10));
-    let (ok, out, err) = recorder.finish(Duration::from_secs(20));
-    assert!(ok, "{out}\n{err}");
+    record_lockstep_run(domain, &["--duration", "3", "--terrain", "steps", "--level", "5"], &["--mode", "lockstep", "--model", model.to_str().unwrap()], &bag);
 
     let replay = |model: &std::path::Path, domain: u16| {
         let mut policy = command_in_domain(acro(), domain);

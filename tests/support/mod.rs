@@ -150,3 +150,27 @@ pub fn recorder_table(stdout: &str) -> std::collections::BTreeMap<String, (u64, 
         })
         .collect()
 }
+
+/// A lock-step sim + policy run recorded to `bag` (`acro bag record --all`).
+/// The lock-step sim repeats its first sensor set until targets come, so the
+/// recorder, started with the sim, is subscribed before the policy drives.
+pub fn record_lockstep_run(domain: u16, sim_args: &[&str], policy_args: &[&str], bag: &Path) {
+    let mut sim = command_in_domain(acro(), domain);
+    sim.arg("sim").args(["--mode", "lockstep"]).args(sim_args);
+    let sim = ChildGuard::spawn("acro sim", sim);
+    let mut record = command_in_domain(acro(), domain);
+    record.args(["bag", "record", "--all", "-o", bag.to_str().unwrap()]);
+    let recorder = ChildGuard::spawn("acro bag record", record);
+    std::thread::sleep(Duration::from_secs(3));
+    let mut policy = command_in_domain(acro(), domain);
+    policy.arg("policy").args(policy_args);
+    let policy = ChildGuard::spawn("acro policy", policy);
+    let (ok, _, err) = sim.finish(Duration::from_secs(120));
+    assert!(ok, "{err}");
+    std::thread::sleep(Duration::from_millis(800));
+    policy.interrupt();
+    recorder.interrupt();
+    let _ = policy.finish(Duration::from_secs(10));
+    let (ok, out, err) = recorder.finish(Duration::from_secs(20));
+    assert!(ok, "{out}\n{err}");
+}
