@@ -135,3 +135,27 @@ fn elevation_map_decodes_in_python_to_the_terrain_heights() {
     assert!(result["compared"].as_u64().unwrap() > 2000, "{result}");
     assert_eq!(result["bad_count"], 0, "{result}");
 }
+
+/// `/robot_description` is latched, as robot_state_publisher offers it: a
+/// Cyclone DDS reader that joins seconds after the sim started still gets
+/// the URDF, whole, once.
+#[test]
+fn a_late_joining_cyclone_reader_gets_the_robot_description() {
+    let domain = 94;
+    let _sim = sim(domain, &[]);
+    std::thread::sleep(Duration::from_secs(4));
+    let dir = scratch_dir("robot_description");
+    let expect = dir.join("expect.yaml");
+    let mut doc = serde_yaml_ng::Mapping::new();
+    doc.insert("data".into(), acro_robot::ANYMAL_C_URDF.into());
+    std::fs::write(&expect, serde_yaml_ng::to_string(&doc).unwrap()).unwrap();
+    let out = run_ok(
+        "cyclone receive /robot_description",
+        cyclone(&["receive", "--topic", "/robot_description", "--type", "String", "--expect-file", expect.to_str().unwrap(), "--count", "1", "--timeout", "30", "--transient"], domain),
+        Duration::from_secs(45),
+    );
+    let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(result["received"], 1, "{out}");
+    assert_eq!(result["extra"], 0, "{out}");
+    assert_eq!(result["mismatches"].as_array().unwrap().len(), 0, "{out}");
+}

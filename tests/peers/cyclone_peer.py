@@ -384,7 +384,7 @@ def reliable_qos(keep_all=True, transient=False):
 def receive(args, participant):
     cls = TYPES[args.type]
     topic = Topic(participant, "rt" + args.topic, cls)
-    reader = DataReader(participant, topic, qos=reliable_qos())
+    reader = DataReader(participant, topic, qos=reliable_qos(transient=args.transient))
     with open(args.expect_file, encoding="utf-8") as f:
         expected = yaml.safe_load(f) or {}
     # Stamps are set by the publisher per message; checked separately.
@@ -493,6 +493,8 @@ def main():
     r.add_argument("--expect-file", required=True)
     r.add_argument("--count", type=int, required=True)
     r.add_argument("--timeout", type=float, default=30.0)
+    r.add_argument("--transient", action="store_true",
+                   help="transient-local reader: late-joined, it still gets what a latched writer sent before")
     p = sub.add_parser("publish")
     p.add_argument("--topic", required=True)
     p.add_argument("--type", required=True, choices=TYPES)

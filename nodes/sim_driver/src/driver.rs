@@ -59,6 +59,14 @@ pub struct World {
 }
 
 impl World {
+    /// The robot description's URDF text, as `/robot_description` carries it.
+    pub fn urdf(config: &SimDriverConfig) -> Result<String> {
+        match &config.robot {
+            Some(path) => std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display())),
+            None => Ok(acro_robot::ANYMAL_C_URDF.to_string()),
+        }
+    }
+
     pub fn new(config: &SimDriverConfig, seed: u64) -> Result<World> {
         let model = match &config.robot {
             Some(path) => RobotModel::from_file(path)?,
@@ -249,6 +257,9 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         None => None,
     };
     let outputs = Outputs::new(&mut node, config.divisors()?, hardware.clone())?;
+    // The URDF, latched as robot_state_publisher offers it, for RViz and Foxglove.
+    let description: Pub<StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
+    description.publish(StringMsg { data: World::urdf(&config)? });
     let controller = match (&config.hardware, &hardware) {
         (Some(h), Some((_, order))) => Some((node.subscribe(&h.command_topic, QosPreset::Command)?, order.clone())),
         _ => None,
@@ -338,6 +349,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     // Endpoints leave before the node and its participant.
     drop(outputs);
     drop(inputs);
+    drop(description);
     node.close().await;
     Ok(())
 }
