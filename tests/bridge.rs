@@ -505,6 +505,11 @@ fn a_cyclone_robot_reporting_nan_and_out_of_limit_joints_gets_only_finite_in_lim
             }
         }
         assert!(seen > 50, "{seen} commands in 2 s at 200 Hz");
+        // The bridge offers the model's URDF, latched, to a late joiner.
+        let description = node.subscribe::<acro_msgs::std_msgs::StringMsg>("/robot_description", QosPreset::Latched).unwrap();
+        let (urdf, _) = tokio::time::timeout(Duration::from_secs(10), description.recv()).await.expect("a latched /robot_description");
+        assert_eq!(urdf.data, acro_robot::ANYMAL_C_URDF);
+        drop(description);
         // Arming on that state is refused, naming the NaN joint.
         let arm = node.publisher::<Bool>("/bridge/arm", QosPreset::Command).unwrap();
         tokio::time::sleep(Duration::from_millis(500)).await;

@@ -98,6 +98,10 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let arm: Sub<Bool> = node.subscribe("/bridge/arm", QosPreset::Command)?;
     let estop: Sub<Bool> = node.subscribe("/bridge/estop", QosPreset::Command)?;
     let status_pub: Pub<BridgeStatus> = node.publisher("/bridge/status", QosPreset::Latched)?;
+    // The model the policy drives, latched for RViz and Foxglove (a real
+    // robot's own description, if it publishes one, is the robot's business).
+    let description: Pub<acro_msgs::std_msgs::StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
+    description.publish(acro_msgs::std_msgs::StringMsg { data: acro_robot::ANYMAL_C_URDF.to_string() });
     let command_pub = match config.output.as_str() {
         "joint_trajectory" => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
         "pd_command" => CommandPub::Pd(node.publisher(&config.command_topic, QosPreset::Command)?),
@@ -194,7 +198,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     }
     tracing::info!("bridge stopped in {}; {} commands forwarded, {} faults", safety.mode().name(), safety.commands_forwarded, safety.faults);
     drop((robot_joints, robot_imu, robot_odometry, robot_map, robot_feet, policy_targets, arm, estop));
-    drop((to_policy_joints, to_policy_imu, to_policy_odometry, to_policy_map, to_policy_feet, status_pub, command_pub));
+    drop((to_policy_joints, to_policy_imu, to_policy_odometry, to_policy_map, to_policy_feet, status_pub, command_pub, description));
     node.close().await;
     Ok(())
 }
