@@ -115,3 +115,33 @@ fn node_parameters_are_declared_and_typed() {
         assert!(names.lines().any(|l| l.trim() == name), "{name} missing from\n{names}");
     }
 }
+
+/// Only a node with `use_sim_time` reads `/clock`: the sim and a wall-clock
+/// policy leave it without a subscriber (ros2-client's spinner used to add a
+/// reader that belonged to no node to every node), and a sim-time policy reads it.
+#[test]
+fn only_nodes_with_sim_time_read_the_clock() {
+    let domain = 46;
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let mut sim = command_in_domain(acro(), domain);
+    sim.arg("sim");
+    let _sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--model", model.to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let subscriptions = || -> usize {
+        let mut info = command_in_domain(acro(), domain);
+        info.args(["topic", "info", "/clock"]);
+        let out = run_ok("acro topic info /clock", info, Duration::from_secs(30));
+        out.lines().find_map(|l| l.strip_prefix("Subscription count: ")).unwrap_or_else(|| panic!("{out}")).trim().parse().unwrap()
+    };
+    std::thread::sleep(Duration::from_secs(3));
+    assert_eq!(subscriptions(), 0, "a node without use_sim_time reads /clock");
+    let mut timed = command_in_domain(acro(), domain);
+    timed.args(["--use-sim-time", "--node-name", "timed_policy", "policy", "--model", model.to_str().unwrap()]);
+    let _timed = ChildGuard::spawn("acro policy --use-sim-time", timed);
+    std::thread::sleep(Duration::from_secs(3));
+    // (Two readers: the node layer's and, with use_sim_time, still the
+    // spinner's own; issue 21 is to make that one reader owned by the node.)
+    assert_eq!(subscriptions(), 2, "the sim-time policy reads /clock");
+}
