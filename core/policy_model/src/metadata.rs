@@ -82,6 +82,7 @@ pub enum MetadataError {
 impl ModelInfo {
     /// What this build of the stack expects (SPEC sections 3 and 5).
     pub fn standard() -> ModelInfo {
+        let robot = acro_robot::RobotModel::anymal_c();
         ModelInfo {
             format_version: FORMAT_VERSION,
             layout: Layout::standard(),
@@ -92,8 +93,8 @@ impl ModelInfo {
             kd: acro_robot::KD,
             control_period: acro_robot::CONTROL_PERIOD,
             action_clip: acro_robot::ACTION_CLIP,
-            joint_limits: acro_robot::RobotModel::anymal_c().joints.iter().map(|j| [j.lower, j.upper]).collect(),
-            effort_limits: acro_robot::RobotModel::anymal_c().joints.iter().map(|j| j.effort).collect(),
+            joint_limits: robot.joints.iter().map(|j| [j.lower, j.upper]).collect(),
+            effort_limits: robot.joints.iter().map(|j| j.effort).collect(),
             foot_names: acro_robot::FOOT_NAMES.iter().map(|s| s.to_string()).collect(),
             conventions: CONVENTIONS.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect(),
         }

@@ -42,10 +42,14 @@ pub fn gate(wanted: &[f64; 12], fallback: &[f64; 12], limits: &[(f64, f64); 12])
     (out, report)
 }
 
-/// The shipped robot's joint limits [rad], in model order.
+/// The shipped robot's joint limits [rad], in model order (the URDF is
+/// parsed once, on the first call; every caller shares the result).
 pub fn robot_joint_limits() -> [(f64, f64); 12] {
-    let model = acro_robot::RobotModel::anymal_c();
-    std::array::from_fn(|i| (model.joints[i].lower, model.joints[i].upper))
+    static LIMITS: std::sync::OnceLock<[(f64, f64); 12]> = std::sync::OnceLock::new();
+    *LIMITS.get_or_init(|| {
+        let model = acro_robot::RobotModel::anymal_c();
+        std::array::from_fn(|i| (model.joints[i].lower, model.joints[i].upper))
+    })
 }
 
 #[cfg(test)]

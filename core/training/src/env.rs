@@ -445,9 +445,6 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
 }
 
 #[allow(clippy::too_many_arguments)]
-/// The robot's joint limits, read once.
-static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
-
 #[allow(clippy::too_many_arguments, reason = "one world's step takes its slices of the batch: grouping them would be a struct built and torn down every step")]
 fn step_world(
     world: &mut World,
@@ -471,7 +468,7 @@ fn step_world(
         let wanted: [f64; 12] = std::array::from_fn(|i| DEFAULT_JOINT_POSITIONS[i] + ACTION_SCALE * clipped[k][i]);
         // The gate the sim driver's target input and the policy node use:
         // targets inside the joint limits, as on the robot.
-        let (targets, _) = acro_safety::gate(&wanted, &DEFAULT_JOINT_POSITIONS, &JOINT_LIMITS);
+        let (targets, _) = acro_safety::gate(&wanted, &DEFAULT_JOINT_POSITIONS, &acro_safety::robot_joint_limits());
         world.sim.set_robot_targets(k, targets);
     }
     let physics_dt = world.sim.config().dt;

@@ -83,7 +83,7 @@ impl PolicyState {
 
 /// One message of any input, applied to the state.
 #[allow(clippy::large_enum_variant, reason = "one message at a time, moved straight into the state: boxing it would allocate per message")]
-enum Arrival {
+pub enum Arrival {
     JointStates(JointState),
     Imu(Imu),
     Odometry(Odometry),
@@ -93,47 +93,69 @@ enum Arrival {
     Goals(PoseArray),
 }
 
-fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arrival) {
-    match arrival {
-        Arrival::JointStates(m) => match joints_by_name(&m) {
-            Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => subs.joint_states.refuse(&reason),
-        },
-        Arrival::Imu(m) => {
-            let o = m.orientation;
-            if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+/// One arrival applied to the state, or why the message is refused: the live
+/// node and the offline bag path (`saturation`) take inputs the same way.
+impl PolicyState {
+    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
+        let state = self;
+        match arrival {
+            Arrival::JointStates(m) => match joints_by_name(&m) {
+                Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
+                Err(reason) => return Err(reason),
+            },
+            Arrival::Imu(m) => {
+                let o = m.orientation;
+                if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+                    let stamp = m.header.stamp;
+                    state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
+                } else {
+                    return Err("has non-finite values".into());
+                }
+            }
+            Arrival::Odometry(m) => {
                 let stamp = m.header.stamp;
-                state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
-            } else {
-                subs.imu.refuse("has non-finite values");
+                state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
             }
-        }
-        Arrival::Odometry(m) => {
-            let stamp = m.header.stamp;
-            state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
-        }
-        Arrival::FootContacts(m) => match feet_by_name(&m) {
-            Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => subs.foot_contacts.refuse(&reason),
-        },
-        Arrival::ElevationMap(m) => match grid_from_message(&m) {
-            Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
-            Err(reason) => subs.elevation_map.refuse(&reason),
-        },
-        Arrival::CmdVel(m) => {
-            // Outside the trained range the policy was never taught what to
-            // do: refused (counted, the previous command stays), not clamped,
-            // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
-            let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
-            if !m.linear.x.is_finite() {
-                subs.cmd_vel.refuse("has a non-finite speed");
-            } else if !(lo..=hi).contains(&m.linear.x) {
-                subs.cmd_vel.refuse(&format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
-            } else {
-                state.velocity_command = m.linear.x;
+            Arrival::FootContacts(m) => match feet_by_name(&m) {
+                Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
+                Err(reason) => return Err(reason),
+            },
+            Arrival::ElevationMap(m) => match grid_from_message(&m) {
+                Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
+                Err(reason) => return Err(reason),
+            },
+            Arrival::CmdVel(m) => {
+                // Outside the trained range the policy was never taught what to
+                // do: refused (counted, the previous command stays), not clamped,
+                // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
+                let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
+                if !m.linear.x.is_finite() {
+                    return Err("has a non-finite speed".into());
+                } else if !(lo..=hi).contains(&m.linear.x) {
+                    return Err(format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
+                } else {
+                    state.velocity_command = m.linear.x;
+                }
             }
+            Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),
         }
-        Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),
+        Ok(())
+    }
+}
+
+/// One arrival from DDS: applied, or refused on its own subscription (counted, logged).
+fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arrival) {
+    let refuse: &dyn Fn(&str) = match &arrival {
+        Arrival::JointStates(_) => &|r| subs.joint_states.refuse(r),
+        Arrival::Imu(_) => &|r| subs.imu.refuse(r),
+        Arrival::Odometry(_) => &|r| subs.odometry.refuse(r),
+        Arrival::FootContacts(_) => &|r| subs.foot_contacts.refuse(r),
+        Arrival::ElevationMap(_) => &|r| subs.elevation_map.refuse(r),
+        Arrival::CmdVel(_) => &|r| subs.cmd_vel.refuse(r),
+        Arrival::Goals(_) => &|r| subs.goals.refuse(r),
+    };
+    if let Err(reason) = state.apply(now, arrival) {
+        refuse(&reason);
     }
 }
 

@@ -160,13 +160,14 @@ impl PolicyRuntime {
     }
 
     /// Joint position targets for actions: q_default + scale · a, through
-    /// the safety core's gate (inside the joint limits, as in training).
+    /// the safety core's gate into the model's joint limits (its metadata's,
+    /// checked equal to the robot's at load), as in training.
     pub fn targets(&self, actions: &[f64; 12]) -> [f64; 12] {
         let mut wanted = [0.0; 12];
         for i in 0..12 {
             wanted[i] = self.info.default_joint_positions[i] + self.info.action_scale * actions[i];
         }
-        static LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
-        acro_safety::gate(&wanted, &acro_robot::DEFAULT_JOINT_POSITIONS, &LIMITS).0
+        let limits: [(f64, f64); 12] = std::array::from_fn(|i| (self.info.joint_limits[i][0], self.info.joint_limits[i][1]));
+        acro_safety::gate(&wanted, &acro_robot::DEFAULT_JOINT_POSITIONS, &limits).0
     }
 }

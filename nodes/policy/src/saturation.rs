@@ -2,19 +2,12 @@
 //! lock-step run: `acro model info MODEL --bag BAG`. Past the clip the
 //! robot sees the clip whatever the network says (a saturated policy is a
 //! sim-to-real risk, and in training such a joint explores nothing). The
-//! bag's sensor sets go through the policy node's own step
-//! (`PolicyState::act`), in the order they were recorded.
+//! bag's messages go through the policy node's own input handling and step
+//! (`PolicyState::apply`, `PolicyState::act`), in the order they were recorded.
 
-use crate::inputs::{Stamped, feet_by_name, grid_from_message, joints_by_name};
-use crate::node::PolicyState;
+use crate::node::{Arrival, PolicyState};
 use crate::runtime::PolicyRuntime;
 use acro_model::ModelInfo;
-use acro_msgs::acrobotics_msgs::FootContacts;
-use acro_msgs::geometry_msgs::{PoseArray, Twist};
-use acro_msgs::grid_map_msgs::GridMap;
-use acro_msgs::nav_msgs::Odometry;
-use acro_msgs::sensor_msgs::{Imu, JointState};
-use acro_obs::GoalTracker;
 use anyhow::{Context, Result};
 use std::path::Path;
 
@@ -67,46 +60,18 @@ pub fn from_bag(model: &Path, bag: &Path, velocity_command: f64) -> Result<Satur
         let message = message.with_context(|| format!("reading {}", bag.display()))?;
         let (topic, data) = (message.channel.topic.as_str(), &message.data[..]);
         let arrived = acro_msgs::builtin_interfaces::Time::from_nanos(message.log_time as i64);
-        let inputs = &mut state.inputs;
-        match topic {
-            "/joint_states" => {
-                let m: JointState = decode(topic, data)?;
-                if let Ok(v) = joints_by_name(&m) {
-                    inputs.joint_states = Some(Stamped { value: v, arrived, stamp: m.header.stamp });
-                }
-            }
-            "/imu" => {
-                let m: Imu = decode(topic, data)?;
-                let stamp = m.header.stamp;
-                inputs.imu = Some(Stamped { value: m, arrived, stamp });
-            }
-            "/odometry" => {
-                let m: Odometry = decode(topic, data)?;
-                let stamp = m.header.stamp;
-                inputs.odometry = Some(Stamped { value: m, arrived, stamp });
-            }
-            "/foot_contacts" => {
-                let m: FootContacts = decode(topic, data)?;
-                if let Ok(v) = feet_by_name(&m) {
-                    inputs.foot_contacts = Some(Stamped { value: v, arrived, stamp: m.header.stamp });
-                }
-            }
-            "/elevation_map" => {
-                let m: GridMap = decode(topic, data)?;
-                if let Ok(grid) = grid_from_message(&m) {
-                    inputs.elevation_map = Some(Stamped { value: grid, arrived, stamp: m.header.stamp });
-                }
-            }
-            "/course/goals" => {
-                let m: PoseArray = decode(topic, data)?;
-                state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect());
-            }
-            "/cmd_vel" => {
-                let m: Twist = decode(topic, data)?;
-                state.velocity_command = m.linear.x;
-            }
+        let arrival = match topic {
+            "/joint_states" => Arrival::JointStates(decode(topic, data)?),
+            "/imu" => Arrival::Imu(decode(topic, data)?),
+            "/odometry" => Arrival::Odometry(decode(topic, data)?),
+            "/foot_contacts" => Arrival::FootContacts(decode(topic, data)?),
+            "/elevation_map" => Arrival::ElevationMap(decode(topic, data)?),
+            "/course/goals" => Arrival::Goals(decode(topic, data)?),
+            "/cmd_vel" => Arrival::CmdVel(decode(topic, data)?),
             _ => continue,
-        }
+        };
+        // A message the node would refuse is left out here too.
+        let _ = state.apply(arrived, arrival);
         if let Some(stamp) = state.inputs.complete_set(period_ns, last) {
             last = Some(stamp.to_nanos());
             state.act()?;

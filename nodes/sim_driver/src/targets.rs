@@ -15,8 +15,6 @@ pub struct TargetReport {
     pub clipped_values: usize,
 }
 
-static JOINT_LIMITS: std::sync::LazyLock<[(f64, f64); 12]> = std::sync::LazyLock::new(acro_safety::robot_joint_limits);
-
 pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetReport {
     let mut report = TargetReport::default();
     for (name, value) in message.name.iter().zip(&message.position) {
@@ -33,7 +31,7 @@ pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetRep
         report.rejected_values += message.name.len().abs_diff(message.position.len());
     }
     let previous = *targets;
-    let (gated, gate) = acro_safety::gate(targets, &previous, &JOINT_LIMITS);
+    let (gated, gate) = acro_safety::gate(targets, &previous, &acro_safety::robot_joint_limits());
     *targets = gated;
     report.clipped_values = gate.clipped;
     report
