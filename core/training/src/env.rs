@@ -444,7 +444,6 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
     world.builders[k].build_into(&input, &agent.goals, &TileHeights(&tiles[agent.tile]), row);
 }
 
-#[allow(clippy::too_many_arguments)]
 #[allow(clippy::too_many_arguments, reason = "one world's step takes its slices of the batch: grouping them would be a struct built and torn down every step")]
 fn step_world(
     world: &mut World,
