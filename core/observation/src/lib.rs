@@ -8,7 +8,7 @@ pub mod heights;
 pub mod layout;
 
 pub use goals::GoalTracker;
-pub use heights::GridHeights;
+pub use heights::{GridHeights, GridHeightsRef};
 pub use layout::{Block, Layout};
 
 use acro_terrain::scan::{HeightSource, scan_each};

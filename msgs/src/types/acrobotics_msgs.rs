@@ -80,6 +80,10 @@ pub struct PolicyStatus {
     pub counted_inputs: Vec<String>,
     pub input_malformed: Vec<u64>,
     pub input_refused: Vec<u64>,
+    pub loop_scheduling: String,
+    pub memory_locked: bool,
+    pub period_error_max_us: f64,
+    pub deadlines_missed: u64,
 }
 ros_message!(PolicyStatus, POLICY_STATUS, "acrobotics_msgs", [HEADER]);
 
@@ -97,6 +101,10 @@ pub struct BridgeStatus {
     pub damping_values_gated: u64,
     pub state_messages_refused: u64,
     pub target_messages_refused: u64,
+    pub loop_scheduling: String,
+    pub memory_locked: bool,
+    pub period_error_max_us: f64,
+    pub deadlines_missed: u64,
 }
 ros_message!(BridgeStatus, BRIDGE_STATUS, "acrobotics_msgs", [HEADER]);
 

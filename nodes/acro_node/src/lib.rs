@@ -8,6 +8,7 @@ pub mod graph;
 pub mod node;
 pub mod params;
 pub mod qos;
+pub mod rt;
 pub mod stats;
 pub mod timer;
 
@@ -15,6 +16,7 @@ pub use clock::Clock;
 pub use node::{AcroNode, NodeError, NodeSettings, Pub, Sub, domain_id_from_env};
 pub use params::{ParamError, Params};
 pub use qos::{QosPreset, SENSOR_WRITER_DEPTH};
+pub use rt::{RealtimeConfig, RealtimeReport, RtLoop, RtTick, Wake};
 pub use stats::{StatsSnapshot, SubscriptionStats};
 pub use timer::{Rate, Tick};
 

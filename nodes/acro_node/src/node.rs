@@ -172,6 +172,11 @@ impl AcroNode {
         self.ros().get_parameter(name)
     }
 
+    /// The live counters of every subscription, by topic, to read from another thread.
+    pub fn subscription_counters(&self) -> Vec<(String, Arc<SubscriptionStats>)> {
+        self.stats.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(t, s)| (t.clone(), s.clone())).collect()
+    }
+
     /// Counters of every subscription, by topic.
     pub fn subscription_stats(&self) -> BTreeMap<String, crate::stats::StatsSnapshot> {
         self.stats.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(t, s)| (t.clone(), s.snapshot())).collect()
@@ -350,6 +355,11 @@ impl<M: RosMessage> Sub<M> {
 
     pub fn stats(&self) -> &SubscriptionStats {
         &self.stats
+    }
+
+    /// The counters, shared: to read them from another thread.
+    pub fn shared_stats(&self) -> Arc<SubscriptionStats> {
+        self.stats.clone()
     }
 
     /// Counts a message the node could not use and says why (at the 1st,

@@ -24,6 +24,10 @@ pub struct BridgeConfig {
     pub arm_after: f64,
     pub robot: RobotInterface,
     pub safety: SafetyConfig,
+    /// SCHED_FIFO priority of the safety cycle's thread (1 to 99; 0: normal scheduling).
+    pub thread_priority: u8,
+    /// Lock the process's memory (mlockall) for the safety cycle.
+    pub lock_memory: bool,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
@@ -51,6 +55,8 @@ impl Default for BridgeConfig {
             arm_after: 0.0,
             robot: RobotInterface::default(),
             safety: SafetyConfig::default(),
+            thread_priority: acro_node::RealtimeConfig::default().thread_priority,
+            lock_memory: acro_node::RealtimeConfig::default().lock_memory,
         }
     }
 }
@@ -92,7 +98,12 @@ impl BridgeConfig {
             .collect()
     }
 
+    pub fn realtime(&self) -> acro_node::RealtimeConfig {
+        acro_node::RealtimeConfig { thread_priority: self.thread_priority, lock_memory: self.lock_memory }
+    }
+
     pub fn validate(&self) -> anyhow::Result<()> {
+        self.realtime().validate().map_err(anyhow::Error::msg)?;
         if !(self.rate_hz > 0.0 && self.rate_hz <= 2000.0) {
             anyhow::bail!("rate_hz: {} must be in (0, 2000]", self.rate_hz);
         }

@@ -6,6 +6,7 @@
 //! PD command.
 
 pub mod config;
+pub mod cycle;
 pub mod interface;
 pub mod node;
 

@@ -2,6 +2,7 @@
 //! targets in, one safety cycle per period, one robot command out.
 
 use crate::config::BridgeConfig;
+use crate::cycle::{BridgeCycle, BridgeInputs, CycleReport};
 use crate::interface::{RobotCommand, command, model_joints, policy_joint_state};
 use acro_msgs::acrobotics_msgs::{BridgeStatus, FootContacts, JointPdCommand};
 use acro_msgs::builtin_interfaces::Time;
@@ -10,10 +11,14 @@ use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::{Bool, Float64MultiArray, Header};
 use acro_msgs::trajectory_msgs::JointTrajectory;
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
+use acro_node::rt::LoopCounters;
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
+use acro_node::{RealtimeReport, RtLoop, SubscriptionStats, Wake};
 use acro_robot::JOINT_NAMES;
-use acro_safety::{Mode, PolicyCommand, Request, RobotState, SafetyLayer, Transition};
+use acro_safety::{PolicyCommand, SafetyLayer, Transition};
 use anyhow::Result;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 enum CommandPub {
@@ -52,34 +57,64 @@ fn report(transition: &Transition) {
     }
 }
 
-fn status(safety: &SafetyLayer, now: f64, stamp: Time, refused: (u64, u64)) -> BridgeStatus {
-    let state = match safety.mode() {
-        Mode::Disarmed => BridgeStatus::DISARMED,
-        Mode::SoftStart { .. } => BridgeStatus::SOFT_START,
-        Mode::Running => BridgeStatus::RUNNING,
-        Mode::Fault { .. } => BridgeStatus::FAULT,
-    };
-    BridgeStatus {
-        header: Header::new(stamp, ""),
-        state,
-        state_name: safety.mode().name().into(),
-        reason: safety.last_reason.clone(),
-        estop_latched: safety.estop_latched(),
-        soft_start_progress: safety.soft_start_progress(now),
-        commands_forwarded: safety.commands_forwarded,
-        targets_clipped: safety.targets_clipped,
-        faults: safety.faults,
-        damping_values_gated: safety.damping_values_gated,
-        state_messages_refused: refused.0,
-        target_messages_refused: refused.1,
+/// Refused messages, read by the publishing thread: robot state (undecodable
+/// or unusable, a missing joint say) and policy targets.
+struct Refusals {
+    state: Arc<SubscriptionStats>,
+    targets: Arc<SubscriptionStats>,
+}
+
+impl Refusals {
+    fn counts(&self) -> (u64, u64) {
+        let (j, t) = (self.state.snapshot(), self.targets.snapshot());
+        (j.malformed + j.dropped, t.malformed + t.dropped)
     }
 }
 
+fn status(report: &CycleReport, stamp: Time, refused: (u64, u64), rt: &RealtimeReport, counters: &LoopCounters) -> BridgeStatus {
+    BridgeStatus {
+        header: Header::new(stamp, ""),
+        state: report.state,
+        state_name: report.state_name.into(),
+        reason: report.reason.clone(),
+        estop_latched: report.estop_latched,
+        soft_start_progress: report.soft_start_progress,
+        commands_forwarded: report.commands_forwarded,
+        targets_clipped: report.targets_clipped,
+        faults: report.faults,
+        damping_values_gated: report.damping_values_gated,
+        state_messages_refused: refused.0,
+        target_messages_refused: refused.1,
+        loop_scheduling: rt.scheduling.clone(),
+        memory_locked: rt.memory_locked,
+        period_error_max_us: counters.take_max_lateness().as_secs_f64() * 1e6,
+        deadlines_missed: counters.skipped.load(Ordering::Relaxed),
+    }
+}
+
+/// One message from any of the bridge's subscriptions.
+#[allow(clippy::large_enum_variant, reason = "one message at a time, handled at once")]
+enum Arrival {
+    Joints(JointState),
+    Imu(Imu),
+    Odometry(Odometry),
+    Map(GridMap),
+    Feet(FootContacts),
+    Targets(JointState),
+    Arm(Bool),
+    EStop(Bool),
+}
+
+/// The DDS side and the real-time safety cycle. Robot state goes on to the
+/// policy as it arrives (not at the next cycle); the newest state, command
+/// and request counts go to the cycle through a triple buffer; each cycle's
+/// report goes the same way to a publishing thread, which sends the robot
+/// command, logs transitions and publishes /bridge/status.
 pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     config.validate()?;
     let order = config.controller_order()?;
     let robot_names = config.robot_names();
-    let mut safety = SafetyLayer::new(config.safety.clone())?;
+    let safety = SafetyLayer::new(config.safety.clone())?;
     let mut node = AcroNode::new(settings)?;
     let ns = config.policy_namespace.trim_end_matches('/').to_string();
     let policy_topic = |t: &str| format!("{ns}/{t}");
@@ -115,88 +150,114 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
         config.robot.joint_names
     );
     let started = Instant::now();
-    let mut rate = Rate::new(acro_node::Clock::Wall, Duration::from_secs_f64(1.0 / config.rate_hz));
-    let mut joints: Option<([f64; 12], [f64; 12], f64)> = None;
-    let mut attitude: Option<(f64, f64, f64)> = None;
-    let mut latest_command: Option<PolicyCommand> = None;
-    let mut auto_armed = false;
-    let mut last_status = Instant::now() - Duration::from_secs(1);
-    // Refused: undecodable (malformed) or unusable (dropped: a missing joint, say).
-    let refused = |joints: &Sub<JointState>, targets: &Sub<JointState>| {
-        let (j, t) = (joints.stats().snapshot(), targets.stats().snapshot());
-        (j.malformed + j.dropped, t.malformed + t.dropped)
-    };
-    status_pub.publish(status(&safety, 0.0, node.now(), (0, 0)));
-    loop {
-        tokio::select! {
-            _ = rate.tick() => {}
-            _ = acro_node::shutdown_signal() => break,
+    let refusals = Refusals { state: robot_joints.shared_stats(), targets: policy_targets.shared_stats() };
+    let mut inputs = BridgeInputs::default();
+    let (mut inputs_in, mut inputs_out) = acro_node::rt::latest(inputs);
+    let (mut reports_in, mut reports_out) = acro_node::rt::latest(CycleReport::default());
+    let (transitions_tx, transitions_rx) = std::sync::mpsc::channel::<Transition>();
+    let stop = Arc::new(AtomicBool::new(false));
+    let loop_setup = Arc::new(std::sync::OnceLock::<(RealtimeReport, Arc<LoopCounters>)>::new());
+    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
+    let (publisher_stop, publisher_setup) = (stop.clone(), loop_setup.clone());
+    let realtime = config.realtime();
+    let publisher_config = config.clone();
+    let initial = status(&CycleReport::default(), node.now(), (0, 0), &RealtimeReport { scheduling: "starting".into(), memory_locked: false, warning: None }, &LoopCounters::default());
+    status_pub.publish(initial);
+    let publisher = std::thread::Builder::new().name("bridge-out".into()).spawn(move || {
+        let wake = Wake::for_current_thread();
+        let _ = wake_tx.send(wake.clone());
+        // Just below the cycle: the command out waits for nothing but the cycle.
+        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
+        acro_node::rt::make_current_thread_realtime(&below);
+        let (mut last_cycle, mut last_transitions) = (0, 0);
+        let mut last_status = Instant::now();
+        while !publisher_stop.load(Ordering::Acquire) {
+            wake.wait(Duration::from_millis(100));
+            reports_out.update();
+            let report = reports_out.output_buffer_mut();
+            if report.cycle == last_cycle {
+                continue;
+            }
+            last_cycle = report.cycle;
+            // Without any robot state a position-only interface gets nothing (a
+            // pose it never reported is no damping); kp 0 needs no pose.
+            if report.have_state || publisher_config.output == "pd_command" {
+                command_pub.publish(command(&publisher_config, &order, &report.output, acro_node::clock::wall_now()));
+            }
+            for t in transitions_rx.try_iter() {
+                self::report(&t);
+            }
+            let changed = report.transitions != last_transitions;
+            if (changed || last_status.elapsed() >= Duration::from_millis(100))
+                && let Some((rt, counters)) = publisher_setup.get()
+            {
+                status_pub.publish(status(report, acro_node::clock::wall_now(), refusals.counts(), rt, counters));
+                last_status = Instant::now();
+                last_transitions = report.transitions;
+            }
         }
+        (status_pub, command_pub)
+    })?;
+    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
+    let mut cycle = BridgeCycle::new(safety, config.arm_after);
+    let rt = RtLoop::spawn("bridge-rt", Duration::from_secs_f64(1.0 / config.rate_hz), realtime, move |tick| {
         let now = started.elapsed().as_secs_f64();
-        while let Some((m, _)) = robot_joints.try_recv() {
-            match model_joints(&m, &robot_names) {
+        let report = reports_in.input_buffer_mut();
+        cycle.step(inputs_out.read(), now, report, &mut |t| {
+            let _ = transitions_tx.send(t);
+        });
+        report.cycle = tick.index;
+        reports_in.publish();
+        wake.wake();
+        true
+    })?;
+    rt.log("bridge safety cycle");
+    let _ = loop_setup.set((rt.report.clone(), rt.counters.clone()));
+    loop {
+        let arrival = tokio::select! {
+            (m, _) = robot_joints.recv() => Arrival::Joints(m),
+            (m, _) = robot_imu.recv() => Arrival::Imu(m),
+            (m, _) = robot_odometry.recv() => Arrival::Odometry(m),
+            (m, _) = robot_map.recv() => Arrival::Map(m),
+            (m, _) = robot_feet.recv() => Arrival::Feet(m),
+            (m, _) = policy_targets.recv() => Arrival::Targets(m),
+            (m, _) = arm.recv() => Arrival::Arm(m),
+            (m, _) = estop.recv() => Arrival::EStop(m),
+            _ = acro_node::shutdown_signal() => break,
+        };
+        let now = started.elapsed().as_secs_f64();
+        match arrival {
+            Arrival::Joints(m) => match model_joints(&m, &robot_names) {
                 Ok((q, qd)) => {
                     to_policy_joints.publish(policy_joint_state(&m, &q, &qd));
-                    joints = Some((q, qd, now));
+                    inputs.joints = Some((q, qd, now));
                 }
                 Err(reason) => robot_joints.refuse(&reason),
+            },
+            Arrival::Imu(m) => {
+                let o = m.orientation;
+                let [roll, pitch, _] = acro_obs::roll_pitch_yaw([o.x, o.y, o.z, o.w]);
+                inputs.attitude = Some((roll, pitch, now));
+                to_policy_imu.publish(m);
             }
-        }
-        while let Some((m, _)) = robot_imu.try_recv() {
-            let o = m.orientation;
-            let [roll, pitch, _] = acro_obs::roll_pitch_yaw([o.x, o.y, o.z, o.w]);
-            attitude = Some((roll, pitch, now));
-            to_policy_imu.publish(m);
-        }
-        while let Some((m, _)) = robot_odometry.try_recv() {
-            to_policy_odometry.publish(m);
-        }
-        while let Some((m, _)) = robot_map.try_recv() {
-            to_policy_map.publish(m);
-        }
-        while let Some((m, _)) = robot_feet.try_recv() {
-            to_policy_feet.publish(m);
-        }
-        while let Some((m, _)) = policy_targets.try_recv() {
-            match targets_by_name(&m) {
-                Ok(targets) => latest_command = Some(PolicyCommand { targets, received: now }),
+            Arrival::Odometry(m) => to_policy_odometry.publish(m),
+            Arrival::Map(m) => to_policy_map.publish(m),
+            Arrival::Feet(m) => to_policy_feet.publish(m),
+            Arrival::Targets(m) => match targets_by_name(&m) {
+                Ok(targets) => inputs.command = Some(PolicyCommand { targets, received: now }),
                 Err(reason) => policy_targets.refuse(&reason),
+            },
+            Arrival::Arm(m) => {
+                inputs.arm_requests += 1;
+                inputs.arm = m.data;
             }
+            Arrival::EStop(m) => inputs.estops += u64::from(m.data),
         }
-        let state = match (joints, attitude) {
-            (Some((positions, velocities, t1)), Some((roll, pitch, t2))) => Some(RobotState { positions, velocities, roll, pitch, received: t1.min(t2) }),
-            _ => None,
-        };
-        let mut transitions = Vec::new();
-        while let Some((m, _)) = estop.try_recv() {
-            if m.data {
-                transitions.extend(safety.request(Request::EStop, state.as_ref(), now));
-            }
-        }
-        while let Some((m, _)) = arm.try_recv() {
-            let request = if m.data { Request::Arm } else { Request::Disarm };
-            transitions.extend(safety.request(request, state.as_ref(), now));
-        }
-        if config.arm_after > 0.0 && !auto_armed && now >= config.arm_after && state.is_some() {
-            auto_armed = true;
-            transitions.extend(safety.request(Request::Arm, state.as_ref(), now));
-        }
-        let (output, transition) = safety.cycle(now, state.as_ref(), latest_command.as_ref());
-        transitions.extend(transition);
-        // Without any robot state a position-only interface gets nothing (a
-        // pose it never reported is no damping); kp 0 needs no pose.
-        if state.is_some() || config.output == "pd_command" {
-            command_pub.publish(command(&config, &order, &output, node.now()));
-        }
-        for t in &transitions {
-            report(t);
-        }
-        if !transitions.is_empty() || last_status.elapsed() >= Duration::from_millis(100) {
-            status_pub.publish(status(&safety, now, node.now(), refused(&robot_joints, &policy_targets)));
-            last_status = Instant::now();
-        }
+        inputs_in.write(inputs);
     }
-    tracing::info!("bridge stopped in {}; {} commands forwarded, {} faults", safety.mode().name(), safety.commands_forwarded, safety.faults);
+    rt.stop();
+    stop.store(true, Ordering::Release);
+    let (status_pub, command_pub) = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;
     drop((robot_joints, robot_imu, robot_odometry, robot_map, robot_feet, policy_targets, arm, estop));
     drop((to_policy_joints, to_policy_imu, to_policy_odometry, to_policy_map, to_policy_feet, status_pub, command_pub, description));
     node.close().await;

@@ -18,11 +18,23 @@ pub struct PolicyConfig {
     pub max_input_age: f64,
     /// Commanded speed until /cmd_vel says otherwise [m/s].
     pub velocity_command: f64,
+    /// SCHED_FIFO priority of the periodic loop's thread (1 to 99; 0: normal scheduling).
+    pub thread_priority: u8,
+    /// Lock the process's memory (mlockall) for the periodic loop.
+    pub lock_memory: bool,
 }
 
 impl Default for PolicyConfig {
     fn default() -> Self {
-        PolicyConfig { model: PathBuf::from("policy_models/stand_still.onnx"), mode: "periodic".into(), max_input_age: 0.1, velocity_command: 0.6 }
+        let realtime = acro_node::RealtimeConfig::default();
+        PolicyConfig {
+            model: PathBuf::from("policy_models/stand_still.onnx"),
+            mode: "periodic".into(),
+            max_input_age: 0.1,
+            velocity_command: 0.6,
+            thread_priority: realtime.thread_priority,
+            lock_memory: realtime.lock_memory,
+        }
     }
 }
 
@@ -32,6 +44,10 @@ impl PolicyConfig {
         let config: PolicyConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         config.validate()?;
         Ok(config)
+    }
+
+    pub fn realtime(&self) -> acro_node::RealtimeConfig {
+        acro_node::RealtimeConfig { thread_priority: self.thread_priority, lock_memory: self.lock_memory }
     }
 
     pub fn lockstep(&self) -> bool {
@@ -45,6 +61,7 @@ impl PolicyConfig {
         if !(self.max_input_age > 0.0) {
             anyhow::bail!("max_input_age: {} must be positive", self.max_input_age);
         }
+        self.realtime().validate().map_err(anyhow::Error::msg)?;
         let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
         if !(lo..=hi).contains(&self.velocity_command) {
             anyhow::bail!("velocity_command: {} m/s is outside the trained range [{lo}, {hi}] m/s", self.velocity_command);

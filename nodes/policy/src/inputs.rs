@@ -19,13 +19,14 @@ pub struct Stamped<T> {
     pub stamp: Time,
 }
 
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct Inputs {
     pub joint_states: Option<Stamped<([f64; 12], [f64; 12])>>,
     pub imu: Option<Stamped<Imu>>,
     pub odometry: Option<Stamped<Odometry>>,
     pub foot_contacts: Option<Stamped<[bool; 4]>>,
-    pub elevation_map: Option<Stamped<ElevationGrid>>,
+    /// Shared, so that handing the set to the control loop copies no map.
+    pub elevation_map: Option<Stamped<std::sync::Arc<ElevationGrid>>>,
 }
 
 pub const REQUIRED: [&str; 5] = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"];
@@ -116,12 +117,21 @@ impl Inputs {
 
     /// Why the inputs cannot be used now, or None.
     pub fn stale_reason(&self, now: Time, max_age: f64) -> Option<String> {
+        let mut reason = String::new();
+        self.write_stale_reason(now, max_age, &mut reason).then_some(reason)
+    }
+
+    /// `stale_reason` written into `out` (cleared first; true if stale): the
+    /// real-time loop keeps one string and its capacity instead of a new one per tick.
+    pub fn write_stale_reason(&self, now: Time, max_age: f64, out: &mut String) -> bool {
+        use std::fmt::Write;
+        out.clear();
         let ages = self.ages(now);
-        REQUIRED.iter().zip(ages).find(|(_, age)| *age > max_age).map(
-            |(name, age)| {
-                if age.is_infinite() { format!("no {name} received yet") } else { format!("{name} is {age:.3} s old (limit {max_age} s)") }
-            },
-        )
+        match REQUIRED.iter().zip(ages).find(|(_, age)| *age > max_age) {
+            Some((name, age)) if age.is_infinite() => write!(out, "no {name} received yet").is_ok(),
+            Some((name, age)) => write!(out, "{name} is {age:.3} s old (limit {max_age} s)").is_ok(),
+            None => false,
+        }
     }
 
     /// The robot as the observation builder takes it (all required inputs present).

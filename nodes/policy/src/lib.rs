@@ -8,6 +8,7 @@ pub mod inputs;
 pub mod node;
 pub mod runtime;
 pub mod saturation;
+pub mod step;
 pub mod tools;
 
 pub use config::PolicyConfig;

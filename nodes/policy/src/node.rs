@@ -3,8 +3,9 @@
 //! is stale, so the bridge's watchdog can act.
 
 use crate::config::PolicyConfig;
-use crate::inputs::{Inputs, REQUIRED, Stamped, feet_by_name, grid_from_message, joints_by_name};
+use crate::inputs::REQUIRED;
 use crate::runtime::PolicyRuntime;
+pub use crate::step::{Arrival, PolicyCore, PolicyState, SensorSet};
 use acro_model::ModelInfo;
 use acro_msgs::acrobotics_msgs::{FootContacts, PolicyStatus};
 use acro_msgs::builtin_interfaces::Time;
@@ -13,10 +14,12 @@ use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
-use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
+use acro_node::rt::{LoopCounters, RealtimeReport};
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats, Wake};
 use acro_robot::JOINT_NAMES;
 use anyhow::Result;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 struct Subscriptions {
@@ -29,122 +32,8 @@ struct Subscriptions {
     goals: Sub<PoseArray>,
 }
 
-pub struct PolicyState {
-    pub runtime: PolicyRuntime,
-    pub builder: ObservationBuilder,
-    pub goals: GoalTracker,
-    pub inputs: Inputs,
-    pub velocity_command: f64,
-    pub steps: u64,
-    pub skipped_stale: u64,
-    /// Inferences whose actions were not finite (no target published).
-    pub nonfinite_actions: u64,
-    pub last_inference: Duration,
-    pub inactive_reason: String,
-}
-
-impl PolicyState {
-    pub fn new(runtime: PolicyRuntime, velocity_command: f64) -> PolicyState {
-        let layout = runtime.info.layout.clone();
-        PolicyState {
-            runtime,
-            builder: ObservationBuilder::new(layout),
-            goals: GoalTracker::default(),
-            inputs: Inputs::default(),
-            velocity_command,
-            steps: 0,
-            skipped_stale: 0,
-            nonfinite_actions: 0,
-            last_inference: Duration::ZERO,
-            inactive_reason: "starting".into(),
-        }
-    }
-
-    /// One control step: observation → actions → targets.
-    pub fn act(&mut self) -> Result<[f64; 12]> {
-        let robot = self.inputs.robot(self.velocity_command).ok_or_else(|| anyhow::anyhow!("inputs incomplete"))?;
-        self.goals.update(robot.base_position);
-        let grid = self.inputs.elevation_map.as_ref().map(|s| GridHeights { grid: s.value.clone() }).ok_or_else(|| anyhow::anyhow!("no elevation map"))?;
-        let obs = self.builder.build(&robot, &self.goals, &grid);
-        let started = Instant::now();
-        let actions = match self.runtime.act(&obs) {
-            Err(e @ crate::runtime::RuntimeError::NonFinite { .. }) => {
-                self.nonfinite_actions += 1;
-                return Err(e.into());
-            }
-            other => other?,
-        };
-        self.last_inference = started.elapsed();
-        self.builder.set_previous_action(actions);
-        self.steps += 1;
-        Ok(self.runtime.targets(&actions))
-    }
-}
-
-/// One message of any input, applied to the state.
-#[allow(clippy::large_enum_variant, reason = "one message at a time, moved straight into the state: boxing it would allocate per message")]
-pub enum Arrival {
-    JointStates(JointState),
-    Imu(Imu),
-    Odometry(Odometry),
-    FootContacts(FootContacts),
-    ElevationMap(GridMap),
-    CmdVel(Twist),
-    Goals(PoseArray),
-}
-
-/// One arrival applied to the state, or why the message is refused: the live
-/// node and the offline bag path (`saturation`) take inputs the same way.
-impl PolicyState {
-    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
-        let state = self;
-        match arrival {
-            Arrival::JointStates(m) => match joints_by_name(&m) {
-                Ok(v) => state.inputs.joint_states = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-                Err(reason) => return Err(reason),
-            },
-            Arrival::Imu(m) => {
-                let o = m.orientation;
-                if [o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
-                    let stamp = m.header.stamp;
-                    state.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
-                } else {
-                    return Err("has non-finite values".into());
-                }
-            }
-            Arrival::Odometry(m) => {
-                let stamp = m.header.stamp;
-                state.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
-            }
-            Arrival::FootContacts(m) => match feet_by_name(&m) {
-                Ok(v) => state.inputs.foot_contacts = Some(Stamped { value: v, arrived: now, stamp: m.header.stamp }),
-                Err(reason) => return Err(reason),
-            },
-            Arrival::ElevationMap(m) => match grid_from_message(&m) {
-                Ok(grid) => state.inputs.elevation_map = Some(Stamped { value: grid, arrived: now, stamp: m.header.stamp }),
-                Err(reason) => return Err(reason),
-            },
-            Arrival::CmdVel(m) => {
-                // Outside the trained range the policy was never taught what to
-                // do: refused (counted, the previous command stays), not clamped,
-                // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
-                let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
-                if !m.linear.x.is_finite() {
-                    return Err("has a non-finite speed".into());
-                } else if !(lo..=hi).contains(&m.linear.x) {
-                    return Err(format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
-                } else {
-                    state.velocity_command = m.linear.x;
-                }
-            }
-            Arrival::Goals(m) => state.goals = GoalTracker::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect()),
-        }
-        Ok(())
-    }
-}
-
 /// One arrival from DDS: applied, or refused on its own subscription (counted, logged).
-fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arrival) {
+fn apply(subs: &Subscriptions, sensors: &mut SensorSet, now: Time, arrival: Arrival) {
     let refuse: &dyn Fn(&str) = match &arrival {
         Arrival::JointStates(_) => &|r| subs.joint_states.refuse(r),
         Arrival::Imu(_) => &|r| subs.imu.refuse(r),
@@ -154,13 +43,13 @@ fn apply(subs: &Subscriptions, state: &mut PolicyState, now: Time, arrival: Arri
         Arrival::CmdVel(_) => &|r| subs.cmd_vel.refuse(r),
         Arrival::Goals(_) => &|r| subs.goals.refuse(r),
     };
-    if let Err(reason) = state.apply(now, arrival) {
+    if let Err(reason) = sensors.apply(now, arrival) {
         refuse(&reason);
     }
 }
 
 /// Everything waiting, without blocking.
-fn drain(subs: &Subscriptions, state: &mut PolicyState, now: Time) {
+fn drain(subs: &Subscriptions, state: &mut SensorSet, now: Time) {
     while let Some((m, _)) = subs.joint_states.try_recv() {
         apply(subs, state, now, Arrival::JointStates(m));
     }
@@ -201,29 +90,113 @@ fn targets_message(targets: &[f64; 12], stamp: Time) -> JointState {
     JointState { header: Header::new(stamp, ""), name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: targets.to_vec(), ..Default::default() }
 }
 
+/// What one tick of the loop did, for the publisher and the status topic.
+/// The real-time loop writes it in place into a triple buffer's back
+/// buffer, so every field is written every tick and strings keep their capacity.
+#[derive(Debug, Clone, Default)]
+pub struct StepReport {
+    /// Targets of this tick and their stamp; None when the node is silent.
+    pub targets: Option<([f64; 12], Time)>,
+    pub tick: u64,
+    /// Why there are no targets (empty when there are).
+    pub inactive_reason: String,
+    pub input_ages: [f64; 5],
+    pub steps: u64,
+    pub skipped_stale: u64,
+    pub nonfinite_actions: u64,
+    pub inference_time: Duration,
+    pub lateness: Duration,
+}
+
+/// One tick of the periodic loop: targets from the newest sensor set unless
+/// an input is stale. The real-time thread and the sim-time loop both run it.
+pub fn periodic_step(core: &mut PolicyCore, sensors: &SensorSet, now: Time, max_input_age: f64, report: &mut StepReport) {
+    use std::fmt::Write;
+    report.targets = None;
+    report.input_ages = sensors.inputs.ages(now);
+    if sensors.inputs.write_stale_reason(now, max_input_age, &mut report.inactive_reason) {
+        core.skipped_stale += 1;
+    } else {
+        match core.act(sensors) {
+            Ok(targets) => report.targets = Some((targets, now)),
+            Err(e) => {
+                let _ = write!(report.inactive_reason, "{e}");
+            }
+        }
+    }
+    report.steps = core.steps;
+    report.skipped_stale = core.skipped_stale;
+    report.nonfinite_actions = core.nonfinite_actions;
+    report.inference_time = core.last_inference;
+}
+
 /// Per subscription: (topic, malformed, refused), in topic order.
 type InputCounts = Vec<(String, u64, u64)>;
 
-fn status(state: &PolicyState, now: Time, period_error: Duration, counts: &InputCounts) -> PolicyStatus {
+fn input_counts(counters: &[(String, Arc<SubscriptionStats>)]) -> InputCounts {
+    counters
+        .iter()
+        .map(|(topic, s)| {
+            let s = s.snapshot();
+            (topic.clone(), s.malformed, s.dropped)
+        })
+        .collect()
+}
+
+/// How the loop runs, for the status topic.
+struct LoopInfo {
+    scheduling: String,
+    memory_locked: bool,
+    counters: Arc<LoopCounters>,
+}
+
+/// The model as the status topic names it.
+struct ModelName {
+    path: String,
+    format_version: u32,
+}
+
+impl ModelName {
+    fn of(runtime: &PolicyRuntime) -> ModelName {
+        ModelName { path: runtime.path.display().to_string(), format_version: runtime.info.format_version }
+    }
+}
+
+fn status(model: &ModelName, report: &StepReport, now: Time, loop_info: &LoopInfo, counts: &InputCounts) -> PolicyStatus {
     let (malformed, refused) = counts.iter().fold((0, 0), |(m, r), (_, a, b)| (m + a, r + b));
     PolicyStatus {
         header: Header::new(now, ""),
-        model: state.runtime.path.display().to_string(),
-        model_format_version: state.runtime.info.format_version,
-        active: state.inactive_reason.is_empty(),
-        inactive_reason: state.inactive_reason.clone(),
-        inference_time_us: state.last_inference.as_secs_f64() * 1e6,
-        period_error_us: period_error.as_secs_f64() * 1e6,
+        model: model.path.clone(),
+        model_format_version: model.format_version,
+        active: report.inactive_reason.is_empty(),
+        inactive_reason: report.inactive_reason.clone(),
+        inference_time_us: report.inference_time.as_secs_f64() * 1e6,
+        period_error_us: report.lateness.as_secs_f64() * 1e6,
         input_names: REQUIRED.iter().map(|s| s.to_string()).collect(),
-        input_ages: state.inputs.ages(now).iter().map(|a| if a.is_finite() { *a } else { -1.0 }).collect(),
-        steps: state.steps,
-        skipped_stale: state.skipped_stale,
+        input_ages: report.input_ages.iter().map(|a| if a.is_finite() { *a } else { -1.0 }).collect(),
+        steps: report.steps,
+        skipped_stale: report.skipped_stale,
         malformed_messages: malformed,
-        nonfinite_actions: state.nonfinite_actions,
+        nonfinite_actions: report.nonfinite_actions,
         refused_messages: refused,
         counted_inputs: counts.iter().map(|(t, _, _)| t.clone()).collect(),
         input_malformed: counts.iter().map(|(_, m, _)| *m).collect(),
         input_refused: counts.iter().map(|(_, _, r)| *r).collect(),
+        loop_scheduling: loop_info.scheduling.clone(),
+        memory_locked: loop_info.memory_locked,
+        period_error_max_us: loop_info.counters.take_max_lateness().as_secs_f64() * 1e6,
+        deadlines_missed: loop_info.counters.skipped.load(Ordering::Relaxed),
+    }
+}
+
+/// Says a change between publishing and silent once, in the log.
+fn log_change(was: &str, now: &str) {
+    if was != now {
+        if now.is_empty() {
+            tracing::info!("publishing targets");
+        } else if !was.starts_with(now.split(' ').next().unwrap_or("")) || was.is_empty() {
+            tracing::warn!("not publishing targets: {now}");
+        }
     }
 }
 
@@ -241,85 +214,175 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         cmd_vel: node.subscribe("cmd_vel", QosPreset::Command)?,
         goals: node.subscribe("/course/goals", QosPreset::Latched)?,
     };
-    let targets_pub: Pub<JointState> = node.publisher("joint_targets", QosPreset::Command)?;
-    let status_pub: Pub<PolicyStatus> = node.publisher("/policy/status", QosPreset::Latched)?;
-    let layout = runtime.info.layout.clone();
-    if !layout.masked.is_empty() {
+    let publishers = Publishers { targets: node.publisher("joint_targets", QosPreset::Command)?, status: node.publisher("/policy/status", QosPreset::Latched)? };
+    if !runtime.info.layout.masked.is_empty() {
         // An input ablation's model: it was trained with these inputs as zeros.
-        tracing::info!("policy: the model takes {:?} as zeros", layout.masked);
+        tracing::info!("policy: the model takes {:?} as zeros", runtime.info.layout.masked);
     }
+    let counters = node.subscription_counters();
+    let publishers = if config.lockstep() || node.clock().is_sim() {
+        run_on_one_thread(&config, &node, &subs, publishers, runtime, &counters).await
+    } else {
+        run_realtime(&config, &node, &subs, publishers, runtime, counters).await?
+    };
+    tracing::info!("policy stopped; inputs {:?}", node.subscription_stats());
+    drop(subs);
+    drop(publishers);
+    node.close().await;
+    Ok(())
+}
+
+struct Publishers {
+    targets: Pub<JointState>,
+    status: Pub<PolicyStatus>,
+}
+
+/// Lock-step (act on each complete sensor set) and sim-time loops: the
+/// sim's clock paces them, so they need no real-time thread.
+async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscriptions, publishers: Publishers, runtime: PolicyRuntime, counters: &[(String, Arc<SubscriptionStats>)]) -> Publishers {
     let mut state = PolicyState::new(runtime, config.velocity_command);
-    let period = Duration::from_secs_f64(state.runtime.info.control_period);
+    let period = Duration::from_secs_f64(state.core.runtime.info.control_period);
+    let loop_info = LoopInfo { scheduling: "SCHED_OTHER (sim-paced)".into(), memory_locked: false, counters: Arc::default() };
     let mut rate = Rate::new(node.clock(), period);
+    let mut report = StepReport { inactive_reason: "starting".into(), ..Default::default() };
     let mut last_status = Instant::now() - Duration::from_secs(10);
     let mut last_trigger: Option<i64> = None;
-    let period_ns = (state.runtime.info.control_period * 1e9).round() as i64;
-    // Undecodable samples, and messages decoded but refused (a missing joint, a non-finite or out-of-range value).
-    let malformed = |node: &AcroNode| -> InputCounts { node.subscription_stats().iter().map(|(topic, s)| (topic.clone(), s.malformed, s.dropped)).collect() };
+    let period_ns = (state.core.runtime.info.control_period * 1e9).round() as i64;
     loop {
-        let mut lateness = Duration::ZERO;
+        let was = report.inactive_reason.clone();
         if config.lockstep() {
-            // Act as soon as a complete sensor set for a control period is in.
             tokio::select! {
-                arrival = next_arrival(&subs) => {
+                arrival = next_arrival(subs) => {
                     let now = node.now();
-                    apply(&subs, &mut state, now, arrival);
+                    apply(subs, &mut state.sensors, now, arrival);
                 }
                 _ = tokio::time::sleep(Duration::from_secs(1)) => {}
                 _ = acro_node::shutdown_signal() => break,
             }
+            let now = node.now();
+            drain(subs, &mut state.sensors, now);
+            // Act as soon as a complete sensor set for a control period is in.
+            if let Some(stamp) = state.sensors.inputs.complete_set(period_ns, last_trigger) {
+                report.input_ages = state.sensors.inputs.ages(now);
+                report.inactive_reason.clear();
+                match state.act() {
+                    Ok(targets) => {
+                        publishers.targets.publish(targets_message(&targets, stamp));
+                        last_trigger = Some(stamp.to_nanos());
+                    }
+                    Err(e) => report.inactive_reason = e.to_string(),
+                }
+                report.steps = state.core.steps;
+                report.nonfinite_actions = state.core.nonfinite_actions;
+                report.inference_time = state.core.last_inference;
+            }
         } else {
             tokio::select! {
-                tick = rate.tick() => lateness = tick.lateness,
+                tick = rate.tick() => report.lateness = tick.lateness,
                 _ = acro_node::shutdown_signal() => break,
             }
-        }
-        let now = node.now();
-        drain(&subs, &mut state, now);
-        let trigger = if config.lockstep() {
-            // Act as soon as a complete sensor set for a control period is in.
-            state.inputs.complete_set(period_ns, last_trigger)
-        } else {
-            Some(now)
-        };
-        let reason = if config.lockstep() { None } else { state.inputs.stale_reason(now, config.max_input_age) };
-        let was_active = state.inactive_reason.is_empty();
-        match (reason, trigger) {
-            (Some(reason), _) => {
-                if state.inactive_reason != reason && !state.inactive_reason.starts_with(reason.split(' ').next().unwrap_or("")) {
-                    tracing::warn!("not publishing targets: {reason}");
-                }
-                state.inactive_reason = reason;
-                state.skipped_stale += 1;
+            let now = node.now();
+            drain(subs, &mut state.sensors, now);
+            periodic_step(&mut state.core, &state.sensors, now, config.max_input_age, &mut report);
+            if let Some((targets, stamp)) = &report.targets {
+                publishers.targets.publish(targets_message(targets, *stamp));
             }
-            (None, Some(stamp)) => match state.act() {
-                Ok(targets) => {
-                    targets_pub.publish(targets_message(&targets, stamp));
-                    last_trigger = Some(stamp.to_nanos());
-                    if !was_active {
-                        tracing::info!("publishing targets");
-                    }
-                    state.inactive_reason.clear();
-                }
-                Err(e) => {
-                    let reason = format!("{e:#}");
-                    if reason != state.inactive_reason {
-                        tracing::warn!("not publishing targets: {reason}");
-                    }
-                    state.inactive_reason = reason;
-                }
-            },
-            (None, None) => {}
         }
-        if last_status.elapsed() >= Duration::from_secs(1) || was_active != state.inactive_reason.is_empty() {
-            status_pub.publish(status(&state, now, lateness, &malformed(&node)));
+        log_change(&was, &report.inactive_reason);
+        if last_status.elapsed() >= Duration::from_secs(1) || was.is_empty() != report.inactive_reason.is_empty() {
+            publishers.status.publish(status(&ModelName::of(&state.core.runtime), &report, node.now(), &loop_info, &input_counts(counters)));
             last_status = Instant::now();
         }
     }
-    tracing::info!("policy stopped after {} steps ({} skipped on stale inputs); inputs {:?}", state.steps, state.skipped_stale, node.subscription_stats());
-    drop(subs);
-    drop(targets_pub);
-    drop(status_pub);
-    node.close().await;
-    Ok(())
+    tracing::info!("{} steps ({} skipped on stale inputs)", state.core.steps, state.core.skipped_stale);
+    publishers
+}
+
+/// The periodic wall-time loop on its real-time thread. The DDS side takes
+/// messages in and hands the newest sensor set over through a triple
+/// buffer; the loop hands each tick's report to a publishing thread the same
+/// way and wakes it. Neither side ever waits for the other.
+async fn run_realtime(
+    config: &PolicyConfig,
+    node: &AcroNode,
+    subs: &Subscriptions,
+    publishers: Publishers,
+    runtime: PolicyRuntime,
+    counters: Vec<(String, Arc<SubscriptionStats>)>,
+) -> Result<Publishers> {
+    let period = Duration::from_secs_f64(runtime.info.control_period);
+    let realtime = config.realtime();
+    let mut sensors = SensorSet::new(config.velocity_command);
+    let (mut sensors_in, mut sensors_out) = acro_node::rt::latest(sensors.clone());
+    let (mut reports_in, mut reports_out) = acro_node::rt::latest(StepReport { inactive_reason: String::with_capacity(256), ..Default::default() });
+    let model = ModelName::of(&runtime);
+    let stop = Arc::new(AtomicBool::new(false));
+    // The publishing thread: targets as soon as the loop wrote them, status once a second and on change.
+    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
+    let (publisher_stop, rt_scheduling) = (stop.clone(), Arc::new(std::sync::OnceLock::<RealtimeReport>::new()));
+    let (publisher_scheduling, loop_counters) = (rt_scheduling.clone(), Arc::new(std::sync::OnceLock::<Arc<LoopCounters>>::new()));
+    let publisher_counters = loop_counters.clone();
+    let publisher = std::thread::Builder::new().name("policy-out".into()).spawn(move || {
+        let wake = Wake::for_current_thread();
+        let _ = wake_tx.send(wake.clone());
+        // Just below the loop: a target out waits for nothing but the loop itself.
+        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
+        acro_node::rt::make_current_thread_realtime(&below);
+        let mut was = String::from("starting");
+        let mut last_status = Instant::now() - Duration::from_secs(10);
+        let mut last_tick = 0;
+        while !publisher_stop.load(Ordering::Acquire) {
+            wake.wait(Duration::from_millis(100));
+            reports_out.update();
+            let report = reports_out.output_buffer_mut();
+            if report.tick == last_tick {
+                continue;
+            }
+            last_tick = report.tick;
+            if let Some((targets, stamp)) = &report.targets {
+                publishers.targets.publish(targets_message(targets, *stamp));
+            }
+            log_change(&was, &report.inactive_reason);
+            let changed = was.is_empty() != report.inactive_reason.is_empty();
+            was.clone_from(&report.inactive_reason);
+            if (last_status.elapsed() >= Duration::from_secs(1) || changed)
+                && let (Some(rt), Some(ticks)) = (publisher_scheduling.get(), publisher_counters.get())
+            {
+                let loop_info = LoopInfo { scheduling: rt.scheduling.clone(), memory_locked: rt.memory_locked, counters: ticks.clone() };
+                publishers.status.publish(status(&model, report, acro_node::clock::wall_now(), &loop_info, &input_counts(&counters)));
+                last_status = Instant::now();
+            }
+        }
+        publishers
+    })?;
+    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
+    let mut core = PolicyCore::new(runtime);
+    let max_input_age = config.max_input_age;
+    let rt = RtLoop::spawn("policy-rt", period, realtime, move |tick| {
+        let sensors = sensors_out.read();
+        let report = reports_in.input_buffer_mut();
+        periodic_step(&mut core, sensors, acro_node::clock::wall_now(), max_input_age, report);
+        report.tick = tick.index;
+        report.lateness = tick.lateness;
+        reports_in.publish();
+        wake.wake();
+        true
+    })?;
+    rt.log("policy loop");
+    let _ = rt_scheduling.set(rt.report.clone());
+    let _ = loop_counters.set(rt.counters.clone());
+    loop {
+        tokio::select! {
+            arrival = next_arrival(subs) => {
+                let now = node.now();
+                apply(subs, &mut sensors, now, arrival);
+                drain(subs, &mut sensors, now);
+                sensors_in.write(sensors.clone());
+            }
+            _ = acro_node::shutdown_signal() => break,
+        }
+    }
+    rt.stop();
+    stop.store(true, Ordering::Release);
+    publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))
 }

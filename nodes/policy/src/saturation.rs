@@ -72,10 +72,10 @@ pub fn from_bag(model: &Path, bag: &Path, velocity_command: f64) -> Result<Satur
         };
         // A message the node would refuse is left out here too.
         let _ = state.apply(arrived, arrival);
-        if let Some(stamp) = state.inputs.complete_set(period_ns, last) {
+        if let Some(stamp) = state.sensors.inputs.complete_set(period_ns, last) {
             last = Some(stamp.to_nanos());
             state.act()?;
-            raw.push(state.runtime.last_raw);
+            raw.push(state.core.runtime.last_raw);
         }
     }
     if raw.is_empty() {

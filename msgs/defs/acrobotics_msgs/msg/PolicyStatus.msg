@@ -35,3 +35,12 @@ uint64 refused_messages
 string[] counted_inputs
 uint64[] input_malformed
 uint64[] input_refused
+# The control loop's thread: "SCHED_FIFO 50" on a real-time thread; on
+# normal scheduling the log says why (the permission missing) and how to
+# grant it. memory_locked: the process's memory is locked (mlockall).
+string loop_scheduling
+bool memory_locked
+# The loop's largest wake-up lateness since the previous status [us], and
+# deadlines skipped since start because a tick overran whole periods.
+float64 period_error_max_us
+uint64 deadlines_missed

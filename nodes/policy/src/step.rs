@@ -1,0 +1,177 @@
+//! One control step of the policy, without DDS: the newest inputs
+//! ([`SensorSet`], taken in by [`SensorSet::apply`]) and the step's own state
+//! ([`PolicyCore`]: observation → actions → targets). The periodic node runs
+//! the core on its real-time thread and the sensor set on the DDS side; the
+//! lock-step node and the bag saturation report run both on one thread
+//! ([`PolicyState`]). Every path takes inputs and acts through these.
+
+use crate::inputs::{Inputs, Stamped, feet_by_name, grid_from_message, joints_by_name};
+use crate::runtime::{PolicyRuntime, RuntimeError};
+use acro_msgs::acrobotics_msgs::FootContacts;
+use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::geometry_msgs::{PoseArray, Twist};
+use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::sensor_msgs::{Imu, JointState};
+use acro_obs::{GoalTracker, GridHeightsRef, ObservationBuilder};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// One message of any input.
+#[allow(clippy::large_enum_variant, reason = "one message at a time, moved straight into the state: boxing it would allocate per message")]
+pub enum Arrival {
+    JointStates(JointState),
+    Imu(Imu),
+    Odometry(Odometry),
+    FootContacts(FootContacts),
+    ElevationMap(GridMap),
+    CmdVel(Twist),
+    Goals(PoseArray),
+}
+
+/// The newest value of every input: what one control step reads. Cheap to
+/// clone (the elevation map and the goals are shared), as the real-time
+/// handoff clones it once per arrival on the DDS side.
+#[derive(Debug, Clone, Default)]
+pub struct SensorSet {
+    pub inputs: Inputs,
+    pub velocity_command: f64,
+    /// The course's goals; `goals_generation` counts goal messages, so that
+    /// the step restarts its progress on a new course.
+    pub goals: Arc<Vec<[f64; 3]>>,
+    pub goals_generation: u64,
+}
+
+impl SensorSet {
+    pub fn new(velocity_command: f64) -> SensorSet {
+        SensorSet { velocity_command, ..Default::default() }
+    }
+
+    /// One arrival taken in, or why the message is refused (the caller counts it).
+    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
+        match arrival {
+            Arrival::JointStates(m) => self.inputs.joint_states = Some(Stamped { value: joints_by_name(&m)?, arrived: now, stamp: m.header.stamp }),
+            Arrival::Imu(m) => {
+                let o = m.orientation;
+                if ![o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
+                    return Err("has non-finite values".into());
+                }
+                let stamp = m.header.stamp;
+                self.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
+            }
+            Arrival::Odometry(m) => {
+                let stamp = m.header.stamp;
+                self.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
+            }
+            Arrival::FootContacts(m) => self.inputs.foot_contacts = Some(Stamped { value: feet_by_name(&m)?, arrived: now, stamp: m.header.stamp }),
+            Arrival::ElevationMap(m) => self.inputs.elevation_map = Some(Stamped { value: Arc::new(grid_from_message(&m)?), arrived: now, stamp: m.header.stamp }),
+            Arrival::CmdVel(m) => {
+                // Outside the trained range the policy was never taught what to
+                // do: refused (counted, the previous command stays), not clamped,
+                // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
+                let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
+                if !m.linear.x.is_finite() {
+                    return Err("has a non-finite speed".into());
+                } else if !(lo..=hi).contains(&m.linear.x) {
+                    return Err(format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
+                }
+                self.velocity_command = m.linear.x;
+            }
+            Arrival::Goals(m) => {
+                self.goals = Arc::new(m.poses.iter().map(|p| [p.position.x, p.position.y, p.position.z]).collect());
+                self.goals_generation += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Why a step gave no targets.
+#[derive(Debug, thiserror::Error)]
+pub enum StepError {
+    #[error("inputs incomplete")]
+    Incomplete,
+    #[error(transparent)]
+    Runtime(#[from] RuntimeError),
+}
+
+/// The step's own state: the model, the observation's history and buffer,
+/// the progress along the goals, and the counters. After the first step,
+/// a step allocates nothing of its own (ONNX Runtime allocates its output).
+pub struct PolicyCore {
+    pub runtime: PolicyRuntime,
+    builder: ObservationBuilder,
+    goals: GoalTracker,
+    goals_generation: u64,
+    observation: Vec<f32>,
+    pub steps: u64,
+    /// Ticks without targets because an input was stale.
+    pub skipped_stale: u64,
+    /// Inferences whose actions were not finite (no target published).
+    pub nonfinite_actions: u64,
+    pub last_inference: Duration,
+}
+
+impl PolicyCore {
+    pub fn new(runtime: PolicyRuntime) -> PolicyCore {
+        let layout = runtime.info.layout.clone();
+        let observation = vec![0.0; layout.size];
+        PolicyCore {
+            runtime,
+            builder: ObservationBuilder::new(layout),
+            goals: GoalTracker::default(),
+            goals_generation: 0,
+            observation,
+            steps: 0,
+            skipped_stale: 0,
+            nonfinite_actions: 0,
+            last_inference: Duration::ZERO,
+        }
+    }
+
+    /// One control step: observation → actions → targets.
+    pub fn act(&mut self, sensors: &SensorSet) -> Result<[f64; 12], StepError> {
+        let robot = sensors.inputs.robot(sensors.velocity_command).ok_or(StepError::Incomplete)?;
+        let grid = sensors.inputs.elevation_map.as_ref().ok_or(StepError::Incomplete)?;
+        if sensors.goals_generation != self.goals_generation {
+            // A new course (rare): the one allocation of a step.
+            self.goals = GoalTracker::new(sensors.goals.to_vec());
+            self.goals_generation = sensors.goals_generation;
+        }
+        self.goals.update(robot.base_position);
+        self.builder.build_into(&robot, &self.goals, &GridHeightsRef(&grid.value), &mut self.observation);
+        let started = Instant::now();
+        let actions = match self.runtime.act(&self.observation) {
+            Err(e @ RuntimeError::NonFinite { .. }) => {
+                self.nonfinite_actions += 1;
+                return Err(e.into());
+            }
+            other => other?,
+        };
+        self.last_inference = started.elapsed();
+        self.builder.set_previous_action(actions);
+        self.steps += 1;
+        Ok(self.runtime.targets(&actions))
+    }
+}
+
+/// Both halves on one thread: the lock-step node, sim-time loops and the
+/// bag saturation report.
+pub struct PolicyState {
+    pub core: PolicyCore,
+    pub sensors: SensorSet,
+}
+
+impl PolicyState {
+    pub fn new(runtime: PolicyRuntime, velocity_command: f64) -> PolicyState {
+        PolicyState { core: PolicyCore::new(runtime), sensors: SensorSet::new(velocity_command) }
+    }
+
+    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
+        self.sensors.apply(now, arrival)
+    }
+
+    pub fn act(&mut self) -> Result<[f64; 12], StepError> {
+        self.core.act(&self.sensors)
+    }
+}
