@@ -4,10 +4,17 @@
 //!    actor of the shipped shape), against the observation build in the same run.
 //! 2. Sensor set in → joint target out over DDS, through a separate
 //!    `acro policy --mode lockstep` process, 2000 round trips.
-//! 3. 50 Hz period error of `acro policy` (periodic, wall time) against a
-//!    running `acro sim`, from target arrival times over 60 s.
+//! 3. Under a load the bench starts on every core: the 50 Hz loop's period
+//!    error on its real-time thread (the node's step, `periodic_step`, fed
+//!    by a 200 Hz writer as the DDS side feeds it), beside the baseline of
+//!    the same thread doing nothing but sleep to the same deadlines; at
+//!    SCHED_FIFO 50 and at normal scheduling.
+//! 4. Under the same load, `acro policy` as a process, fed over DDS at 200 Hz:
+//!    tick → `/joint_targets` at a subscriber, and the period between the
+//!    targets' stamps (taken on the loop's thread).
 //!
-//!   cargo bench --bench policy
+//!   cargo bench --bench policy                  # 20 s per loop
+//!   BENCH_SECONDS=600 cargo bench --bench policy   # the 10-minute drift check
 
 use acro_model::{ActorWeights, ModelInfo};
 use acro_msgs::acrobotics_msgs::FootContacts;
@@ -16,10 +23,15 @@ use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
+use acro_node::RealtimeConfig;
 use acro_node::{AcroNode, NodeSettings, QosPreset};
 use acro_obs::{GoalTracker, GridHeights, Layout, ObservationBuilder, RobotInput};
 use acro_terrain::grid_map::ElevationGrid;
+use policy_node::node::{PolicyCore, SensorSet, StepReport, periodic_step};
 use std::process::{Command, Stdio};
+
+#[path = "common/rt.rs"]
+mod rt;
 use std::time::{Duration, Instant};
 
 fn percentiles(mut v: Vec<f64>) -> (f64, f64) {
@@ -134,30 +146,135 @@ async fn dds_latency(domain: u16, model: &std::path::Path) {
     node.close().await;
 }
 
-async fn period_error(domain: u16, model: &std::path::Path, seconds: u64) {
-    let _sim = spawn(domain, &["sim"]);
+/// A complete, fresh sensor set through the node's own intake (`SensorSet::apply`).
+fn fresh_sensors(sensors: &mut SensorSet, grid: &GridMap) {
+    let now = acro_node::clock::wall_now();
+    let (js, imu, odom, feet) = sensor_set(now);
+    use policy_node::node::Arrival;
+    for arrival in
+        [Arrival::JointStates(js), Arrival::Imu(imu), Arrival::Odometry(odom), Arrival::FootContacts(feet), Arrival::ElevationMap(GridMap { header: Header::new(now, "odom"), ..grid.clone() })]
+    {
+        sensors.apply(now, arrival).expect("a valid sensor set");
+    }
+}
+
+fn loops_under_load(model: &std::path::Path) {
+    let duration = Duration::from_secs(rt::seconds());
+    let period = Duration::from_millis(20);
+    let load = rt::Load::start();
+    println!("under load (a busy thread on each of {} cores), {} s per loop, 50 Hz:", load.cores(), duration.as_secs());
+    let grid = sim_driver::messages::grid_map(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO);
+    for (label, config) in [("SCHED_FIFO 50", RealtimeConfig { thread_priority: 50, lock_memory: true }), ("normal scheduling", RealtimeConfig { thread_priority: 0, lock_memory: false })] {
+        let baseline = rt::measure_loop("baseline", period, config, duration, |_| {});
+        // The DDS side's stand-in: a 200 Hz writer of fresh sensor sets into the handoff.
+        let (mut sensors_in, mut sensors_out) = acro_node::rt::latest(SensorSet::new(0.6));
+        let feeding = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+        let feeder = {
+            let (feeding, grid) = (feeding.clone(), grid.clone());
+            std::thread::spawn(move || {
+                let mut sensors = SensorSet::new(0.6);
+                while feeding.load(std::sync::atomic::Ordering::Relaxed) {
+                    fresh_sensors(&mut sensors, &grid);
+                    sensors_in.write(sensors.clone());
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            })
+        };
+        let mut core = PolicyCore::new(policy_node::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap());
+        let mut report = StepReport { inactive_reason: String::with_capacity(256), ..Default::default() };
+        let steps_before = core.steps;
+        let counted = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+        let published = counted.clone();
+        let policy = rt::measure_loop("policy-rt", period, config, duration, move |_| {
+            periodic_step(&mut core, sensors_out.read(), acro_node::clock::wall_now(), 0.1, &mut report);
+            if report.targets.is_some() {
+                published.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
+            let _ = steps_before;
+        });
+        feeding.store(false, std::sync::atomic::Ordering::Relaxed);
+        feeder.join().unwrap();
+        let (b, p) = (baseline.lateness, policy.lateness);
+        println!("  {label} (the thread got: {}{})", policy.report.scheduling, if policy.report.memory_locked { ", memory locked" } else { "" });
+        println!("    {}", b.row("baseline: the thread only sleeping to the deadlines"));
+        println!("    {}", p.row("policy loop (observation + inference + handoff)"));
+        println!(
+            "    p99 {:.2}x the baseline's; {} of {} ticks gave targets; drift after {} s: {:+.0} us (baseline {:+.0} us)",
+            p.p99 / b.p99.max(1.0),
+            counted.load(std::sync::atomic::Ordering::Relaxed),
+            p.n,
+            duration.as_secs(),
+            policy.drift_us,
+            baseline.drift_us
+        );
+    }
+    drop(load);
+}
+
+/// `acro policy` as a process on its real-time loop, fed over DDS at 200 Hz, under load.
+async fn node_under_load(domain: u16, model: &std::path::Path) {
+    let seconds = rt::seconds();
     let _policy = spawn(domain, &["policy", "--model", model.to_str().unwrap()]);
-    let mut settings = NodeSettings::new("period_bench");
+    let mut settings = NodeSettings::new("policy_bench");
     settings.domain_id = Some(domain);
-    let mut node = AcroNode::new(settings).unwrap();
+    // The bench's DDS threads below the node's loop, as a robot-side consumer's would be.
+    let mut node = acro_node::rt::spawning_threads_at(40, || AcroNode::new(settings)).unwrap();
+    let js = node.publisher::<JointState>("/joint_states", QosPreset::SensorData).unwrap();
+    let imu = node.publisher::<Imu>("/imu", QosPreset::SensorData).unwrap();
+    let odom = node.publisher::<Odometry>("/odometry", QosPreset::SensorData).unwrap();
+    let feet = node.publisher::<FootContacts>("/foot_contacts", QosPreset::SensorData).unwrap();
+    let map = node.publisher::<GridMap>("/elevation_map", QosPreset::SensorData).unwrap();
     let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
-    tokio::time::timeout(Duration::from_secs(30), targets.recv()).await.expect("targets");
-    let mut arrivals = Vec::new();
+    let status = node.subscribe::<acro_msgs::acrobotics_msgs::PolicyStatus>("/policy/status", QosPreset::Latched).unwrap();
+    let grid_msg = sim_driver::messages::grid_map(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO);
+    let feeding = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let feeder = {
+        let feeding = feeding.clone();
+        tokio::spawn(async move {
+            let mut k = 0u64;
+            let mut rate = acro_node::Rate::new(acro_node::Clock::Wall, Duration::from_millis(5));
+            while feeding.load(std::sync::atomic::Ordering::Relaxed) {
+                rate.tick().await;
+                let stamp = acro_node::clock::wall_now();
+                let (a, b, c, d) = sensor_set(stamp);
+                if k.is_multiple_of(4) {
+                    map.publish(GridMap { header: Header::new(stamp, "odom"), ..grid_msg.clone() });
+                }
+                imu.publish(b);
+                odom.publish(c);
+                feet.publish(d);
+                js.publish(a);
+                k += 1;
+            }
+            drop((js, imu, odom, feet, map));
+        })
+    };
+    tokio::time::timeout(Duration::from_secs(30), targets.recv()).await.expect("the policy node published no targets");
+    // What queued while waiting is old: measure from now on.
+    while targets.try_recv().is_some() {}
+    let load = rt::Load::start();
+    let mut latency = Vec::new();
+    let mut stamps: Vec<i64> = Vec::new();
     let end = Instant::now() + Duration::from_secs(seconds);
     while Instant::now() < end {
         if let Ok((t, _)) = tokio::time::timeout(Duration::from_millis(200), targets.recv()).await {
-            arrivals.push((Instant::now(), t.header.stamp));
+            let now = acro_node::clock::wall_now().to_nanos();
+            latency.push((now - t.header.stamp.to_nanos()) as f64 * 1e-3);
+            stamps.push(t.header.stamp.to_nanos());
         }
     }
-    let errors_us: Vec<f64> = arrivals.windows(2).map(|w| ((w[1].0 - w[0].0).as_secs_f64() - 0.02).abs() * 1e6).collect();
-    let stamp_errors_us: Vec<f64> = arrivals.windows(2).map(|w| ((w[1].1.to_nanos() - w[0].1.to_nanos()) as f64 * 1e-3 - 20_000.0).abs()).collect();
-    let (a50, a99) = percentiles(errors_us);
-    let (s50, s99) = percentiles(stamp_errors_us);
-    let rate = arrivals.len() as f64 / seconds as f64;
-    println!("50 Hz period error over {seconds} s ({rate:.1} Hz received):");
-    println!("  at the node (wake-up stamps)      p50 {s50:>7.0} us   p99 {s99:>7.0} us");
-    println!("  at a subscriber (arrival times)   p50 {a50:>7.0} us   p99 {a99:>7.0} us");
-    drop(targets);
+    drop(load);
+    let mut scheduling = String::from("(no status)");
+    while let Some((s, _)) = status.try_recv() {
+        scheduling = format!("{}{}; {} deadlines missed", s.loop_scheduling, if s.memory_locked { ", memory locked" } else { "" }, s.deadlines_missed);
+    }
+    let periods: Vec<f64> = stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 * 1e-3 - 20_000.0).abs()).collect();
+    println!("acro policy as a process, fed over DDS at 200 Hz, under the same load, {seconds} s ({scheduling}):");
+    println!("  {}", rt::Figures::of(periods).row("period error between the targets' stamps (the loop)"));
+    println!("  {}", rt::Figures::of(latency).row("tick -> /joint_targets at a subscriber (other process)"));
+    feeding.store(false, std::sync::atomic::Ordering::Relaxed);
+    let _ = feeder.await;
+    drop((targets, status));
     node.close().await;
 }
 
@@ -172,6 +289,6 @@ async fn main() {
     acro_model::writer::save(&ActorWeights::random(3), &ModelInfo::standard(), &model).unwrap();
     in_process(&model);
     dds_latency(92, &model).await;
-    let seconds = std::env::var("PERIOD_SECONDS").ok().and_then(|s| s.parse().ok()).unwrap_or(60);
-    period_error(93, &model, seconds).await;
+    loops_under_load(&model);
+    node_under_load(93, &model).await;
 }

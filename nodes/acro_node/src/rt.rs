@@ -147,6 +147,34 @@ pub fn make_current_thread_realtime(config: &RealtimeConfig) -> RealtimeReport {
     RealtimeReport { scheduling, memory_locked, warning }
 }
 
+/// Runs `f` with the calling thread on SCHED_FIFO at `priority` (0: as it
+/// is), then puts the thread back. Threads that `f` starts inherit the
+/// policy: creating a node inside puts the DDS threads (RustDDS's event loop,
+/// which sends every sample a writer writes, and its discovery) on real-time
+/// scheduling below the control loop, as `chrt -f` does for a whole ROS 2
+/// process. Without the permission, `f` runs as it would have.
+pub fn spawning_threads_at<T>(priority: u8, f: impl FnOnce() -> T) -> T {
+    if priority == 0 {
+        return f();
+    }
+    let before = current_scheduling();
+    let raised = set_fifo(priority).is_ok();
+    let out = f();
+    if raised {
+        let param = libc::sched_param { sched_priority: before.1 };
+        // SAFETY: as in set_fifo; back to the policy the thread had.
+        unsafe { libc::pthread_setschedparam(libc::pthread_self(), before.0, &param) };
+    }
+    out
+}
+
+/// The priority of a node's DDS threads for a loop at `loop_priority`: ten
+/// below it (at least 1), so that the loop preempts them and they preempt
+/// everything at normal scheduling.
+pub fn dds_priority(loop_priority: u8) -> u8 {
+    if loop_priority == 0 { 0 } else { loop_priority.saturating_sub(10).max(1) }
+}
+
 fn monotonic_ns() -> i64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: ts is a valid out-pointer.
@@ -350,6 +378,21 @@ mod tests {
         let rt = RtLoop::spawn("rt-normal", Duration::from_millis(1), config, |tick| tick.index < 3).unwrap();
         assert_eq!(rt.report, RealtimeReport { scheduling: "SCHED_OTHER".into(), memory_locked: false, warning: None });
         rt.stop();
+    }
+
+    #[test]
+    fn threads_started_inside_inherit_the_priority_and_the_caller_gets_its_own_back() {
+        let before = current_scheduling();
+        let inner = spawning_threads_at(40, || std::thread::spawn(current_scheduling).join().unwrap());
+        assert_eq!(current_scheduling(), before);
+        if make_current_thread_realtime(&RealtimeConfig { thread_priority: 0, lock_memory: false }).warning.is_none() && inner.0 == libc::SCHED_FIFO {
+            assert_eq!(inner, (libc::SCHED_FIFO, 40));
+        } else {
+            assert_eq!(inner, before, "without the permission nothing changes");
+        }
+        assert_eq!(dds_priority(50), 40);
+        assert_eq!(dds_priority(5), 1);
+        assert_eq!(dds_priority(0), 0);
     }
 
     #[test]

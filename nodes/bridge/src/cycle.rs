@@ -36,6 +36,8 @@ impl BridgeInputs {
 #[derive(Debug, Clone)]
 pub struct CycleReport {
     pub cycle: u64,
+    /// Wall time at the cycle's wake-up: the robot command's stamp.
+    pub stamp: acro_msgs::builtin_interfaces::Time,
     pub output: Output,
     /// Whether a robot state was there (a position-only interface gets no command without one).
     pub have_state: bool,
@@ -57,6 +59,7 @@ impl Default for CycleReport {
     fn default() -> Self {
         CycleReport {
             cycle: 0,
+            stamp: acro_msgs::builtin_interfaces::Time::ZERO,
             output: Output::Damping { kd: 0.0, hold: acro_robot::DEFAULT_JOINT_POSITIONS },
             have_state: false,
             now: 0.0,

@@ -115,7 +115,8 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let order = config.controller_order()?;
     let robot_names = config.robot_names();
     let safety = SafetyLayer::new(config.safety.clone())?;
-    let mut node = AcroNode::new(settings)?;
+    // The DDS threads (which send the robot command) on real-time scheduling below the cycle.
+    let mut node = acro_node::rt::spawning_threads_at(acro_node::rt::dds_priority(config.thread_priority), || AcroNode::new(settings))?;
     let ns = config.policy_namespace.trim_end_matches('/').to_string();
     let policy_topic = |t: &str| format!("{ns}/{t}");
     let r = &config.robot;
@@ -182,7 +183,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
             // Without any robot state a position-only interface gets nothing (a
             // pose it never reported is no damping); kp 0 needs no pose.
             if report.have_state || publisher_config.output == "pd_command" {
-                command_pub.publish(command(&publisher_config, &order, &report.output, acro_node::clock::wall_now()));
+                command_pub.publish(command(&publisher_config, &order, &report.output, report.stamp));
             }
             for t in transitions_rx.try_iter() {
                 self::report(&t);
@@ -207,6 +208,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
             let _ = transitions_tx.send(t);
         });
         report.cycle = tick.index;
+        report.stamp = acro_node::clock::wall_now();
         reports_in.publish();
         wake.wake();
         true

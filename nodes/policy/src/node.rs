@@ -204,7 +204,10 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     config.validate()?;
     let runtime = PolicyRuntime::load(&config.model, &ModelInfo::standard())?;
     tracing::info!("policy: {} ({} mode, inputs older than {} s stop the targets)", config.model.display(), config.mode, config.max_input_age);
-    let mut node = AcroNode::new(settings)?;
+    // A real-time loop gets real-time DDS threads (below it); sim-paced loops keep normal ones.
+    let realtime_loop = !config.lockstep() && !settings.use_sim_time;
+    let dds_priority = if realtime_loop { acro_node::rt::dds_priority(config.thread_priority) } else { 0 };
+    let mut node = acro_node::rt::spawning_threads_at(dds_priority, || AcroNode::new(settings))?;
     let subs = Subscriptions {
         joint_states: node.subscribe("joint_states", QosPreset::SensorData)?,
         imu: node.subscribe("imu", QosPreset::SensorData)?,
