@@ -82,13 +82,18 @@ fn wait_for_thread(pid: u32, name: &str) -> i32 {
 fn where_permitted_the_loops_really_run_on_sched_fifo_and_say_so() {
     let domain = 110;
     let (policy, bridge) = policy_and_bridge(domain, &[]);
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--duration", "30"]);
+    let sim = ChildGuard::spawn("acro sim", sim);
     let (p, b) = statuses(domain);
-    let (policy_pid, bridge_pid) = (policy.child.as_ref().unwrap().id(), bridge.child.as_ref().unwrap().id());
+    let (policy_pid, bridge_pid, sim_pid) = (policy.child.as_ref().unwrap().id(), bridge.child.as_ref().unwrap().id(), sim.child.as_ref().unwrap().id());
     let read = |pid, name| thread_scheduling(wait_for_thread(pid, name)).unwrap();
     if permitted() {
         // Read back from the kernel (sched_getscheduler on the thread), not from the node's word.
         assert_eq!(read(policy_pid, "policy-rt"), (libc::SCHED_FIFO, 50));
         assert_eq!(read(bridge_pid, "bridge-rt"), (libc::SCHED_FIFO, 50));
+        assert_eq!(read(sim_pid, "sim-rt"), (libc::SCHED_FIFO, 50), "the sim's realtime stepping");
+        assert_eq!(read(sim_pid, "sim-out"), (libc::SCHED_FIFO, 49));
         // The publishing threads just below; the DDS threads ten below.
         assert_eq!(read(policy_pid, "policy-out"), (libc::SCHED_FIFO, 49));
         assert_eq!(read(bridge_pid, "bridge-out"), (libc::SCHED_FIFO, 49));
@@ -105,6 +110,9 @@ fn where_permitted_the_loops_really_run_on_sched_fifo_and_say_so() {
     let (ok, _, err) = policy.finish(Duration::from_secs(10));
     assert!(ok, "{err}");
     let (ok, _, err) = bridge.finish(Duration::from_secs(10));
+    assert!(ok, "{err}");
+    sim.interrupt();
+    let (ok, _, err) = sim.finish(Duration::from_secs(10));
     assert!(ok, "{err}");
 }
 

@@ -32,6 +32,10 @@ pub struct SimDriverConfig {
     /// Hardware mode: speak a robot's ros2_control-like interface instead
     /// of ours (a stand-in for the bridge's tests and sim_robot.toml).
     pub hardware: Option<HardwareConfig>,
+    /// SCHED_FIFO priority of the realtime mode's stepping thread (1 to 99; 0: normal scheduling).
+    pub thread_priority: u8,
+    /// Lock the process's memory (mlockall) in realtime mode.
+    pub lock_memory: bool,
 }
 
 /// The robot interface the sim pretends to be: joint states under the
@@ -126,6 +130,8 @@ impl Default for SimDriverConfig {
             target_timeout: 0.1,
             duration: 0.0,
             hardware: None,
+            thread_priority: acro_node::RealtimeConfig::default().thread_priority,
+            lock_memory: acro_node::RealtimeConfig::default().lock_memory,
         }
     }
 }
@@ -228,7 +234,12 @@ impl SimDriverConfig {
     }
 
     /// Every check a bad value would otherwise fail later on.
+    pub fn realtime(&self) -> acro_node::RealtimeConfig {
+        acro_node::RealtimeConfig { thread_priority: self.thread_priority, lock_memory: self.lock_memory }
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.realtime().validate().map_err(|reason| ConfigError::Invalid { field: "thread_priority", reason })?;
         if let Some(path) = &self.course {
             let course = acro_terrain::course::CourseFile::from_file(path).map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
             course.build().map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;

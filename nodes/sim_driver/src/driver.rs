@@ -13,7 +13,7 @@ use acro_msgs::rosgraph_msgs::Clock;
 use acro_msgs::sensor_msgs::{Imu as ImuMsg, JointState};
 use acro_msgs::std_msgs::{Float64MultiArray, StringMsg};
 use acro_msgs::tf2_msgs::TFMessage;
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, Sub};
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_physics::imu::Imu;
 use acro_physics::{ImuNoise, SimConfig, Simulation};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
@@ -22,6 +22,7 @@ use acro_terrain::course::CourseFile;
 use acro_terrain::grid_map::ElevationGrid;
 use acro_terrain::lanes::build_lane;
 use anyhow::{Context, Result};
+use std::sync::Arc;
 use std::time::Duration;
 
 /// What the robot stands on: a training lane or a course.
@@ -163,13 +164,14 @@ impl Outputs {
 
     /// Everything due after the world's latest step (all of it at step 0).
     fn publish(&self, world: &mut World, force_all: bool) {
-        let stamp = world.time();
-        let due = |divisor: u64| force_all || world.steps.is_multiple_of(divisor);
+        self.publish_frame(&world.frame(&self.divisors, force_all));
+    }
+
+    fn publish_frame(&self, frame: &Frame) {
+        let (stamp, state) = (frame.stamp, &frame.state);
         self.clock.publish(Clock { clock: stamp });
-        let d = self.divisors;
-        let state = world.sim.state();
-        if due(d.joint_states) {
-            let ours = messages::joint_state(&state, stamp);
+        if frame.joint_states {
+            let ours = messages::joint_state(state, stamp);
             self.joint_states.publish(match &self.hardware {
                 None => ours,
                 Some((names, order)) => JointState {
@@ -181,26 +183,50 @@ impl Outputs {
                 },
             });
         }
-        if due(d.imu) {
-            let reading = world.imu.read(&state);
-            self.imu.publish(messages::imu(&reading, stamp));
+        if let Some(reading) = &frame.imu {
+            self.imu.publish(messages::imu(reading, stamp));
         }
         // Odometry last of the 200 Hz streams: a consumer that acts on it
         // (the course node) has the same step's contacts and torques already.
-        if due(d.foot_contacts) {
-            self.foot_contacts.publish(messages::foot_contacts(&state, stamp));
+        if frame.foot_contacts {
+            self.foot_contacts.publish(messages::foot_contacts(state, stamp));
         }
-        if due(d.odometry) {
-            self.odometry.publish(messages::odometry(&state, stamp));
+        if frame.odometry {
+            self.odometry.publish(messages::odometry(state, stamp));
         }
-        if due(d.tf) {
-            self.tf.publish(messages::tf(&state, stamp));
+        if frame.tf {
+            self.tf.publish(messages::tf(state, stamp));
         }
-        if due(d.elevation_map) {
-            let e = &world.config.elevation_map;
-            let grid = ElevationGrid::sample(&world.arena.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution);
-            self.elevation_map.publish(messages::grid_map(&grid, stamp));
+        if let Some(grid) = &frame.elevation_map {
+            self.elevation_map.publish(messages::grid_map(grid, stamp));
         }
+    }
+}
+
+/// What one step makes public: the state, and which streams are due. Built
+/// by the stepping loop (the IMU's noise and the map's sampling need the
+/// world), turned into messages by whoever publishes.
+pub struct Frame {
+    stamp: Time,
+    state: acro_physics::RobotState,
+    joint_states: bool,
+    imu: Option<acro_physics::imu::ImuReading>,
+    foot_contacts: bool,
+    odometry: bool,
+    tf: bool,
+    elevation_map: Option<ElevationGrid>,
+}
+
+impl World {
+    fn frame(&mut self, d: &Divisors, force_all: bool) -> Frame {
+        let due = |divisor: u64| force_all || self.steps.is_multiple_of(divisor);
+        let state = self.sim.state();
+        let imu = due(d.imu).then(|| self.imu.read(&state));
+        let elevation_map = due(d.elevation_map).then(|| {
+            let e = &self.config.elevation_map;
+            ElevationGrid::sample(&self.arena.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution)
+        });
+        Frame { stamp: self.time(), joint_states: due(d.joint_states), imu, foot_contacts: due(d.foot_contacts), odometry: due(d.odometry), tf: due(d.tf), elevation_map, state }
     }
 }
 
@@ -251,7 +277,9 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     config.validate()?;
     let mode = config.mode()?;
     let mut world = World::new(&config, config.seed)?;
-    let mut node = AcroNode::new(settings)?;
+    // Realtime mode's DDS threads on real-time scheduling below the stepping thread.
+    let dds_priority = if mode == Mode::Realtime { acro_node::rt::dds_priority(config.thread_priority) } else { 0 };
+    let mut node = acro_node::rt::spawning_threads_at(dds_priority, || AcroNode::new(settings))?;
     let hardware = match &config.hardware {
         Some(h) => Some((h.joint_names.clone(), h.order()?)),
         None => None,
@@ -272,10 +300,26 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     tracing::info!("sim: {}, seed {}, {} joints, {:?} mode", world.arena.description, world.seed, config.backend, mode);
     outputs.publish(&mut world, true);
     let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
+    let (outputs, steps, sim_time) =
+        if mode == Mode::Realtime { run_realtime(&config, world, &inputs, outputs, end_steps).await? } else { run_on_one_thread(mode, world, &inputs, outputs, end_steps).await };
+    let stats = node.subscription_stats();
+    tracing::info!("sim stopped at {sim_time:.2} s sim time after {steps} steps; inputs {stats:?}");
+    tracing::info!("published {}", outputs.counts());
+    tracing::info!("{} target values clamped into the joint limits", CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
+    // Endpoints leave before the node and its participant.
+    drop(outputs);
+    drop(inputs);
+    drop(description);
+    node.close().await;
+    Ok(())
+}
+
+/// Lock-step and fast modes: messages pace them (or nothing does), so the
+/// node's own thread steps and publishes.
+async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> (Outputs, u64, f64) {
     let started = std::time::Instant::now();
     let mut last_report = std::time::Instant::now();
     let decimation = acro_robot::DECIMATION as u64;
-    let mut rate = Rate::new(acro_node::Clock::Wall, Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor));
     loop {
         if end_steps.is_some_and(|end| world.steps >= end) || acro_node::shutdown_requested() {
             break;
@@ -303,14 +347,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
                 }
                 world.step();
                 outputs.publish(&mut world, false);
-                if mode == Mode::Realtime {
-                    tokio::select! {
-                        _ = rate.tick() => {}
-                        _ = acro_node::shutdown_signal() => break,
-                    }
-                } else {
-                    tokio::task::yield_now().await;
-                }
+                tokio::task::yield_now().await;
             }
             Mode::Lockstep => {
                 tokio::select! {
@@ -342,14 +379,112 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
             tracing::info!("sim time {sim_time:.1} s, real-time factor {:.2}", sim_time / started.elapsed().as_secs_f64());
         }
     }
-    let stats = node.subscription_stats();
-    tracing::info!("sim stopped at {:.2} s sim time after {} steps; inputs {stats:?}", world.time().as_secs_f64(), world.steps);
-    tracing::info!("published {}", outputs.counts());
-    tracing::info!("{} target values clamped into the joint limits", CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
-    // Endpoints leave before the node and its participant.
-    drop(outputs);
-    drop(inputs);
-    drop(description);
-    node.close().await;
-    Ok(())
+    (outputs, world.steps, world.time().as_secs_f64())
+}
+
+/// What the DDS side hands the stepping thread.
+enum Command {
+    Targets(JointState, Arc<acro_node::SubscriptionStats>),
+    Reset(StringMsg),
+}
+
+/// Realtime mode: the physics steps on a real-time thread (SCHED_FIFO,
+/// absolute deadlines); the DDS side hands it targets and resets through a
+/// bounded lock-free channel, and a publishing thread turns its frames into
+/// messages. The step itself allocates (rapier, the contact list): the sim
+/// stands in for a robot, and what the loop guarantees is its deadlines.
+async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> Result<(Outputs, u64, f64)> {
+    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+    let (commands_tx, commands_rx) = std::sync::mpsc::sync_channel::<Command>(256);
+    let (frames_tx, frames_rx) = std::sync::mpsc::sync_channel::<Frame>(256);
+    let (finished, steps, frames_dropped) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
+    let stop = Arc::new(AtomicBool::new(false));
+    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
+    let publisher_stop = stop.clone();
+    let realtime = config.realtime();
+    let publisher = std::thread::Builder::new().name("sim-out".into()).spawn(move || {
+        let wake = acro_node::Wake::for_current_thread();
+        let _ = wake_tx.send(wake.clone());
+        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
+        acro_node::rt::make_current_thread_realtime(&below);
+        let (started, mut last_report) = (std::time::Instant::now(), std::time::Instant::now());
+        loop {
+            let stopping = publisher_stop.load(Ordering::Acquire);
+            wake.wait(Duration::from_millis(50));
+            while let Ok(frame) = frames_rx.try_recv() {
+                outputs.publish_frame(&frame);
+                if last_report.elapsed() >= Duration::from_secs(5) {
+                    last_report = std::time::Instant::now();
+                    let sim_time = frame.stamp.as_secs_f64();
+                    tracing::info!("sim time {sim_time:.1} s, real-time factor {:.2}", sim_time / started.elapsed().as_secs_f64());
+                }
+            }
+            if stopping {
+                break outputs;
+            }
+        }
+    })?;
+    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
+    let divisors = config.divisors()?;
+    let (loop_finished, loop_steps, dropped) = (finished.clone(), steps.clone(), frames_dropped.clone());
+    let send = move |frame: Frame| {
+        if frames_tx.try_send(frame).is_err() {
+            dropped.fetch_add(1, Ordering::Relaxed);
+        }
+    };
+    let period = Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor);
+    let rt = acro_node::RtLoop::spawn("sim-rt", period, realtime, move |_| {
+        while let Ok(command) = commands_rx.try_recv() {
+            match command {
+                Command::Targets(message, stats) => handle_target(&mut world, &stats, &message),
+                Command::Reset(message) => {
+                    if let Err(e) = handle_reset(&mut world, &message) {
+                        tracing::warn!("{e:#}");
+                    }
+                    send(world.frame(&divisors, true));
+                }
+            }
+        }
+        world.step();
+        send(world.frame(&divisors, false));
+        wake.wake();
+        loop_steps.store(world.steps, Ordering::Relaxed);
+        let done = end_steps.is_some_and(|end| world.steps >= end);
+        if done {
+            loop_finished.store(true, Ordering::Release);
+        }
+        !done
+    })?;
+    rt.log("sim stepping");
+    let hand = |command: Command| {
+        if commands_tx.try_send(command).is_err() {
+            tracing::warn!("the stepping thread is behind: a command was dropped");
+        }
+    };
+    while !finished.load(Ordering::Acquire) {
+        tokio::select! {
+            (message, _) = async { inputs.targets.as_ref().expect("checked").recv().await }, if inputs.targets.is_some() => {
+                hand(Command::Targets(message, inputs.targets.as_ref().expect("checked").shared_stats()));
+            }
+            (message, _) = async { inputs.controller.as_ref().expect("checked").0.recv().await }, if inputs.controller.is_some() => {
+                let (controller, order) = inputs.controller.as_ref().expect("checked");
+                match controller_targets(&message, order) {
+                    Ok(targets) => hand(Command::Targets(targets, controller.shared_stats())),
+                    Err(reason) => controller.refuse(&reason),
+                }
+            }
+            (message, _) = inputs.reset.recv() => hand(Command::Reset(message)),
+            _ = tokio::time::sleep(Duration::from_millis(50)) => {}
+            _ = acro_node::shutdown_signal() => break,
+        }
+    }
+    rt.stop();
+    stop.store(true, Ordering::Release);
+    let outputs = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;
+    let dropped = frames_dropped.load(Ordering::Relaxed);
+    if dropped > 0 {
+        tracing::warn!("{dropped} frames dropped: the publishing thread fell behind the stepping");
+    }
+    let steps = steps.load(Ordering::Relaxed);
+    Ok((outputs, steps, steps as f64 * PHYSICS_DT))
 }
