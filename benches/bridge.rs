@@ -10,12 +10,13 @@
 //!    cycle's thread), and cycle → command at the robot.
 //!
 //!   cargo bench --bench bridge                     # 20 s per loop
-//!   BENCH_SECONDS=600 cargo bench --bench bridge   # the 10-minute drift check
+//!   BENCH_SECONDS=600 BENCH_PARTS=loops BENCH_SCHEDULING=fifo cargo bench --bench bridge   # the 10-minute drift check
+//!   (BENCH_PARTS: a comma list of loops, node)
 
 use acro_msgs::acrobotics_msgs::{BridgeStatus, JointPdCommand};
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
-use acro_node::{AcroNode, NodeSettings, QosPreset, RealtimeConfig};
+use acro_node::{AcroNode, NodeSettings, QosPreset};
 use acro_safety::{PolicyCommand, SafetyConfig, SafetyLayer};
 use bridge_node::cycle::{BridgeCycle, BridgeInputs, CycleReport};
 use std::process::{Command, Stdio};
@@ -31,7 +32,7 @@ fn cycles_under_load() {
     let period = Duration::from_millis(5);
     let load = rt::Load::start();
     println!("under load (a busy thread on each of {} cores), {} s per loop, 200 Hz:", load.cores(), duration.as_secs());
-    for (label, config) in [("SCHED_FIFO 50", RealtimeConfig { thread_priority: 50, lock_memory: true }), ("normal scheduling", RealtimeConfig { thread_priority: 0, lock_memory: false })] {
+    for (label, config) in rt::schedulings() {
         let baseline = rt::measure_loop("baseline", period, config, duration, |_| {});
         let started = Instant::now();
         let (mut inputs_in, mut inputs_out) = acro_node::rt::latest(BridgeInputs::default());
@@ -176,16 +177,13 @@ fn main() {
     if std::env::args().any(|a| a == "--test" || a == "--list") {
         return;
     }
-    cycles_under_load();
-    // The fake robot and policy on real-time threads below the bridge's
-    // cycle, as a robot's driver would run: otherwise the load delays the
-    // instrument (its 200 Hz intake), not the bridge.
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .enable_all()
-        .on_thread_start(|| {
-            acro_node::rt::make_current_thread_realtime(&RealtimeConfig { thread_priority: 40, lock_memory: false });
-        })
-        .build()
-        .expect("runtime");
+    if rt::part("loops") {
+        cycles_under_load();
+    }
+    if !rt::part("node") {
+        return;
+    }
+    // The fake robot and policy on real-time threads below the bridge's cycle.
+    let runtime = rt::realtime_runtime(40);
     runtime.block_on(bridge_under_load(94));
 }

@@ -14,7 +14,8 @@
 //!    targets' stamps (taken on the loop's thread).
 //!
 //!   cargo bench --bench policy                  # 20 s per loop
-//!   BENCH_SECONDS=600 cargo bench --bench policy   # the 10-minute drift check
+//!   BENCH_SECONDS=600 BENCH_PARTS=loops BENCH_SCHEDULING=fifo cargo bench --bench policy   # the 10-minute drift check
+//!   (BENCH_PARTS: a comma list of inference, lockstep, loops, node)
 
 use acro_model::{ActorWeights, ModelInfo};
 use acro_msgs::acrobotics_msgs::FootContacts;
@@ -23,7 +24,6 @@ use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
-use acro_node::RealtimeConfig;
 use acro_node::{AcroNode, NodeSettings, QosPreset};
 use acro_obs::{GoalTracker, GridHeights, Layout, ObservationBuilder, RobotInput};
 use acro_terrain::grid_map::ElevationGrid;
@@ -164,7 +164,7 @@ fn loops_under_load(model: &std::path::Path) {
     let load = rt::Load::start();
     println!("under load (a busy thread on each of {} cores), {} s per loop, 50 Hz:", load.cores(), duration.as_secs());
     let grid = sim_driver::messages::grid_map(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO);
-    for (label, config) in [("SCHED_FIFO 50", RealtimeConfig { thread_priority: 50, lock_memory: true }), ("normal scheduling", RealtimeConfig { thread_priority: 0, lock_memory: false })] {
+    for (label, config) in rt::schedulings() {
         let baseline = rt::measure_loop("baseline", period, config, duration, |_| {});
         // The DDS side's stand-in: a 200 Hz writer of fresh sensor sets into the handoff.
         let (mut sensors_in, mut sensors_out) = acro_node::rt::latest(SensorSet::new(0.6));
@@ -278,8 +278,7 @@ async fn node_under_load(domain: u16, model: &std::path::Path) {
     node.close().await;
 }
 
-#[tokio::main]
-async fn main() {
+fn main() {
     if std::env::args().any(|a| a == "--test" || a == "--list") {
         return;
     }
@@ -287,8 +286,17 @@ async fn main() {
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("random.onnx");
     acro_model::writer::save(&ActorWeights::random(3), &ModelInfo::standard(), &model).unwrap();
-    in_process(&model);
-    dds_latency(92, &model).await;
-    loops_under_load(&model);
-    node_under_load(93, &model).await;
+    if rt::part("inference") {
+        in_process(&model);
+    }
+    if rt::part("lockstep") {
+        tokio::runtime::Runtime::new().unwrap().block_on(dds_latency(92, &model));
+    }
+    if rt::part("loops") {
+        loops_under_load(&model);
+    }
+    if rt::part("node") {
+        // The bench's feeding and receiving below the node's loop, as a robot's driver would run.
+        rt::realtime_runtime(40).block_on(node_under_load(93, &model));
+    }
 }

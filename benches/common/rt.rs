@@ -94,8 +94,8 @@ pub fn measure_loop(name: &str, period: Duration, config: RealtimeConfig, durati
     let drift = Arc::new(Mutex::new(None));
     let drift_out = drift.clone();
     let rt = RtLoop::spawn(name, period, config, move |tick| {
-        body(tick);
         let now = Instant::now();
+        body(tick);
         let (t0, i0) = *first.get_or_insert((now, tick.index));
         local.push(tick.lateness.as_secs_f64() * 1e6);
         let done = local.len() >= ticks;
@@ -112,6 +112,33 @@ pub fn measure_loop(name: &str, period: Duration, config: RealtimeConfig, durati
     let drift_us = drift.lock().unwrap().expect("the loop ran to the end");
     let lateness = Figures::of(std::mem::take(&mut *samples.lock().unwrap()));
     Measured { lateness, report, drift_us }
+}
+
+/// A tokio runtime whose workers run at SCHED_FIFO `priority`: the bench's
+/// own DDS side (feeding and receiving), so that the load delays the node
+/// under test and not the instrument, as a robot's driver would run.
+pub fn realtime_runtime(priority: u8) -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .on_thread_start(move || {
+            acro_node::rt::make_current_thread_realtime(&RealtimeConfig { thread_priority: priority, lock_memory: false });
+        })
+        .build()
+        .expect("runtime")
+}
+
+/// Whether the bench part `name` runs: BENCH_PARTS, a comma list (default: all).
+pub fn part(name: &str) -> bool {
+    std::env::var("BENCH_PARTS").map(|parts| parts.split(',').any(|p| p.trim() == name)).unwrap_or(true)
+}
+
+/// The schedulings the loop parts compare: SCHED_FIFO 50 and normal; BENCH_SCHEDULING=fifo keeps the first only.
+pub fn schedulings() -> Vec<(&'static str, RealtimeConfig)> {
+    let all = vec![("SCHED_FIFO 50", RealtimeConfig { thread_priority: 50, lock_memory: true }), ("normal scheduling", RealtimeConfig { thread_priority: 0, lock_memory: false })];
+    match std::env::var("BENCH_SCHEDULING").as_deref() {
+        Ok("fifo") => all.into_iter().take(1).collect(),
+        _ => all,
+    }
 }
 
 /// Seconds per measured loop: BENCH_SECONDS (default 20); 600 checks the 10-minute drift.
