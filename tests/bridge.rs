@@ -103,6 +103,7 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
         let estop_pub = node.publisher::<Bool>("/bridge/estop", QosPreset::Command).unwrap();
         let commands = node.subscribe::<Float64MultiArray>("/robot/command", QosPreset::Command).unwrap();
         let relayed = node.subscribe::<JointState>("/acro/joint_states", QosPreset::SensorData).unwrap();
+        let tf = node.subscribe::<acro_msgs::tf2_msgs::TFMessage>("/tf", QosPreset::Default).unwrap();
         let status = node.subscribe::<BridgeStatus>("/bridge/status", QosPreset::Latched).unwrap();
         let scenario = Arc::new(Mutex::new(Scenario { send_state: true, positions: DEFAULT, roll: 0.0, send_targets: true, targets: DEFAULT }));
         // The robot at 200 Hz (standing at the default pose), the policy at 50 Hz.
@@ -151,6 +152,15 @@ fn injected_faults_latch_until_re_armed_and_targets_reach_the_right_robot_joints
         let (js, _) = tokio::time::timeout(Duration::from_secs(5), relayed.recv()).await.expect("relayed joint states");
         assert_eq!(js.name, JOINT_NAMES);
         assert_eq!(js.position, DEFAULT.to_vec());
+        // Every leg link on /tf, from the robot's joint states (robot_state_publisher's job).
+        let (tree, _) = tokio::time::timeout(Duration::from_secs(5), tf.recv()).await.expect("/tf from the bridge");
+        let expected = acro_robot::kinematics::joint_transforms(&acro_robot::RobotModel::anymal_c(), &DEFAULT);
+        assert_eq!(tree.transforms.len(), 12);
+        for (t, e) in tree.transforms.iter().zip(&expected) {
+            assert_eq!((t.header.frame_id.as_str(), t.child_frame_id.as_str()), (e.parent.as_str(), e.child.as_str()));
+            let d = [t.transform.translation.x - e.translation[0], t.transform.translation.y - e.translation[1], t.transform.translation.z - e.translation[2]];
+            assert!(d.iter().all(|v| v.abs() < 1e-9), "{} at the default pose", t.child_frame_id);
+        }
 
         // Arm: soft start, then running; distinct targets land on the right joints.
         let distinct: [f64; 12] = std::array::from_fn(|i| DEFAULT[i] + 0.01 * (i as f64 + 1.0));

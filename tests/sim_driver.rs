@@ -44,6 +44,19 @@ fn sim_publishes_every_topic_at_its_rate_to_cyclone() {
     assert_eq!(last("/odometry")["header"]["frame_id"], "odom");
     assert_eq!(last("/odometry")["child_frame_id"], "base");
     assert_eq!(last("/tf")["transforms"][0]["child_frame_id"], "base");
+    // The full tree, as robot_state_publisher gives it: odom -> base, then
+    // every link from its parent, each parent already in the tree.
+    let mut frames = vec!["odom".to_string()];
+    for t in last("/tf")["transforms"].as_array().unwrap() {
+        let parent = t["header"]["frame_id"].as_str().unwrap();
+        assert!(frames.iter().any(|f| f == parent), "/tf: {parent} comes before its own parent: {}", last("/tf"));
+        frames.push(t["child_frame_id"].as_str().unwrap().to_string());
+    }
+    let mut links: Vec<String> = acro_robot::RobotModel::anymal_c().urdf.links.iter().map(|l| l.name.clone()).collect();
+    links.push("odom".into());
+    links.sort();
+    frames.sort();
+    assert_eq!(frames, links, "/tf names every link of the URDF once");
     assert_eq!(last("/elevation_map")["layers"][0], "elevation");
     let feet: Vec<&str> = last("/foot_contacts")["names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
     assert_eq!(feet, acro_robot::FOOT_NAMES);

@@ -1,6 +1,8 @@
 //! ANYmal C: the facts every part of the stack must agree on (SPEC section 3)
 //! and the robot description, loaded with `urdf-rs` and checked.
 
+pub mod kinematics;
+
 use std::path::Path;
 
 /// Joint order wherever a fixed order is needed (the ANYbotics URDF's

@@ -98,3 +98,14 @@ pub struct TransformStamped {
     pub transform: Transform,
 }
 ros_message!(TransformStamped, TRANSFORM_STAMPED, "geometry_msgs", [HEADER, TRANSFORM]);
+
+impl TransformStamped {
+    /// `child`'s pose in `parent`'s frame: translation, and rotation as x, y, z, w.
+    pub fn new(stamp: crate::builtin_interfaces::Time, parent: &str, child: &str, [x, y, z]: [f64; 3], [qx, qy, qz, qw]: [f64; 4]) -> TransformStamped {
+        TransformStamped {
+            header: Header::new(stamp, parent),
+            child_frame_id: child.to_string(),
+            transform: Transform { translation: Vector3 { x, y, z }, rotation: Quaternion { x: qx, y: qy, z: qz, w: qw } },
+        }
+    }
+}

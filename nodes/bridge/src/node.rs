@@ -92,6 +92,12 @@ fn status(report: &CycleReport, stamp: Time, refused: (u64, u64), rt: &RealtimeR
     }
 }
 
+/// The moving joints' transforms (parent link -> child link) at `q`.
+fn link_transforms(model: &acro_robot::RobotModel, q: &[f64; 12], stamp: Time) -> acro_msgs::tf2_msgs::TFMessage {
+    let moving = acro_robot::kinematics::joint_transforms(model, q).into_iter().filter(|t| !t.fixed);
+    acro_msgs::tf2_msgs::TFMessage { transforms: moving.map(|t| acro_msgs::geometry_msgs::TransformStamped::new(stamp, &t.parent, &t.child, t.translation, t.rotation)).collect() }
+}
+
 /// One message from any of the bridge's subscriptions.
 #[allow(clippy::large_enum_variant, reason = "one message at a time, handled at once")]
 enum Arrival {
@@ -138,6 +144,10 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     // robot's own description, if it publishes one, is the robot's business).
     let description: Pub<acro_msgs::std_msgs::StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
     description.publish(acro_msgs::std_msgs::StringMsg { data: acro_robot::ANYMAL_C_URDF.to_string() });
+    // Every leg link on /tf from the robot's joint states, as robot_state_publisher
+    // would; odom -> base is the robot's state estimator's.
+    let model = acro_robot::RobotModel::anymal_c();
+    let tf_pub: Pub<acro_msgs::tf2_msgs::TFMessage> = node.publisher("/tf", QosPreset::Default)?;
     let command_pub = match config.output.as_str() {
         "joint_trajectory" => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
         "pd_command" => CommandPub::Pd(node.publisher(&config.command_topic, QosPreset::Command)?),
@@ -232,6 +242,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
             Arrival::Joints(m) => match model_joints(&m, &robot_names) {
                 Ok((q, qd)) => {
                     to_policy_joints.publish(policy_joint_state(&m, &q, &qd));
+                    tf_pub.publish(link_transforms(&model, &q, m.header.stamp));
                     inputs.joints = Some((q, qd, now));
                 }
                 Err(reason) => robot_joints.refuse(&reason),
@@ -261,7 +272,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     stop.store(true, Ordering::Release);
     let (status_pub, command_pub) = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;
     drop((robot_joints, robot_imu, robot_odometry, robot_map, robot_feet, policy_targets, arm, estop));
-    drop((to_policy_joints, to_policy_imu, to_policy_odometry, to_policy_map, to_policy_feet, status_pub, command_pub, description));
+    drop((to_policy_joints, to_policy_imu, to_policy_odometry, to_policy_map, to_policy_feet, status_pub, command_pub, description, tf_pub));
     node.close().await;
     Ok(())
 }

@@ -49,7 +49,7 @@ impl Arena {
 /// The simulated world: physics, IMU model, arena, and target bookkeeping.
 pub struct World {
     config: SimDriverConfig,
-    model: RobotModel,
+    pub model: RobotModel,
     pub sim: Simulation,
     imu: Imu,
     pub arena: Arena,
@@ -121,6 +121,8 @@ impl World {
 }
 
 struct Outputs {
+    /// The robot's description: the links of /tf.
+    model: RobotModel,
     /// Hardware mode: (robot names, model joint per slot).
     hardware: Option<(Vec<String>, Vec<usize>)>,
     clock: Pub<Clock>,
@@ -134,8 +136,9 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn new(node: &mut AcroNode, divisors: Divisors, hardware: Option<(Vec<String>, Vec<usize>)>) -> Result<Outputs> {
+    fn new(node: &mut AcroNode, model: RobotModel, divisors: Divisors, hardware: Option<(Vec<String>, Vec<usize>)>) -> Result<Outputs> {
         Ok(Outputs {
+            model,
             hardware,
             clock: node.publisher("/clock", QosPreset::SensorData)?,
             joint_states: node.publisher("joint_states", QosPreset::SensorData)?,
@@ -195,7 +198,7 @@ impl Outputs {
             self.odometry.publish(messages::odometry(state, stamp));
         }
         if frame.tf {
-            self.tf.publish(messages::tf(state, stamp));
+            self.tf.publish(messages::tf(state, &self.model, stamp));
         }
         if let Some(grid) = &frame.elevation_map {
             self.elevation_map.publish(messages::grid_map(grid, stamp));
@@ -284,7 +287,16 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         Some(h) => Some((h.joint_names.clone(), h.order()?)),
         None => None,
     };
-    let outputs = Outputs::new(&mut node, config.divisors()?, hardware.clone())?;
+    let outputs = Outputs::new(&mut node, world.model.clone(), config.divisors()?, hardware.clone())?;
+    // Fixed joints' transforms, latched as robot_state_publisher offers them (the shipped model has none).
+    let tf_static: Option<Pub<TFMessage>> = match messages::tf_static(&world.model, world.time()) {
+        Some(message) => {
+            let publisher = node.publisher("/tf_static", QosPreset::Latched)?;
+            publisher.publish(message);
+            Some(publisher)
+        }
+        None => None,
+    };
     // The URDF, latched as robot_state_publisher offers it, for RViz and Foxglove.
     let description: Pub<StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
     description.publish(StringMsg { data: World::urdf(&config)? });
@@ -310,6 +322,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     drop(outputs);
     drop(inputs);
     drop(description);
+    drop(tf_static);
     node.close().await;
     Ok(())
 }

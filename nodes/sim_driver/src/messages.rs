@@ -63,14 +63,26 @@ pub fn foot_contacts(state: &RobotState, stamp: Time) -> FootContacts {
     }
 }
 
-pub fn tf(state: &RobotState, stamp: Time) -> TFMessage {
-    TFMessage {
-        transforms: vec![TransformStamped {
-            header: Header::new(stamp, ODOM_FRAME),
-            child_frame_id: BASE_FRAME.into(),
-            transform: Transform { translation: vector(state.base_position), rotation: quaternion(state.base_orientation) },
-        }],
-    }
+/// `odom → base` and every moving joint's transform (parent link → child
+/// link) from the joint positions, as robot_state_publisher puts them on `/tf`.
+pub fn tf(state: &RobotState, model: &acro_robot::RobotModel, stamp: Time) -> TFMessage {
+    let mut transforms = vec![TransformStamped {
+        header: Header::new(stamp, ODOM_FRAME),
+        child_frame_id: BASE_FRAME.into(),
+        transform: Transform { translation: vector(state.base_position), rotation: quaternion(state.base_orientation) },
+    }];
+    transforms.extend(acro_robot::kinematics::joint_transforms(model, &state.joint_positions).into_iter().filter(|t| !t.fixed).map(|t| link_transform(t, stamp)));
+    TFMessage { transforms }
+}
+
+/// The fixed joints' transforms, for the latched `/tf_static` (None when the model has none).
+pub fn tf_static(model: &acro_robot::RobotModel, stamp: Time) -> Option<TFMessage> {
+    let transforms: Vec<TransformStamped> = acro_robot::kinematics::joint_transforms(model, &[0.0; 12]).into_iter().filter(|t| t.fixed).map(|t| link_transform(t, stamp)).collect();
+    (!transforms.is_empty()).then_some(TFMessage { transforms })
+}
+
+fn link_transform(t: acro_robot::kinematics::LinkTransform, stamp: Time) -> TransformStamped {
+    TransformStamped::new(stamp, &t.parent, &t.child, t.translation, t.rotation)
 }
 
 pub fn grid_map(grid: &ElevationGrid, stamp: Time) -> GridMap {
@@ -94,5 +106,53 @@ pub fn grid_map(grid: &ElevationGrid, stamp: Time) -> GridMap {
         }],
         outer_start_index: 0,
         inner_start_index: 0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tf_tree_puts_every_link_where_the_physics_has_it() {
+        let config = crate::config::SimDriverConfig::default();
+        let mut world = crate::driver::World::new(&config, 1).unwrap();
+        let mut targets = acro_robot::DEFAULT_JOINT_POSITIONS;
+        targets[1] += 0.3;
+        targets[11] -= 0.4;
+        let message = JointState { name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: targets.to_vec(), ..Default::default() };
+        for _ in 0..200 {
+            world.set_targets_from(&message);
+            world.step();
+        }
+        let state = world.sim.state();
+        let model = acro_robot::RobotModel::anymal_c();
+        let tf = tf(&state, &model, Time::ZERO);
+        assert_eq!(tf.transforms.len(), 13, "odom -> base and the 12 joints");
+        // Chain the message's transforms from odom, as a tf listener does.
+        let pose = |t: &Transform| {
+            nalgebra::Isometry3::from_parts(
+                nalgebra::Translation3::new(t.translation.x, t.translation.y, t.translation.z),
+                nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z)),
+            )
+        };
+        let mut world_poses = std::collections::HashMap::from([(ODOM_FRAME.to_string(), nalgebra::Isometry3::identity())]);
+        while world_poses.len() < tf.transforms.len() + 1 {
+            for t in &tf.transforms {
+                if let Some(parent) = world_poses.get(&t.header.frame_id).copied() {
+                    world_poses.entry(t.child_frame_id.clone()).or_insert(parent * pose(&t.transform));
+                }
+            }
+        }
+        let mut worst: f64 = 0.0;
+        let bodies = world.sim.body_poses();
+        assert_eq!(bodies.len(), 13, "the base and 12 leg links");
+        for (name, position, _) in bodies {
+            let from_tf = world_poses.get(&name).unwrap_or_else(|| panic!("/tf has no frame {name}"));
+            let error = (from_tf.translation.vector - nalgebra::Vector3::from(position)).norm();
+            worst = worst.max(error);
+        }
+        eprintln!("worst link position error from /tf: {worst:e} m");
+        assert!(worst < 1e-3, "a link is {worst} m from where the physics has it");
     }
 }
