@@ -1,0 +1,80 @@
+"""Real ROS 2 (rclpy on Fast DDS, Kilted wheels) as a peer of our nodes.
+
+  graph  --seconds S: after S s of discovery, the graph as ROS 2 tools show
+         it (ros2 topic list -t, ros2 node list, ros2 topic info -v) as JSON.
+  drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
+         ROS 2's default QoS and records /joint_states (sensor-data QoS):
+         rate, names, and the knee's position before and after, as JSON.
+"""
+
+import argparse
+import json
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+
+def spin_for(node, seconds):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+
+def graph(node, seconds):
+    spin_for(node, seconds)
+    topics = {name: types for name, types in node.get_topic_names_and_types()}
+    endpoints = {}
+    for name in topics:
+        endpoints[name] = {
+            "publishers": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability)} for i in node.get_publishers_info_by_topic(name)],
+            "subscriptions": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type} for i in node.get_subscriptions_info_by_topic(name)],
+        }
+    nodes = [[n, ns] for n, ns in node.get_node_names_and_namespaces()]
+    return {"topics": topics, "endpoints": endpoints, "nodes": nodes}
+
+
+def drive(node, seconds, names, knee, bend):
+    states = []
+    node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), list(m.name), list(m.position))), qos_profile_sensor_data)
+    targets = node.create_publisher(JointState, "/joint_targets", 10)
+    spin_for(node, 2.0)
+    before = states[-1][2] if states else None
+    start = time.monotonic()
+    k = names.index(knee)
+    while time.monotonic() - start < seconds:
+        msg = JointState()
+        msg.name = names
+        msg.position = [float(v) for v in bend]
+        targets.publish(msg)
+        spin_for(node, 0.02)
+    window = [s for s in states if s[0] >= start]
+    rate = (len(window) - 1) / (window[-1][0] - window[0][0]) if len(window) > 1 else 0.0
+    return {"received": len(states), "rate": rate, "names": states[-1][1] if states else None, "knee_before": before[k] if before else None, "knee_after": states[-1][2][k] if states else None}
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("command", choices=["graph", "drive"])
+    p.add_argument("--seconds", type=float, default=5.0)
+    p.add_argument("--names", default="")
+    p.add_argument("--knee", default="")
+    p.add_argument("--bend", default="")
+    a = p.parse_args()
+    rclpy.init()
+    node = Node("rclpy_peer")
+    try:
+        if a.command == "graph":
+            out = graph(node, a.seconds)
+        else:
+            out = drive(node, a.seconds, a.names.split(","), a.knee, [float(v) for v in a.bend.split(",")])
+        print(json.dumps(out))
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

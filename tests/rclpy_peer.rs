@@ -1,0 +1,71 @@
+//! Real ROS 2 as a peer: rclpy 9.1.2 on Fast DDS 3.2 (the Kilted wheels,
+//! ROS 2's default RMW), with no DDS settings, sees our nodes as ROS 2
+//! tools show them and exchanges data with them both ways.
+
+mod support;
+
+use std::time::Duration;
+use support::{ChildGuard, acro, command_in_domain, peer_script, python, repo_root, run_ok};
+
+fn rclpy(domain: u16, args: &[&str]) -> std::process::Command {
+    let mut command = command_in_domain(python(), domain);
+    command.arg(peer_script("rclpy_peer.py")).args(args);
+    command
+}
+
+fn spawn(domain: u16, args: &[&str]) -> ChildGuard {
+    let mut command = command_in_domain(acro(), domain);
+    command.args(args);
+    ChildGuard::spawn(&format!("acro {}", args[0]), command)
+}
+
+#[test]
+fn rclpy_sees_every_topic_with_its_type_and_each_endpoint_on_its_node() {
+    let domain = 131;
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let _sim = spawn(domain, &["sim", "--duration", "60"]);
+    let _policy = spawn(domain, &["policy", "--model", model.to_str().unwrap()]);
+    let out = run_ok("rclpy graph", rclpy(domain, &["graph", "--seconds", "6"]), Duration::from_secs(60));
+    let graph: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    let nodes: Vec<&str> = graph["nodes"].as_array().unwrap().iter().map(|n| n[0].as_str().unwrap()).collect();
+    for node in ["sim_driver", "policy"] {
+        assert!(nodes.contains(&node), "rclpy's node list lacks {node}: {nodes:?}");
+    }
+    // The README's types, and each endpoint tied to the node that made it (ros2 topic info -v).
+    for (topic, ty, publisher) in [
+        ("/joint_states", "sensor_msgs/msg/JointState", "sim_driver"),
+        ("/imu", "sensor_msgs/msg/Imu", "sim_driver"),
+        ("/odometry", "nav_msgs/msg/Odometry", "sim_driver"),
+        ("/clock", "rosgraph_msgs/msg/Clock", "sim_driver"),
+        ("/tf", "tf2_msgs/msg/TFMessage", "sim_driver"),
+        ("/robot_description", "std_msgs/msg/String", "sim_driver"),
+        ("/joint_targets", "sensor_msgs/msg/JointState", "policy"),
+        ("/policy/status", "acrobotics_msgs/msg/PolicyStatus", "policy"),
+    ] {
+        assert_eq!(graph["topics"][topic], serde_json::json!([ty]), "{topic}: {}", graph["topics"]);
+        let publishers: Vec<&str> = graph["endpoints"][topic]["publishers"].as_array().unwrap().iter().map(|p| p["node"].as_str().unwrap()).collect();
+        assert_eq!(publishers, [publisher], "{topic}'s publishers as rclpy sees them");
+    }
+    // Sensor streams best effort (sensor-data QoS), the URDF latched (transient local).
+    assert_eq!(graph["endpoints"]["/joint_states"]["publishers"][0]["reliability"], 2, "best effort");
+    assert_eq!(graph["endpoints"]["/robot_description"]["publishers"][0]["durability"], 1, "transient local");
+    let readers: Vec<&str> = graph["endpoints"]["/joint_states"]["subscriptions"].as_array().unwrap().iter().map(|p| p["node"].as_str().unwrap()).collect();
+    assert!(readers.contains(&"policy"), "/joint_states readers: {readers:?}");
+}
+
+#[test]
+fn rclpy_drives_the_sim_with_default_qos_targets_and_reads_its_200_hz_joint_states() {
+    let domain = 132;
+    let _sim = spawn(domain, &["sim", "--duration", "60"]);
+    let names = acro_robot::JOINT_NAMES.join(",");
+    let mut bend = acro_robot::DEFAULT_JOINT_POSITIONS;
+    bend[2] += 0.4; // LF_KFE
+    let bend: Vec<String> = bend.iter().map(|v| v.to_string()).collect();
+    let out = run_ok("rclpy drive", rclpy(domain, &["drive", "--seconds", "3", "--names", &names, "--knee", "LF_KFE", "--bend", &bend.join(",")]), Duration::from_secs(60));
+    let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    let rate = result["rate"].as_f64().unwrap();
+    assert!(rate > 150.0, "/joint_states at {rate} Hz in rclpy: {result}");
+    assert_eq!(result["names"], serde_json::json!(acro_robot::JOINT_NAMES));
+    let (before, after) = (result["knee_before"].as_f64().unwrap(), result["knee_after"].as_f64().unwrap());
+    assert!(after - before > 0.25, "rclpy's /joint_targets moved LF_KFE from {before} to {after} (asked +0.4 rad)");
+}
