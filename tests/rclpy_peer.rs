@@ -69,3 +69,21 @@ fn rclpy_drives_the_sim_with_default_qos_targets_and_reads_its_200_hz_joint_stat
     let (before, after) = (result["knee_before"].as_f64().unwrap(), result["knee_after"].as_f64().unwrap());
     assert!(after - before > 0.25, "rclpy's /joint_targets moved LF_KFE from {before} to {after} (asked +0.4 rad)");
 }
+
+/// `/course/goals` from a publisher with ROS 2's default QoS (volatile): the
+/// policy's transient-local reader cannot match it, so the policy also reads
+/// the topic volatile. rclpy still reports the transient-local reader as
+/// incompatible (once), as it would for any ROS 2 node that has one.
+#[test]
+fn a_default_qos_goals_publisher_matches_the_policys_volatile_reader() {
+    let domain = 133;
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let _policy = spawn(domain, &["policy", "--model", model.to_str().unwrap()]);
+    let out = run_ok("rclpy goals", rclpy(domain, &["goals", "--seconds", "4"]), Duration::from_secs(60));
+    let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    assert_eq!(result["matched"], 1, "the policy's volatile reader: {result}");
+    // The transient-local reader is there too, for latched publishers (the course node).
+    let durabilities: Vec<i64> = result["readers"].as_array().unwrap().iter().filter(|r| r["node"] == "policy").map(|r| r["durability"].as_i64().unwrap()).collect();
+    assert_eq!(durabilities.len(), 2, "{result}");
+    assert_eq!(result["incompatible_events"], 1, "rclpy reports the transient-local reader it cannot serve, as ROS 2 does: {result}");
+}

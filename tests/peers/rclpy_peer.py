@@ -2,6 +2,8 @@
 
   graph  --seconds S: after S s of discovery, the graph as ROS 2 tools show
          it (ros2 topic list -t, ros2 node list, ros2 topic info -v) as JSON.
+  goals  --seconds S: a /course/goals publisher with ROS 2's default QoS
+         (volatile): how many readers it matched, and incompatible-QoS events.
   drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
          ROS 2's default QoS and records /joint_states (sensor-data QoS):
          rate, names, and the knee's position before and after, as JSON.
@@ -55,9 +57,27 @@ def drive(node, seconds, names, knee, bend):
     return {"received": len(states), "rate": rate, "names": states[-1][1] if states else None, "knee_before": before[k] if before else None, "knee_after": states[-1][2][k] if states else None}
 
 
+def goals(node, seconds):
+    from geometry_msgs.msg import Pose, PoseArray
+    from rclpy.event_handler import PublisherEventCallbacks
+    incompatible = []
+    publisher = node.create_publisher(PoseArray, "/course/goals", 10, event_callbacks=PublisherEventCallbacks(incompatible_qos=lambda e: incompatible.append(e.total_count)))
+    spin_for(node, seconds)
+    msg = PoseArray()
+    msg.header.frame_id = "odom"
+    for x in (4.0, 6.0):
+        pose = Pose()
+        pose.position.x = x
+        msg.poses.append(pose)
+    publisher.publish(msg)
+    spin_for(node, 0.5)
+    readers = [{"node": i.node_name, "durability": int(i.qos_profile.durability)} for i in node.get_subscriptions_info_by_topic("/course/goals")]
+    return {"matched": publisher.get_subscription_count(), "incompatible_events": len(incompatible), "readers": readers}
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive"])
+    p.add_argument("command", choices=["graph", "drive", "goals"])
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--names", default="")
     p.add_argument("--knee", default="")
@@ -68,6 +88,8 @@ def main():
     try:
         if a.command == "graph":
             out = graph(node, a.seconds)
+        elif a.command == "goals":
+            out = goals(node, a.seconds)
         else:
             out = drive(node, a.seconds, a.names.split(","), a.knee, [float(v) for v in a.bend.split(",")])
         print(json.dumps(out))

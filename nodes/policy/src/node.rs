@@ -29,7 +29,22 @@ struct Subscriptions {
     foot_contacts: Sub<FootContacts>,
     elevation_map: Sub<GridMap>,
     cmd_vel: Sub<Twist>,
+    /// /course/goals twice: a transient-local reader gets a latched
+    /// publisher's goals even when it joins late, and a volatile one matches
+    /// a publisher with ROS 2's default QoS (volatile), which a
+    /// transient-local reader never matches. A latched publisher's sample
+    /// reaches both: the second copy (same writer, same sequence number) is skipped.
     goals: Sub<PoseArray>,
+    goals_volatile: Sub<PoseArray>,
+    last_goals_sample: std::cell::Cell<Option<(ros2_client::Gid, i64)>>,
+}
+
+impl Subscriptions {
+    /// A goals sample not taken yet (None for the second copy of one).
+    fn fresh_goals(&self, (message, info): (PoseArray, ros2_client::MessageInfo)) -> Option<PoseArray> {
+        let id = (info.publisher_gid(), info.sequence_number());
+        (self.last_goals_sample.replace(Some(id)) != Some(id)).then_some(message)
+    }
 }
 
 /// One arrival from DDS: applied, or refused on its own subscription (counted, logged).
@@ -68,21 +83,25 @@ fn drain(subs: &Subscriptions, state: &mut SensorSet, now: Time) {
     while let Some((m, _)) = subs.cmd_vel.try_recv() {
         apply(subs, state, now, Arrival::CmdVel(m));
     }
-    while let Some((m, _)) = subs.goals.try_recv() {
-        apply(subs, state, now, Arrival::Goals(m));
+    while let Some(sample) = subs.goals.try_recv().or_else(|| subs.goals_volatile.try_recv()) {
+        if let Some(m) = subs.fresh_goals(sample) {
+            apply(subs, state, now, Arrival::Goals(m));
+        }
     }
 }
 
 /// Waits for the next message of any input (lock-step: act on arrival, not on a poll).
-async fn next_arrival(subs: &Subscriptions) -> Arrival {
+/// None for the second copy of a goals sample.
+async fn next_arrival(subs: &Subscriptions) -> Option<Arrival> {
     tokio::select! {
-        (m, _) = subs.joint_states.recv() => Arrival::JointStates(m),
-        (m, _) = subs.imu.recv() => Arrival::Imu(m),
-        (m, _) = subs.odometry.recv() => Arrival::Odometry(m),
-        (m, _) = subs.foot_contacts.recv() => Arrival::FootContacts(m),
-        (m, _) = subs.elevation_map.recv() => Arrival::ElevationMap(m),
-        (m, _) = subs.cmd_vel.recv() => Arrival::CmdVel(m),
-        (m, _) = subs.goals.recv() => Arrival::Goals(m),
+        (m, _) = subs.joint_states.recv() => Some(Arrival::JointStates(m)),
+        (m, _) = subs.imu.recv() => Some(Arrival::Imu(m)),
+        (m, _) = subs.odometry.recv() => Some(Arrival::Odometry(m)),
+        (m, _) = subs.foot_contacts.recv() => Some(Arrival::FootContacts(m)),
+        (m, _) = subs.elevation_map.recv() => Some(Arrival::ElevationMap(m)),
+        (m, _) = subs.cmd_vel.recv() => Some(Arrival::CmdVel(m)),
+        sample = subs.goals.recv() => subs.fresh_goals(sample).map(Arrival::Goals),
+        sample = subs.goals_volatile.recv() => subs.fresh_goals(sample).map(Arrival::Goals),
     }
 }
 
@@ -216,6 +235,8 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
         elevation_map: node.subscribe("elevation_map", QosPreset::SensorData)?,
         cmd_vel: node.subscribe("cmd_vel", QosPreset::Command)?,
         goals: node.subscribe("/course/goals", QosPreset::Latched)?,
+        goals_volatile: node.subscribe("/course/goals", QosPreset::Default)?,
+        last_goals_sample: Default::default(),
     };
     let publishers = Publishers { targets: node.publisher("joint_targets", QosPreset::Command)?, status: node.publisher("/policy/status", QosPreset::Latched)? };
     if !runtime.info.layout.masked.is_empty() {
@@ -255,10 +276,10 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
         let was = report.inactive_reason.clone();
         if config.lockstep() {
             tokio::select! {
-                arrival = next_arrival(subs) => {
+                arrival = next_arrival(subs) => if let Some(arrival) = arrival {
                     let now = node.now();
                     apply(subs, &mut state.sensors, now, arrival);
-                }
+                },
                 _ = tokio::time::sleep(Duration::from_secs(1)) => {}
                 _ = acro_node::shutdown_signal() => break,
             }
@@ -378,7 +399,9 @@ async fn run_realtime(
         tokio::select! {
             arrival = next_arrival(subs) => {
                 let now = node.now();
-                apply(subs, &mut sensors, now, arrival);
+                if let Some(arrival) = arrival {
+                    apply(subs, &mut sensors, now, arrival);
+                }
                 drain(subs, &mut sensors, now);
                 sensors_in.write(sensors.clone());
             }
