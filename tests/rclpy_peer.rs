@@ -87,3 +87,26 @@ fn a_default_qos_goals_publisher_matches_the_policys_volatile_reader() {
     assert_eq!(durabilities.len(), 2, "{result}");
     assert_eq!(result["incompatible_events"], 1, "rclpy reports the transient-local reader it cannot serve, as ROS 2 does: {result}");
 }
+
+/// Our log lines on `/rosout` as `rcl_interfaces/msg/Log`, with the node's
+/// logger name and rclcpp's levels (INFO 20, WARN 30): what
+/// `ros2 topic echo /rosout` and rqt_console show. The load-time lines,
+/// logged before the node existed, are there too.
+#[test]
+fn the_policys_log_reaches_rclpy_on_rosout_with_its_name_and_levels() {
+    let domain = 134;
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["--namespace", "/acro", "policy", "--model", model.to_str().unwrap()]).env("ACRO_LOG", "info");
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let out = run_ok("rclpy rosout", rclpy(domain, &["rosout", "--seconds", "6"]), Duration::from_secs(60));
+    let lines: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    let lines = lines.as_array().unwrap();
+    let find = |level: i64, text: &str| lines.iter().find(|l| l["level"] == level && l["msg"].as_str().unwrap().contains(text));
+    let warning = find(30, "a format-1 model").unwrap_or_else(|| panic!("the model's format warning at WARN: {lines:?}"));
+    assert_eq!(warning["name"], "acro.policy", "rclcpp's logger name for /acro/policy");
+    let info = find(20, "inputs older than").unwrap_or_else(|| panic!("the start line at INFO: {lines:?}"));
+    assert_eq!(info["name"], "acro.policy");
+    assert!(info["line"].as_i64().unwrap() > 0, "with its source line");
+    assert!(lines.iter().all(|l| !l["msg"].as_str().unwrap().starts_with("[rosout]")), "no line twice");
+}

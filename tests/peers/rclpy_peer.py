@@ -4,6 +4,8 @@
          it (ros2 topic list -t, ros2 node list, ros2 topic info -v) as JSON.
   goals  --seconds S: a /course/goals publisher with ROS 2's default QoS
          (volatile): how many readers it matched, and incompatible-QoS events.
+  rosout --seconds S: the /rosout records (transient local, as rcl keeps
+         them) as [{name, level, msg}].
   drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
          ROS 2's default QoS and records /joint_states (sensor-data QoS):
          rate, names, and the knee's position before and after, as JSON.
@@ -75,9 +77,19 @@ def goals(node, seconds):
     return {"matched": publisher.get_subscription_count(), "incompatible_events": len(incompatible), "readers": readers}
 
 
+def rosout(node, seconds):
+    from rcl_interfaces.msg import Log
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    lines = []
+    qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    node.create_subscription(Log, "/rosout", lambda m: lines.append({"name": m.name, "level": int(m.level), "msg": m.msg, "line": int(m.line)}), qos)
+    spin_for(node, seconds)
+    return [line for line in lines if line["name"] != "rclpy_peer"]
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive", "goals"])
+    p.add_argument("command", choices=["graph", "drive", "goals", "rosout"])
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--names", default="")
     p.add_argument("--knee", default="")
@@ -90,6 +102,8 @@ def main():
             out = graph(node, a.seconds)
         elif a.command == "goals":
             out = goals(node, a.seconds)
+        elif a.command == "rosout":
+            out = rosout(node, a.seconds)
         else:
             out = drive(node, a.seconds, a.names.split(","), a.knee, [float(v) for v in a.bend.split(",")])
         print(json.dumps(out))

@@ -86,6 +86,7 @@ impl AcroNode {
         if settings.use_sim_time {
             node.set_parameter("use_sim_time", ParameterValue::Boolean(true)).map_err(|e| NodeError::Dds(format!("cannot set use_sim_time: {e}")))?;
         }
+        crate::rosout::attach(ros2_client::RosoutRaw::rosout_writer(&node), &node.fully_qualified_name());
         let spinner = node.spinner().map_err(|e| NodeError::Dds(format!("cannot start spinner: {e}")))?;
         let mut tasks = vec![tokio::spawn(async move {
             if let Err(e) = spinner.spin().await {
@@ -159,6 +160,7 @@ impl AcroNode {
         // RustDDS sends from its event loop: give reliable writers a moment to
         // put out what was just published before they are torn down.
         tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        crate::rosout::detach();
         for task in self.tasks.iter().skip(1) {
             task.abort();
         }
