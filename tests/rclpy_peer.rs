@@ -110,3 +110,24 @@ fn the_policys_log_reaches_rclpy_on_rosout_with_its_name_and_levels() {
     assert!(info["line"].as_i64().unwrap() > 0, "with its source line");
     assert!(lines.iter().all(|l| !l["msg"].as_str().unwrap().starts_with("[rosout]")), "no line twice");
 }
+
+/// `acro topic info -v` as `ros2 topic info -v`: every endpoint with its
+/// node (rclpy's publisher and the sim's subscription), GID and QoS, after
+/// a discovery wait that finds endpoints which appear late.
+#[test]
+fn topic_info_verbose_ties_rclpys_publisher_and_the_sims_reader_to_their_nodes() {
+    let domain = 136;
+    let _sim = spawn(domain, &["sim", "--duration", "60"]);
+    let _holder = ChildGuard::spawn("rclpy hold", rclpy(domain, &["hold", "--seconds", "40"]));
+    let mut info = command_in_domain(acro(), domain);
+    info.args(["topic", "info", "-v", "/joint_targets", "--spin-time", "15"]);
+    let out = run_ok("acro topic info -v", info, Duration::from_secs(40));
+    assert!(out.contains("Type: sensor_msgs/msg/JointState"), "{out}");
+    assert!(out.contains("Publisher count: 1"), "{out}");
+    let block = |node: &str, kind: &str| out.split("\n\n").any(|b| b.contains(&format!("Node name: {node}\n")) && b.contains(&format!("Endpoint type: {kind}")));
+    assert!(block("rclpy_peer", "PUBLISHER"), "rclpy's publisher on its node:\n{out}");
+    assert!(block("sim_driver", "SUBSCRIPTION"), "the sim's reader on its node:\n{out}");
+    assert!(!out.contains("_NODE_NAME_UNKNOWN_"), "every endpoint has its node:\n{out}");
+    let gid = out.lines().find_map(|l| l.strip_prefix("GID: ")).expect("a GID line");
+    assert_eq!(gid.split('.').count(), 16, "16 bytes, dotted: {gid}");
+}

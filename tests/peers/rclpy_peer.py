@@ -6,6 +6,8 @@
          (volatile): how many readers it matched, and incompatible-QoS events.
   rosout --seconds S: the /rosout records (transient local, as rcl keeps
          them) as [{name, level, msg}].
+  hold   --seconds S: a /joint_targets publisher (default QoS) that only
+         exists for S s, for the graph tools to find.
   drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
          ROS 2's default QoS and records /joint_states (sensor-data QoS):
          rate, names, and the knee's position before and after, as JSON.
@@ -89,7 +91,7 @@ def rosout(node, seconds):
 
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive", "goals", "rosout"])
+    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold"])
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--names", default="")
     p.add_argument("--knee", default="")
@@ -104,6 +106,10 @@ def main():
             out = goals(node, a.seconds)
         elif a.command == "rosout":
             out = rosout(node, a.seconds)
+        elif a.command == "hold":
+            node.create_publisher(JointState, "/joint_targets", 10)
+            spin_for(node, a.seconds)
+            out = {"held": a.seconds}
         else:
             out = drive(node, a.seconds, a.names.split(","), a.knee, [float(v) for v in a.bend.split(",")])
         print(json.dumps(out))

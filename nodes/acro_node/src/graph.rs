@@ -17,13 +17,24 @@ pub enum EndpointKind {
     Subscription,
 }
 
-/// One remote reader or writer of a topic.
+/// One reader or writer of a topic.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Endpoint {
     pub kind: EndpointKind,
     pub type_name: String,
     pub reliable: bool,
     pub transient_local: bool,
+    /// The endpoint's GID as ROS 2 prints it (16 bytes, dotted hex).
+    pub gid: String,
+    /// (namespace, name) of the node that announced it on
+    /// `ros_discovery_info`; None for a bare DDS endpoint (or one whose
+    /// node was not announced yet).
+    pub node: Option<(String, String)>,
+}
+
+/// `01.0f.ba.ec…`, as `ros2 topic info -v` prints a GID.
+fn gid_text(gid: &ros2_client::Gid) -> String {
+    gid.as_bytes().iter().take(16).map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(".")
 }
 
 /// `rt/joint_states` → `/joint_states`; DDS-only topics (no `rt/`) → None.
@@ -49,23 +60,56 @@ impl AcroNode {
         topics
     }
 
-    /// Remote publishers and subscriptions of `topic` (a ROS name).
+    /// Publishers and subscriptions of `topic` (a ROS name), each with its
+    /// GID and, where its participant announced it, its node.
     pub fn endpoints(&self, topic: &str) -> Vec<Endpoint> {
         let dds_name = format!("rt{topic}");
         let participant = self.context().domain_participant();
-        let writers = participant.discovered_writers().into_iter().map(|w| w.publication_topic_data).filter(|d| d.topic_name == dds_name).map(|d| Endpoint {
-            kind: EndpointKind::Publisher,
-            type_name: ros_type_name(&d.type_name),
-            reliable: matches!(d.reliability, Some(Reliability::Reliable { .. })),
-            transient_local: matches!(d.durability, Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
+        let nodes = self.ros().discovered_nodes();
+        let owner = |gid: &ros2_client::Gid, writer: bool| {
+            nodes.iter().find(|n| if writer { n.writer_gids().contains(gid) } else { n.reader_gids().contains(gid) }).map(|n| (n.namespace().to_string(), n.name().to_string()))
+        };
+        let writers = participant.discovered_writers().into_iter().filter(|w| w.publication_topic_data.topic_name == dds_name).map(|w| {
+            let (d, gid) = (&w.publication_topic_data, ros2_client::Gid::from(w.writer_proxy.remote_writer_guid));
+            Endpoint {
+                kind: EndpointKind::Publisher,
+                type_name: ros_type_name(&d.type_name),
+                reliable: matches!(d.reliability, Some(Reliability::Reliable { .. })),
+                transient_local: matches!(d.durability, Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
+                gid: gid_text(&gid),
+                node: owner(&gid, true),
+            }
         });
-        let readers = participant.discovered_readers().into_iter().map(|r| r.subscription_topic_data).filter(|d| d.topic_name() == &dds_name).map(|d| Endpoint {
-            kind: EndpointKind::Subscription,
-            type_name: ros_type_name(d.type_name()),
-            reliable: matches!(d.qos().reliability(), Some(Reliability::Reliable { .. })),
-            transient_local: matches!(d.qos().durability(), Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
+        let readers = participant.discovered_readers().into_iter().filter(|r| r.subscription_topic_data.topic_name() == &dds_name).map(|r| {
+            let (d, gid) = (&r.subscription_topic_data, ros2_client::Gid::from(r.reader_proxy.remote_reader_guid));
+            Endpoint {
+                kind: EndpointKind::Subscription,
+                type_name: ros_type_name(d.type_name()),
+                reliable: matches!(d.qos().reliability(), Some(Reliability::Reliable { .. })),
+                transient_local: matches!(d.qos().durability(), Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
+                gid: gid_text(&gid),
+                node: owner(&gid, false),
+            }
         });
         writers.chain(readers).collect()
+    }
+
+    /// The endpoints of `topic` once discovery has settled: until the set,
+    /// and the nodes they belong to, have not changed for `quiet`, at most
+    /// until `deadline` (endpoints that appear late are found; node names
+    /// can come after their endpoints).
+    pub async fn settled_endpoints(&self, topic: &str, quiet: std::time::Duration, deadline: tokio::time::Instant) -> Vec<Endpoint> {
+        let mut last = self.endpoints(topic);
+        let mut since = tokio::time::Instant::now();
+        while tokio::time::Instant::now() < deadline && since.elapsed() < quiet {
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+            let now = self.endpoints(topic);
+            if now != last {
+                last = now;
+                since = tokio::time::Instant::now();
+            }
+        }
+        last
     }
 
     /// Waits up to `timeout` for `topic` to be discovered; returns its type.

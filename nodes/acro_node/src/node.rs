@@ -149,7 +149,7 @@ impl AcroNode {
         self.node.as_mut().expect("node is open until close()")
     }
 
-    fn ros(&self) -> &Node {
+    pub(crate) fn ros(&self) -> &Node {
         self.node.as_ref().expect("node is open until close()")
     }
 

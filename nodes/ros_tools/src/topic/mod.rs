@@ -27,12 +27,15 @@ pub enum TopicCommand {
     Echo(echo::EchoArgs),
     /// Measure a topic's publishing rate, as `ros2 topic hz` does.
     Hz(hz::HzArgs),
-    /// A topic's type, publishers and subscriptions with their QoS.
+    /// A topic's type, publishers and subscriptions with their QoS (with
+    /// -v each endpoint's node, GID and QoS, as `ros2 topic info -v`).
     Info {
         topic: String,
-        /// How long to listen for discovery [s].
-        #[arg(long, default_value_t = 2.0)]
+        /// How long to listen for discovery at most [s].
+        #[arg(long, default_value_t = 5.0)]
         spin_time: f64,
+        #[arg(short, long)]
+        verbose: bool,
     },
     /// Publish a message given as YAML, as `ros2 topic pub` does.
     Pub(publish::PubArgs),
@@ -68,7 +71,7 @@ pub async fn run(command: TopicCommand, node: &mut AcroNode) -> Result<()> {
             }
             Ok(())
         }
-        TopicCommand::Info { topic, spin_time } => info(node, &topic, spin_time).await,
+        TopicCommand::Info { topic, spin_time, verbose } => info(node, &topic, spin_time, verbose).await,
         TopicCommand::Echo(args) => echo::run(node, args).await,
         TopicCommand::Hz(args) => hz::run(node, args).await,
         TopicCommand::Pub(args) => publish::run(node, args).await,
@@ -82,16 +85,31 @@ pub async fn run(command: TopicCommand, node: &mut AcroNode) -> Result<()> {
     }
 }
 
-async fn info(node: &AcroNode, topic: &str, spin_time: f64) -> Result<()> {
+async fn info(node: &AcroNode, topic: &str, spin_time: f64, verbose: bool) -> Result<()> {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(spin_time);
     let type_name = node.wait_for_topic(topic, Duration::from_secs_f64(spin_time)).await.with_context(|| format!("topic {topic} not seen on domain {} within {spin_time} s", node.domain_id()))?;
-    tokio::time::sleep(Duration::from_millis(300)).await; // let endpoint discovery settle
-    let endpoints = node.endpoints(topic);
-    let count = |kind| endpoints.iter().filter(|e| e.kind == kind).count();
-    println!("Type: {type_name}");
-    println!("Publisher count: {}", count(acro_node::graph::EndpointKind::Publisher));
-    println!("Subscription count: {}", count(acro_node::graph::EndpointKind::Subscription));
-    for e in &endpoints {
-        println!("  {:?}: {} {}", e.kind, if e.reliable { "RELIABLE" } else { "BEST_EFFORT" }, if e.transient_local { "TRANSIENT_LOCAL" } else { "VOLATILE" });
+    // Until the endpoints and their nodes stop changing for a second: late
+    // endpoints are found, and node names (which can follow their endpoints) are in.
+    let endpoints = node.settled_endpoints(topic, Duration::from_secs(1), deadline).await;
+    use acro_node::graph::EndpointKind;
+    println!("Type: {type_name}\n");
+    for (kind, title, word) in [(EndpointKind::Publisher, "Publisher", "PUBLISHER"), (EndpointKind::Subscription, "Subscription", "SUBSCRIPTION")] {
+        let of_kind: Vec<_> = endpoints.iter().filter(|e| e.kind == kind).collect();
+        println!("{title} count: {}\n", of_kind.len());
+        if !verbose {
+            continue;
+        }
+        for e in of_kind {
+            let (namespace, name) = e.node.clone().unwrap_or_else(|| ("_NODE_NAMESPACE_UNKNOWN_".into(), "_NODE_NAME_UNKNOWN_".into()));
+            println!("Node name: {name}");
+            println!("Node namespace: {namespace}");
+            println!("Topic type: {}", e.type_name);
+            println!("Endpoint type: {word}");
+            println!("GID: {}", e.gid);
+            println!("QoS profile:");
+            println!("  Reliability: {}", if e.reliable { "RELIABLE" } else { "BEST_EFFORT" });
+            println!("  Durability: {}\n", if e.transient_local { "TRANSIENT_LOCAL" } else { "VOLATILE" });
+        }
     }
     Ok(())
 }
