@@ -104,11 +104,12 @@ impl ObservationBuilder {
         put("roll_pitch", &[roll, pitch]);
         put("heading", &headings);
         put("velocity_command", &[robot.velocity_command]);
-        let offsets: Vec<f64> = robot.joint_positions.iter().zip(default).map(|(q, d)| q - d).collect();
+        // Arrays, not vectors: the policy's real-time step allocates nothing here.
+        let offsets: [f64; 12] = std::array::from_fn(|i| robot.joint_positions[i] - default[i]);
         put("joint_pos", &offsets);
         put("joint_vel", &robot.joint_velocities);
         put("previous_action", &self.previous_action);
-        let contacts: Vec<f64> = robot.foot_contacts.iter().map(|c| if *c { 1.0 } else { 0.0 }).collect();
+        let contacts: [f64; 4] = robot.foot_contacts.map(|c| if c { 1.0 } else { 0.0 });
         put("foot_contacts", &contacts);
         for range in self.masked.iter().filter(|r| r.end <= PROPRIO_SIZE) {
             out[range.clone()].fill(0.0);

@@ -1,0 +1,100 @@
+//! The real-time tick path: after the first step, `periodic_step` makes no
+//! Rust heap allocation or free (a counting global allocator, armed on this
+//! thread around the steps). ONNX Runtime's own C++ allocations go through
+//! its allocator, not Rust's, and are not counted here.
+
+use acro_model::{ActorWeights, ModelInfo};
+use acro_msgs::acrobotics_msgs::FootContacts;
+use acro_msgs::nav_msgs::Odometry;
+use acro_msgs::sensor_msgs::{Imu, JointState};
+use acro_msgs::std_msgs::Header;
+use policy_node::node::{Arrival, PolicyCore, SensorSet, StepReport, periodic_step};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+    static COUNT: Cell<u64> = const { Cell::new(0) };
+}
+
+fn note() {
+    if ARMED.try_with(|a| a.get()).unwrap_or(false) {
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
+    }
+}
+
+// SAFETY: forwards to the system allocator; the counters are thread-local cells.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        note();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        note();
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        note();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn sensors() -> SensorSet {
+    let now = acro_node::clock::wall_now();
+    let mut sensors = SensorSet::new(0.6);
+    let names = acro_robot::JOINT_NAMES.map(String::from).to_vec();
+    let joints = JointState { header: Header::new(now, ""), name: names, position: acro_robot::DEFAULT_JOINT_POSITIONS.to_vec(), velocity: vec![0.0; 12], effort: vec![0.0; 12] };
+    let mut imu = Imu { header: Header::new(now, "base"), ..Default::default() };
+    imu.orientation.w = 1.0;
+    let mut odometry = Odometry { header: Header::new(now, "odom"), ..Default::default() };
+    odometry.pose.pose.position.z = 0.55;
+    let feet =
+        FootContacts { header: Header::new(now, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![120.0; 4], body_contacts: vec![] };
+    let grid = acro_terrain::grid_map::ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04);
+    let map = sim_driver::messages::grid_map(&grid, now);
+    for arrival in [Arrival::JointStates(joints), Arrival::Imu(imu), Arrival::Odometry(odometry), Arrival::FootContacts(feet), Arrival::ElevationMap(map)] {
+        sensors.apply(now, arrival).unwrap();
+    }
+    sensors
+}
+
+/// Rust heap allocations and frees that `f` makes on this thread.
+fn allocations(f: impl FnOnce()) -> u64 {
+    COUNT.with(|c| c.set(0));
+    ARMED.with(|a| a.set(true));
+    f();
+    ARMED.with(|a| a.set(false));
+    COUNT.with(|c| c.get())
+}
+
+#[test]
+fn beyond_onnx_runtimes_run_a_periodic_step_allocates_nothing() {
+    let dir = std::env::temp_dir().join("acro_step_allocations");
+    std::fs::create_dir_all(&dir).unwrap();
+    let model = dir.join("random.onnx");
+    acro_model::writer::save(&ActorWeights::random(5), &ModelInfo::standard(), &model).unwrap();
+    let mut core = PolicyCore::new(policy_node::PolicyRuntime::load(&model, &ModelInfo::standard()).unwrap());
+    let sensors = sensors();
+    let mut report = StepReport { inactive_reason: String::with_capacity(256), ..Default::default() };
+    let now = acro_node::clock::wall_now();
+    periodic_step(&mut core, &sensors, now, 1.0, &mut report);
+    assert!(report.targets.is_some(), "{}", report.inactive_reason);
+    let steps = allocations(|| {
+        for _ in 0..100 {
+            periodic_step(&mut core, &sensors, now, 1.0, &mut report);
+        }
+    });
+    assert!(report.targets.is_some());
+    // What ort's Rust wrapper allocates per run (its input list and outputs), measured alone.
+    let observation = vec![0.0f32; core.runtime.info.layout.size];
+    let inference = allocations(|| {
+        let _ = core.runtime.infer(&observation);
+    });
+    eprintln!("100 steps: {steps} allocations and frees; one inference alone: {inference}");
+    assert_eq!(steps, 100 * inference, "the observation, the targets' gate and the report add none");
+}
