@@ -119,8 +119,13 @@ fn where_permitted_the_loops_really_run_on_sched_fifo_and_say_so() {
 #[test]
 fn without_the_permission_the_loops_run_at_normal_scheduling_and_warn_once_with_the_fix() {
     let domain = 111;
-    // No CAP_SYS_NICE or CAP_IPC_LOCK (not even for root), no rtprio, 64 KiB of lockable memory.
-    let wrap = ["prlimit", "--rtprio=0:0", "--memlock=65536:65536", "setpriv", "--inh-caps=-sys_nice,-ipc_lock", "--bounding-set=-sys_nice,-ipc_lock", "--"];
+    // No rtprio, 64 KiB of lockable memory, and for root also no CAP_SYS_NICE
+    // or CAP_IPC_LOCK (a user without them cannot drop them from the bounding set).
+    let mut wrap = vec!["prlimit", "--rtprio=0:0", "--memlock=65536:65536"];
+    // SAFETY: geteuid reads the process's effective user id.
+    if unsafe { libc::geteuid() } == 0 {
+        wrap.extend(["setpriv", "--inh-caps=-sys_nice,-ipc_lock", "--bounding-set=-sys_nice,-ipc_lock", "--"]);
+    }
     let (policy, bridge) = policy_and_bridge(domain, &wrap);
     let (p, b) = statuses(domain);
     assert_eq!((p.loop_scheduling.as_str(), p.memory_locked), ("SCHED_OTHER", false), "{p:?}");

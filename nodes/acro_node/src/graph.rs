@@ -95,13 +95,14 @@ impl AcroNode {
     }
 
     /// The endpoints of `topic` once discovery has settled: until the set,
-    /// and the nodes they belong to, have not changed for `quiet`, at most
-    /// until `deadline` (endpoints that appear late are found; node names
-    /// can come after their endpoints).
+    /// and the nodes they belong to, have not changed for `quiet` and every
+    /// endpoint has its node, at most until `deadline` (endpoints that appear
+    /// late are found; a node's name can come seconds after its endpoints,
+    /// and a bare DDS endpoint never gets one).
     pub async fn settled_endpoints(&self, topic: &str, quiet: std::time::Duration, deadline: tokio::time::Instant) -> Vec<Endpoint> {
         let mut last = self.endpoints(topic);
         let mut since = tokio::time::Instant::now();
-        while tokio::time::Instant::now() < deadline && since.elapsed() < quiet {
+        while tokio::time::Instant::now() < deadline && (since.elapsed() < quiet || last.iter().any(|e| e.node.is_none())) {
             tokio::time::sleep(std::time::Duration::from_millis(100)).await;
             let now = self.endpoints(topic);
             if now != last {
