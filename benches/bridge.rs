@@ -19,7 +19,6 @@ use acro_msgs::std_msgs::Header;
 use acro_node::{AcroNode, NodeSettings, QosPreset};
 use acro_safety::{PolicyCommand, SafetyConfig, SafetyLayer};
 use bridge_node::cycle::{BridgeCycle, BridgeInputs, CycleReport};
-use std::process::{Command, Stdio};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -80,29 +79,13 @@ fn cycles_under_load() {
     }
 }
 
-struct Child(std::process::Child);
-impl Drop for Child {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
 async fn bridge_under_load(domain: u16) {
     let seconds = rt::seconds();
     let dir = std::env::temp_dir().join("acro_bridge_bench");
     std::fs::create_dir_all(&dir).unwrap();
     let config = dir.join("bridge.toml");
     std::fs::write(&config, "output = \"pd_command\"\ncommand_topic = \"/robot/command\"\narm_after = 1.0\n").unwrap();
-    let _bridge = Child(
-        Command::new(env!("CARGO_BIN_EXE_acro"))
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ACRO_LOG", "error")
-            .args(["bridge", "--config", config.to_str().unwrap()])
-            .stdout(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _bridge = rt::spawn(domain, &["bridge", "--config", config.to_str().unwrap()]);
     let mut settings = NodeSettings::new("bridge_bench");
     settings.domain_id = Some(domain);
     // The bench's DDS threads below the bridge's cycle, as a robot's driver's would be.
@@ -163,7 +146,7 @@ async fn bridge_under_load(domain: u16) {
     while let Some((s, _)) = status.try_recv() {
         scheduling = format!("{}{}, {}; {} deadlines missed", s.loop_scheduling, if s.memory_locked { ", memory locked" } else { "" }, s.state_name, s.deadlines_missed);
     }
-    let periods: Vec<f64> = stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 * 1e-3 - 5_000.0).abs()).collect();
+    let periods = rt::period_errors(&stamps, 5_000.0);
     println!("acro bridge as a process, fake robot and policy over DDS, under the same load, {seconds} s ({scheduling}):");
     println!("  {}", rt::Figures::of(periods).row("period error between the commands' stamps (the cycle)"));
     println!("  {}", rt::Figures::of(latency).row("cycle -> command at the robot (other process)"));

@@ -28,7 +28,6 @@ use acro_node::{AcroNode, NodeSettings, QosPreset};
 use acro_obs::{GoalTracker, GridHeights, Layout, ObservationBuilder, RobotInput};
 use acro_terrain::grid_map::ElevationGrid;
 use policy_node::node::{PolicyCore, SensorSet, StepReport, periodic_step};
-use std::process::{Command, Stdio};
 
 #[path = "common/rt.rs"]
 mod rt;
@@ -39,17 +38,7 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64) {
     (v[v.len() / 2], v[(v.len() - 1) * 99 / 100])
 }
 
-struct Child(std::process::Child);
-impl Drop for Child {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn(domain: u16, args: &[&str]) -> Child {
-    Child(Command::new(env!("CARGO_BIN_EXE_acro")).env("ROS_DOMAIN_ID", domain.to_string()).env("ACRO_LOG", "error").args(args).stdout(Stdio::null()).spawn().unwrap())
-}
+use rt::spawn;
 
 fn in_process(model: &std::path::Path) {
     let mut runtime = policy_node::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap();
@@ -268,7 +257,7 @@ async fn node_under_load(domain: u16, model: &std::path::Path) {
     while let Some((s, _)) = status.try_recv() {
         scheduling = format!("{}{}; {} deadlines missed", s.loop_scheduling, if s.memory_locked { ", memory locked" } else { "" }, s.deadlines_missed);
     }
-    let periods: Vec<f64> = stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 * 1e-3 - 20_000.0).abs()).collect();
+    let periods = rt::period_errors(&stamps, 20_000.0);
     println!("acro policy as a process, fed over DDS at 200 Hz, under the same load, {seconds} s ({scheduling}):");
     println!("  {}", rt::Figures::of(periods).row("period error between the targets' stamps (the loop)"));
     println!("  {}", rt::Figures::of(latency).row("tick -> /joint_targets at a subscriber (other process)"));

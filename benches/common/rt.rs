@@ -8,6 +8,27 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+/// A child process killed when dropped.
+pub struct Child(std::process::Child);
+
+impl Drop for Child {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// `acro <args>` in `domain`, quiet.
+pub fn spawn(domain: u16, args: &[&str]) -> Child {
+    let command = std::process::Command::new(env!("CARGO_BIN_EXE_acro")).env("ROS_DOMAIN_ID", domain.to_string()).env("ACRO_LOG", "error").args(args).stdout(std::process::Stdio::null()).spawn();
+    Child(command.expect("acro starts"))
+}
+
+/// |period − nominal| between consecutive stamps [µs], stamps in ns.
+pub fn period_errors(stamps: &[i64], nominal_us: f64) -> Vec<f64> {
+    stamps.windows(2).map(|w| ((w[1] - w[0]) as f64 * 1e-3 - nominal_us).abs()).collect()
+}
+
 /// A busy thread per core at normal priority (arithmetic and small
 /// allocations), until dropped: the load a robot's other processes put on it.
 pub struct Load {

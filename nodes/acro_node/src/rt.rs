@@ -65,13 +65,8 @@ or `ulimit -r 98 -l unlimited`), or run the container with `--cap-add=sys_nice -
 
 /// The calling thread's scheduling policy and priority, read back from the kernel.
 pub fn current_scheduling() -> (i32, i32) {
-    // SAFETY: sched_getscheduler/sched_getparam on pid 0 read the calling thread; the param is a plain C struct.
-    unsafe {
-        let policy = libc::sched_getscheduler(0);
-        let mut param: libc::sched_param = std::mem::zeroed();
-        libc::sched_getparam(0, &mut param);
-        (policy, param.sched_priority)
-    }
+    // Thread id 0 is the calling thread.
+    thread_scheduling(0).unwrap_or((libc::SCHED_OTHER, 0))
 }
 
 /// A thread's scheduling policy by its kernel thread id (another process's too).
@@ -299,6 +294,23 @@ impl Drop for RtLoop {
     fn drop(&mut self) {
         self.stop.store(true, Ordering::Release);
     }
+}
+
+/// Starts the thread that publishes what a real-time loop writes, named
+/// `name`, one priority below the loop's `config` (normal scheduling when the
+/// loop asks for it), and returns it with the [`Wake`] the loop calls after
+/// each tick. `body` gets the same wake-up to wait on.
+pub fn spawn_publisher<T: Send + 'static>(name: &str, config: RealtimeConfig, body: impl FnOnce(Wake) -> T + Send + 'static) -> std::io::Result<(std::thread::JoinHandle<T>, Wake)> {
+    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
+    let thread = std::thread::Builder::new().name(name.into()).spawn(move || {
+        let wake = Wake::for_current_thread();
+        let _ = wake_tx.send(wake.clone());
+        let below = config.thread_priority.saturating_sub(1).max(u8::from(config.thread_priority > 0));
+        make_current_thread_realtime(&RealtimeConfig { thread_priority: below, lock_memory: false });
+        body(wake)
+    })?;
+    let wake = wake_rx.recv().map_err(|_| std::io::Error::other(format!("{name} ended at start")))?;
+    Ok((thread, wake))
 }
 
 /// The newest value from one thread to another, never blocking either: a

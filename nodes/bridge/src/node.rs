@@ -13,7 +13,7 @@ use acro_msgs::std_msgs::{Bool, Float64MultiArray, Header};
 use acro_msgs::trajectory_msgs::JointTrajectory;
 use acro_node::rt::LoopCounters;
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
-use acro_node::{RealtimeReport, RtLoop, SubscriptionStats, Wake};
+use acro_node::{RealtimeReport, RtLoop, SubscriptionStats};
 use acro_robot::JOINT_NAMES;
 use acro_safety::{PolicyCommand, SafetyLayer, Transition};
 use anyhow::Result;
@@ -168,18 +168,13 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let (transitions_tx, transitions_rx) = std::sync::mpsc::channel::<Transition>();
     let stop = Arc::new(AtomicBool::new(false));
     let loop_setup = Arc::new(std::sync::OnceLock::<(RealtimeReport, Arc<LoopCounters>)>::new());
-    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
     let (publisher_stop, publisher_setup) = (stop.clone(), loop_setup.clone());
     let realtime = config.realtime();
     let publisher_config = config.clone();
     let initial = status(&CycleReport::default(), node.now(), (0, 0), &RealtimeReport { scheduling: "starting".into(), memory_locked: false, warning: None }, &LoopCounters::default());
     status_pub.publish(initial);
-    let publisher = std::thread::Builder::new().name("bridge-out".into()).spawn(move || {
-        let wake = Wake::for_current_thread();
-        let _ = wake_tx.send(wake.clone());
-        // Just below the cycle: the command out waits for nothing but the cycle.
-        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
-        acro_node::rt::make_current_thread_realtime(&below);
+    // The publishing thread, just below the cycle: the command out waits for nothing but the cycle.
+    let (publisher, wake) = acro_node::rt::spawn_publisher("bridge-out", realtime, move |wake| {
         let (mut last_cycle, mut last_transitions) = (0, 0);
         let mut last_status = Instant::now();
         while !publisher_stop.load(Ordering::Acquire) {
@@ -209,7 +204,6 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
         }
         (status_pub, command_pub)
     })?;
-    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
     let mut cycle = BridgeCycle::new(safety, config.arm_after);
     let rt = RtLoop::spawn("bridge-rt", Duration::from_secs_f64(1.0 / config.rate_hz), realtime, move |tick| {
         let now = started.elapsed().as_secs_f64();

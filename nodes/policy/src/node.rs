@@ -15,7 +15,7 @@ use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
 use acro_node::rt::{LoopCounters, RealtimeReport};
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats, Wake};
+use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats};
 use acro_robot::JOINT_NAMES;
 use anyhow::Result;
 use std::sync::Arc;
@@ -341,17 +341,12 @@ async fn run_realtime(
     let (mut reports_in, mut reports_out) = acro_node::rt::latest(StepReport { inactive_reason: String::with_capacity(256), ..Default::default() });
     let model = ModelName::of(&runtime);
     let stop = Arc::new(AtomicBool::new(false));
-    // The publishing thread: targets as soon as the loop wrote them, status once a second and on change.
-    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
-    let (publisher_stop, rt_scheduling) = (stop.clone(), Arc::new(std::sync::OnceLock::<RealtimeReport>::new()));
-    let (publisher_scheduling, loop_counters) = (rt_scheduling.clone(), Arc::new(std::sync::OnceLock::<Arc<LoopCounters>>::new()));
-    let publisher_counters = loop_counters.clone();
-    let publisher = std::thread::Builder::new().name("policy-out".into()).spawn(move || {
-        let wake = Wake::for_current_thread();
-        let _ = wake_tx.send(wake.clone());
-        // Just below the loop: a target out waits for nothing but the loop itself.
-        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
-        acro_node::rt::make_current_thread_realtime(&below);
+    // The publishing thread, just below the loop: targets as soon as the loop
+    // wrote them, status once a second and on change.
+    let publisher_stop = stop.clone();
+    let loop_setup = Arc::new(std::sync::OnceLock::<(RealtimeReport, Arc<LoopCounters>)>::new());
+    let publisher_setup = loop_setup.clone();
+    let (publisher, wake) = acro_node::rt::spawn_publisher("policy-out", realtime, move |wake| {
         let mut was = String::from("starting");
         let mut last_status = Instant::now() - Duration::from_secs(10);
         let mut last_tick = 0;
@@ -370,7 +365,7 @@ async fn run_realtime(
             let changed = was.is_empty() != report.inactive_reason.is_empty();
             was.clone_from(&report.inactive_reason);
             if (last_status.elapsed() >= Duration::from_secs(1) || changed)
-                && let (Some(rt), Some(ticks)) = (publisher_scheduling.get(), publisher_counters.get())
+                && let Some((rt, ticks)) = publisher_setup.get()
             {
                 let loop_info = LoopInfo { scheduling: rt.scheduling.clone(), memory_locked: rt.memory_locked, counters: ticks.clone() };
                 publishers.status.publish(status(&model, report, acro_node::clock::wall_now(), &loop_info, &input_counts(&counters)));
@@ -379,7 +374,6 @@ async fn run_realtime(
         }
         publishers
     })?;
-    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
     let mut core = PolicyCore::new(runtime);
     let max_input_age = config.max_input_age;
     let rt = RtLoop::spawn("policy-rt", period, realtime, move |tick| {
@@ -393,8 +387,7 @@ async fn run_realtime(
         true
     })?;
     rt.log("policy loop");
-    let _ = rt_scheduling.set(rt.report.clone());
-    let _ = loop_counters.set(rt.counters.clone());
+    let _ = loop_setup.set((rt.report.clone(), rt.counters.clone()));
     loop {
         tokio::select! {
             arrival = next_arrival(subs) => {

@@ -412,14 +412,9 @@ async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Input
     let (frames_tx, frames_rx) = std::sync::mpsc::sync_channel::<Frame>(256);
     let (finished, steps, frames_dropped) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
     let stop = Arc::new(AtomicBool::new(false));
-    let (wake_tx, wake_rx) = std::sync::mpsc::sync_channel(1);
     let publisher_stop = stop.clone();
     let realtime = config.realtime();
-    let publisher = std::thread::Builder::new().name("sim-out".into()).spawn(move || {
-        let wake = acro_node::Wake::for_current_thread();
-        let _ = wake_tx.send(wake.clone());
-        let below = acro_node::RealtimeConfig { thread_priority: realtime.thread_priority.saturating_sub(1).max(u8::from(realtime.thread_priority > 0)), lock_memory: false };
-        acro_node::rt::make_current_thread_realtime(&below);
+    let (publisher, wake) = acro_node::rt::spawn_publisher("sim-out", realtime, move |wake| {
         let (started, mut last_report) = (std::time::Instant::now(), std::time::Instant::now());
         loop {
             let stopping = publisher_stop.load(Ordering::Acquire);
@@ -437,7 +432,6 @@ async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Input
             }
         }
     })?;
-    let wake = wake_rx.recv().map_err(|_| anyhow::anyhow!("the publishing thread ended at start"))?;
     let divisors = config.divisors()?;
     let (loop_finished, loop_steps, dropped) = (finished.clone(), steps.clone(), frames_dropped.clone());
     let send = move |frame: Frame| {
