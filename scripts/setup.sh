@@ -57,3 +57,15 @@ if [ ! -e "$ort_dir/libonnxruntime.so" ]; then
   cp "$lib" "$ort_dir/"
   ln -sf "$(basename "$lib")" "$ort_dir/libonnxruntime.so"
 fi
+# MuJoCo for the sim-to-sim engine (`engine = "mujoco"`): the shared library
+# inside the mujoco wheel (a test peer), copied where acro_physics loads it
+# at run time (or set MUJOCO_DYLIB_PATH). The nodes never need it on rapier.
+mujoco_dir="$root/.cache/mujoco"
+if [ ! -e "$mujoco_dir/libmujoco.so" ]; then
+  lib=$(ls "$venv"/lib/python3*/site-packages/mujoco/libmujoco.so.* 2>/dev/null | head -n 1)
+  if [ -n "$lib" ]; then
+    mkdir -p "$mujoco_dir"
+    cp "$lib" "$mujoco_dir/"
+    ln -sf "$(basename "$lib")" "$mujoco_dir/libmujoco.so"
+  fi
+fi

@@ -4,9 +4,14 @@
 //! torque metric need them). No DDS, no ROS: the sim driver and the trainer
 //! both use it.
 
+pub mod engine;
 pub mod imu;
+#[cfg(feature = "mujoco")]
+pub mod mujoco;
 pub mod sim;
 pub mod state;
+
+pub use engine::{Engine, PhysicsEngine, build_engine};
 
 pub use imu::{ImuNoise, ImuReading};
 pub use sim::{JointBackend, RobotStart, SimConfig, SimError, Simulation};

@@ -66,6 +66,23 @@ pub enum SimError {
     MissingBody(String),
     #[error("invalid start state: {0}")]
     BadStart(String),
+    #[error("physics engine unavailable: {0}")]
+    EngineUnavailable(String),
+    #[error("physics engine: {0}")]
+    Engine(String),
+}
+
+/// Refuses an empty start list and non-finite start values (both engines).
+pub(crate) fn check_starts(starts: &[RobotStart]) -> Result<(), SimError> {
+    if starts.is_empty() {
+        return Err(SimError::BadStart("no robots".into()));
+    }
+    for start in starts {
+        if start.base_position.iter().chain(&start.joint_positions).chain([&start.yaw]).any(|v| !v.is_finite()) {
+            return Err(SimError::BadStart("non-finite base position, yaw or joint position".into()));
+        }
+    }
+    Ok(())
 }
 
 /// A revolute joint as the PD controller sees it.
@@ -189,14 +206,7 @@ impl Simulation {
 
     /// Several robots in one world (trainers: one per environment, placed on their own lanes).
     pub fn new_many(model: &RobotModel, terrain: &Terrain, config: SimConfig, starts: &[RobotStart]) -> Result<Simulation, SimError> {
-        if starts.is_empty() {
-            return Err(SimError::BadStart("no robots".into()));
-        }
-        for start in starts {
-            if start.base_position.iter().chain(&start.joint_positions).chain([&start.yaw]).any(|v| !v.is_finite()) {
-                return Err(SimError::BadStart("non-finite base position, yaw or joint position".into()));
-            }
-        }
+        check_starts(starts)?;
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -crate::imu::GRAVITY as Real);
         world.integration_parameters.dt = config.dt as Real;
@@ -385,6 +395,10 @@ impl Simulation {
 
     pub fn targets(&self) -> [f64; 12] {
         self.robots[0].targets
+    }
+
+    pub fn robot_targets(&self, index: usize) -> [f64; 12] {
+        self.robots[index].targets
     }
 
     fn joint_frame_world(&self, joint: &Joint) -> Pose {
