@@ -71,17 +71,26 @@ fn readme_deployment_table_matches_the_sim_robot_launch() {
 
 #[test]
 fn readme_topic_table_matches_the_running_nodes() {
-    let domain = 69;
+    topic_table_matches(69, "rapier");
+}
+
+/// The policy node cannot tell the engines apart: the same topics and types.
+#[test]
+fn readme_topic_table_matches_the_running_nodes_on_mujoco() {
+    topic_table_matches(70, "mujoco");
+}
+
+fn topic_table_matches(domain: u16, engine: &str) {
     let table = readme_table();
     assert!(table.len() >= 10, "{table:?}");
     let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--mode", "lockstep"]);
+    sim.args(["sim", "--mode", "lockstep", "--engine", engine]);
     let _sim = ChildGuard::spawn("acro sim", sim);
     let mut policy = command_in_domain(acro(), domain);
     policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap()]);
     let _policy = ChildGuard::spawn("acro policy", policy);
     let mut course = command_in_domain(acro(), domain);
-    course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--output-dir", scratch_dir("topics_table").to_str().unwrap()]);
+    course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--output-dir", scratch_dir(&format!("topics_table_{engine}")).to_str().unwrap()]);
     course.current_dir(repo_root());
     let _course = ChildGuard::spawn("acro course", course);
     let ours = announced(domain);

@@ -162,6 +162,9 @@ struct EvalArgs {
     /// flag repeated) run the same runs each and give one table row per model.
     #[arg(long, required = true, num_args = 1..)]
     model: Vec<std::path::PathBuf>,
+    /// Physics engine: rapier (default) or mujoco (sim-to-sim).
+    #[arg(long, default_value = "rapier")]
+    engine: acro_physics::Engine,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -184,9 +187,12 @@ struct SimArgs {
     /// realtime, lockstep or fast.
     #[arg(long)]
     mode: Option<String>,
-    /// impulse or multibody.
+    /// rapier's joints: impulse or multibody.
     #[arg(long)]
     backend: Option<String>,
+    /// Physics engine: rapier (default) or mujoco (sim-to-sim).
+    #[arg(long)]
+    engine: Option<acro_physics::Engine>,
     /// Stop after this much sim time [s].
     #[arg(long)]
     duration: Option<f64>,
@@ -217,6 +223,9 @@ impl SimArgs {
         }
         if let Some(b) = &self.backend {
             config.backend = b.clone();
+        }
+        if let Some(e) = self.engine {
+            config.engine = e;
         }
         if let Some(d) = self.duration {
             config.duration = d;
@@ -346,8 +355,8 @@ async fn run() -> Result<()> {
         Command::Eval(ref args) => {
             let config = args.course.config()?;
             match args.model.as_slice() {
-                [model] => course_node::eval::evaluate(&config, model).map(|_| ()),
-                models => course_node::eval::compare(&config, models).map(|_| ()),
+                [model] => course_node::eval::evaluate(&config, model, args.engine).map(|_| ()),
+                models => course_node::eval::compare(&config, models, args.engine).map(|_| ()),
             }
         }
         Command::Course(ref args) => {

@@ -65,6 +65,9 @@ enum Command {
         /// Draw the actions as training does (mean + std·N(0, 1); needs the checkpoint) instead of the mean.
         #[arg(long)]
         sampled: bool,
+        /// Physics engine: rapier (the trainer's) or mujoco (sim-to-sim); files get a `_mujoco` suffix.
+        #[arg(long, default_value = "rapier")]
+        engine: acro_physics::Engine,
     },
     /// The skills evaluation: success rate per terrain category against level (table, CSV, PNG).
     Skills {
@@ -79,6 +82,9 @@ enum Command {
         /// Commanded speed [m/s].
         #[arg(long, default_value_t = 0.6)]
         speed: f64,
+        /// Physics engine: rapier (the trainer's) or mujoco (sim-to-sim); files get a `_mujoco` suffix.
+        #[arg(long, default_value = "rapier")]
+        engine: acro_physics::Engine,
     },
     /// Several runs' skills side by side (from each run's skills.csv): table, CSV, PNG.
     CompareSkills {
@@ -381,8 +387,8 @@ fn main() -> Result<()> {
         }
         Command::Progress { run } => acro_train::progress::write(&run),
         Command::Bench { agents, rounds, bf16 } => bench(agents, rounds, bf16),
-        Command::Skills { run, episodes, level_step, speed } => acro_train::skills::evaluate(&run, episodes, level_step, speed),
+        Command::Skills { run, episodes, level_step, speed, engine } => acro_train::skills::evaluate(&run, episodes, level_step, speed, engine),
         Command::CompareSkills { runs, output } => acro_train::skills_compare::compare(&runs, &output),
-        Command::Speeds { run, commands, episodes, sampled } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled).map(|_| ()),
+        Command::Speeds { run, commands, episodes, sampled, engine } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled, engine).map(|_| ()),
     }
 }

@@ -16,7 +16,7 @@ use tch::Tensor;
 /// The header of skills.csv (read back by `skills_compare`).
 pub const CSV_HEADER: &str = "category,level,difficulty,success_rate,fall_rate,episodes";
 
-pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Result<()> {
+pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64, engine: acro_physics::Engine) -> Result<()> {
     let (config, _vs, ac) = crate::load_run(run)?;
     let levels: Vec<u32> = (0..LEVELS).step_by(level_step.max(1) as usize).collect();
     let lanes: Vec<(Category, u32)> = Category::ALL.iter().flat_map(|c| levels.iter().map(move |l| (*c, *l))).collect();
@@ -25,6 +25,7 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Res
     env_config.command_range = [speed, speed];
     env_config.noise.level = 0.0;
     env_config.domain.push_interval = 0.0;
+    env_config.engine = engine;
     env_config.curriculum.categories = Category::ALL.iter().map(|c| c.name().to_string()).collect();
     let mut env = acro_training::VecEnv::new(env_config).map_err(|e| anyhow::anyhow!(e))?;
     env.fix_lanes(&lanes);
@@ -94,20 +95,20 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64) -> Res
     let mean_speed = flat_speeds.iter().sum::<f64>() / flat_speeds.len().max(1) as f64;
     writeln!(table, "flat ground: mean forward speed {mean_speed:.2} m/s at a command of {speed:.2} m/s ({} episodes without a fall)", flat_speeds.len())?;
     print!("{table}");
-    std::fs::write(run.join("skills.csv"), csv)?;
-    std::fs::write(run.join("skills.txt"), &table)?;
-    plot(run, &levels, &rate, &falls)?;
-    println!("wrote skills.csv, skills.txt and skills.png in {}", run.display());
+    let stem = crate::speeds::file_stem("skills", engine);
+    std::fs::write(run.join(format!("{stem}.csv")), csv)?;
+    std::fs::write(run.join(format!("{stem}.txt")), &table)?;
+    plot(&run.join(format!("{stem}.png")), &levels, &rate, &falls)?;
+    println!("wrote {stem}.csv, {stem}.txt and {stem}.png in {}", run.display());
     Ok(())
 }
 
-fn plot(run: &Path, levels: &[u32], rate: &dyn Fn(usize, u32) -> f64, falls: &dyn Fn(usize, u32) -> f64) -> Result<()> {
+fn plot(path: &Path, levels: &[u32], rate: &dyn Fn(usize, u32) -> f64, falls: &dyn Fn(usize, u32) -> f64) -> Result<()> {
     use plotters::prelude::*;
     if !crate::log::font_available() {
         return Ok(());
     }
-    let path = run.join("skills.png");
-    let root = BitMapBackend::new(&path, (1000, 900)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1000, 900)).into_drawing_area();
     root.fill(&WHITE)?;
     // Two panels: success above, falls below (one chart of both overlaps).
     let panels = root.split_evenly((2, 1));

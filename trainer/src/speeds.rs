@@ -25,7 +25,16 @@ impl SpeedRow {
     }
 }
 
-pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) -> Result<Vec<SpeedRow>> {
+/// An evaluation's file name: `name`, with the engine's name after it
+/// where it is not the trainer's own (skills.csv beside skills_mujoco.csv).
+pub fn file_stem(name: &str, engine: acro_physics::Engine) -> String {
+    match engine {
+        acro_physics::Engine::Rapier => name.to_string(),
+        other => format!("{name}_{other}"),
+    }
+}
+
+pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool, engine: acro_physics::Engine) -> Result<Vec<SpeedRow>> {
     // Refused before the model is loaded: load_run falls back to policy.onnx, which has no std.
     if sampled && !run.join("weights.ot").exists() {
         anyhow::bail!("{}: sampled actions need the learned std, which is in the checkpoint (weights.ot), not in policy.onnx", run.display());
@@ -41,6 +50,7 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) ->
         env_config.command_range = [command, command];
         env_config.noise.level = 0.0;
         env_config.domain.push_interval = 0.0;
+        env_config.engine = engine;
         let mut env = acro_training::VecEnv::new(env_config).map_err(|e| anyhow::anyhow!(e))?;
         env.fix_lanes(&vec![(Category::Flat, 0); episodes]);
         let mut row = SpeedRow { command, speeds: Vec::new(), falls: 0 };
@@ -74,7 +84,7 @@ pub fn evaluate(run: &Path, commands: &[f64], episodes: usize, sampled: bool) ->
     }
     print!("{table}");
     let title = "forward speed on flat ground against the command";
-    let (stem, title) = if sampled { ("speeds_sampled", format!("{title} (sampled actions)")) } else { ("speeds", title.to_string()) };
+    let (stem, title) = if sampled { (file_stem("speeds_sampled", engine), format!("{title} (sampled actions, {engine})")) } else { (file_stem("speeds", engine), format!("{title} ({engine})")) };
     std::fs::write(run.join(format!("{stem}.csv")), csv)?;
     std::fs::write(run.join(format!("{stem}.txt")), &table)?;
     plot(&run.join(format!("{stem}.png")), &title, &rows)?;

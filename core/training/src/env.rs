@@ -8,7 +8,7 @@
 use crate::curriculum::{Curriculum, CurriculumConfig, LevelChange};
 use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
-use acro_physics::{RobotStart, SimConfig, Simulation};
+use acro_physics::{Engine, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_terrain::lanes::{Category, LEVELS, Lane, build_lane};
 use acro_terrain::scan::HeightSource;
@@ -45,6 +45,9 @@ pub struct EnvConfig {
     pub mask: Vec<String>,
     pub rewards: RewardConfig,
     pub curriculum: CurriculumConfig,
+    /// The physics engine: rapier trains; the evaluations may check a
+    /// policy on MuJoCo as well (sim-to-sim).
+    pub engine: Engine,
 }
 
 /// Ranges from legged_gym's ANYmal C configuration.
@@ -86,6 +89,7 @@ impl Default for EnvConfig {
             mask: Vec::new(),
             rewards: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
+            engine: Engine::Rapier,
         }
     }
 }
@@ -229,7 +233,7 @@ pub struct StepResult {
 }
 
 struct World {
-    sim: Simulation,
+    sim: Box<dyn PhysicsEngine>,
     agents: Vec<Agent>,
     /// One observation builder per agent (its history lives across steps).
     builders: Vec<ObservationBuilder>,
@@ -269,7 +273,7 @@ impl VecEnv {
                     RobotStart { base_position: start_of(tile), yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }
                 })
                 .collect();
-            let sim = Simulation::new_many(&model, &terrain, SimConfig::default(), &starts).map_err(|e| e.to_string())?;
+            let sim = build_engine(config.engine, &model, &terrain, SimConfig::default(), &starts).map_err(|e| e.to_string())?;
             // Placeholders: every agent is reset onto its lane below.
             let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY)).collect();
             let builders = (0..n).map(|_| ObservationBuilder::new(layout.clone())).collect();

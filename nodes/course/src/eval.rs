@@ -9,7 +9,7 @@ use crate::config::CourseConfig;
 use crate::node::{RunRecord, progress_bar, report, run_line};
 use acro_model::ModelInfo;
 use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
-use acro_physics::{SimConfig, Simulation};
+use acro_physics::{Engine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_scoring::evaluation::EvaluationSummary;
 use acro_scoring::{RunScorer, Sample, ScoringConfig};
@@ -25,9 +25,9 @@ const MAP_LENGTH: f64 = 2.5;
 const MAP_RESOLUTION: f64 = 0.04;
 
 /// One run, in process.
-pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
-    let start = [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT];
-    let mut sim = Simulation::new(&RobotModel::anymal_c(), &course.terrain, SimConfig::default(), start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, engine: Engine, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
+    let start = RobotStart { base_position: [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
+    let mut sim = build_engine(engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
     let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
     let mut builder = ObservationBuilder::new(runtime.info.layout.clone());
@@ -56,14 +56,14 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
     Ok(RunRecord { run, seed, metrics: scorer.metrics(), events: scorer.events.clone(), trajectory: scorer.trajectory.clone() })
 }
 
-/// Every configured run of `model`; reports as `acro course` writes them.
-pub fn evaluate(config: &CourseConfig, model: &Path) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+/// Every configured run of `model` on `engine`; reports as `acro course` writes them.
+pub fn evaluate(config: &CourseConfig, model: &Path, engine: Engine) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
-    evaluate_loaded(config, &mut runtime)
+    evaluate_loaded(config, &mut runtime, engine)
 }
 
 /// `evaluate` with the model already loaded.
-fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, engine: Engine) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     config.validate()?;
     let course = CourseFile::from_file(&config.course)?.build()?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
@@ -73,7 +73,7 @@ fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime) -> Result
         let seed = config.seed + run as u64;
         // Same draw as the course node, so the same seed gives the same speeds.
         let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
-        let record = run_once(&course, runtime, config, run, seed, speed)?;
+        let record = run_once(&course, runtime, config, engine, run, seed, speed)?;
         progress.suspend(|| println!("{}", run_line(&record)));
         records.push(record);
         progress.inc(1);
@@ -112,14 +112,14 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// table with a row per model, `comparison.csv` and `comparison.png` in
 /// `output_dir`. Every model is loaded (and refused, naming it) before the
 /// first run.
-pub fn compare(config: &CourseConfig, models: &[PathBuf]) -> Result<Vec<(String, EvaluationSummary)>> {
+pub fn compare(config: &CourseConfig, models: &[PathBuf], engine: Engine) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
     let mut runtimes = models.iter().map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
     for ((model, runtime), label) in models.iter().zip(&mut runtimes).zip(model_labels(models)) {
         println!("== {label}: {}", model.display());
         let config = CourseConfig { label: label.clone(), output_dir: config.output_dir.join(&label), ..config.clone() };
-        let (_, summary) = evaluate_loaded(&config, runtime)?;
+        let (_, summary) = evaluate_loaded(&config, runtime, engine)?;
         rows.push((label, summary));
     }
     let dir = &config.output_dir;

@@ -14,7 +14,10 @@ pub struct SimDriverConfig {
     /// A course file (launch_configs/courses/); when set it replaces `terrain`.
     pub course: Option<PathBuf>,
     pub seed: u64,
-    /// "impulse" (fast) or "multibody" (reference).
+    /// The physics engine: rapier (the trainer's, the default) or mujoco
+    /// (the sim-to-sim check; its library comes from ./scripts/setup.sh).
+    pub engine: acro_physics::Engine,
+    /// rapier's joints: "impulse" (fast) or "multibody" (reference).
     pub backend: String,
     /// "realtime": physics paced by the wall clock; "lockstep": one control
     /// period per /joint_targets message (reproducible); "fast": as fast as
@@ -121,6 +124,7 @@ impl Default for SimDriverConfig {
             terrain: TerrainConfig::default(),
             course: None,
             seed: 1,
+            engine: acro_physics::Engine::Rapier,
             backend: "impulse".into(),
             mode: "realtime".into(),
             real_time_factor: 1.0,

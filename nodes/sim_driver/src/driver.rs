@@ -15,7 +15,7 @@ use acro_msgs::std_msgs::{Float64MultiArray, StringMsg};
 use acro_msgs::tf2_msgs::TFMessage;
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_physics::imu::Imu;
-use acro_physics::{ImuNoise, SimConfig, Simulation};
+use acro_physics::{ImuNoise, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
 use acro_terrain::Terrain;
 use acro_terrain::course::CourseFile;
@@ -50,7 +50,7 @@ impl Arena {
 pub struct World {
     config: SimDriverConfig,
     pub model: RobotModel,
-    pub sim: Simulation,
+    pub sim: Box<dyn PhysicsEngine>,
     imu: Imu,
     pub arena: Arena,
     pub seed: u64,
@@ -78,11 +78,11 @@ impl World {
     }
 
     /// The arena, the robot at its start pose, and the IMU model for `seed`.
-    fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Simulation, Imu)> {
+    fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Box<dyn PhysicsEngine>, Imu)> {
         let arena = Arena::from_config(config, seed)?;
         let sim_config = SimConfig { backend: config.backend()?, ..Default::default() };
         let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
-        let sim = Simulation::new(model, &arena.terrain, sim_config, start, 0.0, DEFAULT_JOINT_POSITIONS)?;
+        let sim = build_engine(config.engine, model, &arena.terrain, sim_config, &[RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }])?;
         let n = &config.imu_noise;
         let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
         Ok((arena, sim, imu))
@@ -309,7 +309,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     if let Some(h) = &config.hardware {
         tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
     }
-    tracing::info!("sim: {}, seed {}, {} joints, {:?} mode", world.arena.description, world.seed, config.backend, mode);
+    tracing::info!("sim: {}, seed {}, {} engine{}, {:?} mode", world.arena.description, world.seed, config.engine, if config.engine == acro_physics::Engine::Rapier { format!(" ({} joints)", config.backend) } else { String::new() }, mode);
     outputs.publish(&mut world, true);
     let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
     let (outputs, steps, sim_time) =
