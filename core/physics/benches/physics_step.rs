@@ -2,27 +2,29 @@
 //!
 //! µs per robot-step for 1 robot and for 64 robots (one world per robot, or
 //! many robots per world), on one thread and on both cores, on flat ground and on stairs, for both
-//! joint backends; the same standing step on MuJoCo (PyPI `mujoco`, the
-//! Menagerie model) in the same run, as a ratio (the figure we track; the
-//! goal is <= 1.0); and the accuracy difference between the backends.
+//! rapier joint backends and for our MuJoCo engine (the same URDF and
+//! terrain through the one PhysicsEngine interface, each robot its own
+//! model); beside them, in the same run, the standing step of Python
+//! MuJoCo (PyPI `mujoco`, the Menagerie model) as a baseline and a ratio;
+//! and the accuracy difference between the rapier backends.
 //!
 //!   cargo bench -p acro_physics --bench physics_step
 
-use acro_physics::{JointBackend, RobotStart, SimConfig, Simulation};
+use acro_physics::{Engine, JointBackend, PhysicsEngine, RobotStart, SimConfig, Simulation, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, RobotModel};
 use acro_terrain::Terrain;
 use acro_terrain::lanes::{Category, build_lane};
 use std::time::Instant;
 
 /// `robots` robots side by side (0.8 m apart across the lane) in one world, settled.
-fn make_world(backend: JointBackend, terrain: &Terrain, x: f64, robots: usize) -> Simulation {
+fn make_world(engine: Engine, backend: JointBackend, terrain: &Terrain, x: f64, robots: usize) -> Box<dyn PhysicsEngine> {
     let starts: Vec<RobotStart> = (0..robots)
         .map(|k| {
             let y = (k as f64 - robots as f64 / 2.0) * 0.8;
             RobotStart { base_position: [x, y, terrain.height_at(x, y) + 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }
         })
         .collect();
-    let mut sim = Simulation::new_many(&RobotModel::anymal_c(), terrain, SimConfig { backend, ..Default::default() }, &starts).unwrap();
+    let mut sim = build_engine(engine, &RobotModel::anymal_c(), terrain, SimConfig { backend, ..Default::default() }, &starts).unwrap();
     for _ in 0..200 {
         sim.step(); // settle: measure standing, not falling
     }
@@ -30,11 +32,16 @@ fn make_world(backend: JointBackend, terrain: &Terrain, x: f64, robots: usize) -
 }
 
 fn make(backend: JointBackend, terrain: &Terrain, x: f64) -> Simulation {
-    make_world(backend, terrain, x, 1)
+    let start = RobotStart { base_position: [x, 0.0, terrain.height_at(x, 0.0) + 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
+    let mut sim = Simulation::new_many(&RobotModel::anymal_c(), terrain, SimConfig { backend, ..Default::default() }, &[start]).unwrap();
+    for _ in 0..200 {
+        sim.step();
+    }
+    sim
 }
 
 /// Median and p99 of µs per robot-step over batches of `steps` steps.
-fn measure(sims: &mut [Simulation], threads: usize, batches: usize, steps: usize) -> (f64, f64) {
+fn measure(sims: &mut [Box<dyn PhysicsEngine>], threads: usize, batches: usize, steps: usize) -> (f64, f64) {
     let robots: usize = sims.iter().map(|s| s.robot_count()).sum();
     let mut samples = Vec::with_capacity(batches);
     for _ in 0..batches {
@@ -105,23 +112,28 @@ fn main() {
     }
     let mujoco = mujoco_baseline();
     match mujoco {
-        Some((median, p99)) => println!("MuJoCo {:<39} median {median:>7.1} us/step   p99 {p99:>7.1}", "standing, 1 thread (baseline)"),
+        Some((median, p99)) => println!("Python MuJoCo {:<32} median {median:>7.1} us/step   p99 {p99:>7.1}", "standing, 1 thread (baseline)"),
         None => println!("MuJoCo baseline unavailable (run ./scripts/setup.sh)"),
     }
     let stairs = build_lane(Category::Stairs, 10, 1).terrain;
     let flat = Terrain::flat();
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    println!("{:<8} {:<10} {:>6} {:>7} {:<16}   {:>14} {:>10}   ratio to MuJoCo", "terrain", "backend", "robots", "threads", "layout", "median us/step", "p99");
+    println!("{:<8} {:<18} {:>6} {:>7} {:<16}   {:>14} {:>10}   ratio to Python MuJoCo", "terrain", "engine", "robots", "threads", "layout", "median us/step", "p99");
+    let engines = [(Engine::Rapier, JointBackend::Impulse, "rapier impulse"), (Engine::Rapier, JointBackend::Multibody, "rapier multibody"), (Engine::Mujoco, JointBackend::Impulse, "mujoco (ours)")];
     for (terrain_name, terrain, x) in [("flat", &flat, 0.0), ("stairs", &stairs, 2.9)] {
-        for backend in [JointBackend::Impulse, JointBackend::Multibody] {
+        for (engine, backend, name) in engines {
+            if engine == Engine::Mujoco && acro_physics::mujoco::version().is_err() {
+                println!("{terrain_name:<8} {name:<18} unavailable (run ./scripts/setup.sh)");
+                continue;
+            }
             // (robots, threads, robots per world)
             for (robots, threads, per_world) in [(1, 1, 1), (64, 1, 1), (64, cores, 1), (64, 1, 64), (64, cores, 64 / cores)] {
-                let mut sims: Vec<Simulation> = (0..robots / per_world).map(|_| make_world(backend, terrain, x, per_world)).collect();
+                let mut sims: Vec<Box<dyn PhysicsEngine>> = (0..robots / per_world).map(|_| make_world(engine, backend, terrain, x, per_world)).collect();
                 let (batches, steps) = if robots == 1 { (50, 200) } else { (10, 20) };
                 let (median, p99) = measure(&mut sims, threads, batches, steps);
                 let ratio = mujoco.map(|(m, _)| format!("{:.2}", median / m)).unwrap_or_else(|| "-".into());
                 let layout = if per_world == 1 { "a world each".to_string() } else { format!("{per_world} per world") };
-                println!("{terrain_name:<8} {:<10} {robots:>6} {threads:>7} {layout:<16}   {median:>14.1} {p99:>10.1}   {ratio}", format!("{backend:?}"));
+                println!("{terrain_name:<8} {name:<18} {robots:>6} {threads:>7} {layout:<16}   {median:>14.1} {p99:>10.1}   {ratio}");
             }
         }
     }
