@@ -2,7 +2,7 @@
 //! from the crates under `nodes/`; this file only parses the command line
 //! and hands over.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
 #[derive(Debug, Parser)]
@@ -50,12 +50,52 @@ enum Command {
     Bridge(BridgeArgs),
     /// The course evaluation in one process, without DDS (fast; same metrics as acro course).
     Eval(EvalArgs),
+    /// A video of a recorded run: the robot on its course from a chase camera (GIF, and MP4 with ffmpeg).
+    Render(RenderArgs),
     /// Write and inspect policy models (ONNX).
     #[command(subcommand)]
     Model(policy_node::tools::ModelCommand),
     /// Read a node's parameters (list, get).
     #[command(subcommand)]
     Param(ros_tools::param::ParamCommand),
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct RenderArgs {
+    /// An MCAP bag with /odometry and /joint_states (acro bag record).
+    #[arg(long)]
+    bag: std::path::PathBuf,
+    /// The course the run was on.
+    #[arg(long, default_value = "launch_configs/courses/barkour_adapted.toml")]
+    course: std::path::PathBuf,
+    /// A training lane instead of the course: its category (with --level and --seed).
+    #[arg(long)]
+    terrain: Option<String>,
+    #[arg(long, default_value_t = 0)]
+    level: u32,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Output path without extension: <output>.gif (and <output>.mp4).
+    #[arg(short, long)]
+    output: std::path::PathBuf,
+}
+
+impl RenderArgs {
+    fn run(&self) -> Result<()> {
+        let terrain = match &self.terrain {
+            Some(name) => {
+                let category = acro_terrain::lanes::Category::parse(name).with_context(|| format!("unknown terrain {name:?}"))?;
+                acro_terrain::lanes::build_lane(category, self.level, self.seed).terrain
+            }
+            None => acro_terrain::course::CourseFile::from_file(&self.course)?.build()?.terrain,
+        };
+        let bag = bag_tools::bag_file::BagContents::read(&self.bag)?;
+        let messages = bag.messages.iter().map(|m| (bag.topic(m), m.data.as_slice()));
+        let (poses, rate) = course_node::video::poses_from_messages(messages)?;
+        let files = course_node::video::render(&terrain, &course_node::video::resample(&poses, rate), &self.output)?;
+        println!("{} frames of {} poses at {rate:.0} Hz: wrote {}", poses.len().div_ceil((rate / course_node::video::FPS as f64).max(1.0) as usize), poses.len(), files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and "));
+        Ok(())
+    }
 }
 
 #[derive(Debug, Clone, clap::Args)]
@@ -165,6 +205,9 @@ struct EvalArgs {
     /// Physics engine: rapier (default) or mujoco (sim-to-sim).
     #[arg(long, default_value = "rapier")]
     engine: acro_physics::Engine,
+    /// Film run 0 from a chase camera: run_0.gif (and run_0.mp4 with ffmpeg) in the output folder.
+    #[arg(long)]
+    render: bool,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -352,11 +395,13 @@ async fn run() -> Result<()> {
             let (config, settings) = typed(config, node_settings(&cli, "bridge")?)?;
             bridge_node::node::run(config, settings).await
         }
+        Command::Render(ref args) => args.run(),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
+            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render };
             match args.model.as_slice() {
-                [model] => course_node::eval::evaluate(&config, model, args.engine).map(|_| ()),
-                models => course_node::eval::compare(&config, models, args.engine).map(|_| ()),
+                [model] => course_node::eval::evaluate(&config, model, options).map(|_| ()),
+                models => course_node::eval::compare(&config, models, options).map(|_| ()),
             }
         }
         Command::Course(ref args) => {

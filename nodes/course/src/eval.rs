@@ -9,6 +9,7 @@ use crate::config::CourseConfig;
 use crate::node::{RunRecord, progress_bar, report, run_line};
 use acro_model::ModelInfo;
 use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
+use acro_physics::mujoco::render::RobotPose;
 use acro_physics::{Engine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_scoring::evaluation::EvaluationSummary;
@@ -24,8 +25,25 @@ use std::path::{Path, PathBuf};
 const MAP_LENGTH: f64 = 2.5;
 const MAP_RESOLUTION: f64 = 0.04;
 
-/// One run, in process.
-pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, engine: Engine, run: u32, seed: u64, speed: f64) -> Result<RunRecord> {
+/// How `acro eval` runs: on which engine, and whether it films run 0.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EvalOptions {
+    pub engine: Engine,
+    /// Run 0 as a GIF (and an MP4 with ffmpeg) in the output folder.
+    pub render: bool,
+}
+
+/// Which run: its index, seed and commanded speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSpec {
+    pub run: u32,
+    pub seed: u64,
+    pub speed: f64,
+}
+
+/// One run, in process; with `poses`, the robot's pose at every control period.
+pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, engine: Engine, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
+    let RunSpec { run, seed, speed } = spec;
     let start = RobotStart { base_position: [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
     let mut sim = build_engine(engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
@@ -35,6 +53,9 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
     let mut steps: u64 = 0;
     while !scorer.finished() {
         let state = sim.state();
+        if let Some(poses) = poses.as_deref_mut() {
+            poses.push(RobotPose::from(&state));
+        }
         let robot = state.robot_input(speed);
         goals.update(robot.base_position);
         let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], MAP_LENGTH, MAP_RESOLUTION) };
@@ -57,13 +78,13 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
 }
 
 /// Every configured run of `model` on `engine`; reports as `acro course` writes them.
-pub fn evaluate(config: &CourseConfig, model: &Path, engine: Engine) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+pub fn evaluate(config: &CourseConfig, model: &Path, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
-    evaluate_loaded(config, &mut runtime, engine)
+    evaluate_loaded(config, &mut runtime, options)
 }
 
 /// `evaluate` with the model already loaded.
-fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, engine: Engine) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     config.validate()?;
     let course = CourseFile::from_file(&config.course)?.build()?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
@@ -73,7 +94,15 @@ fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, engine: E
         let seed = config.seed + run as u64;
         // Same draw as the course node, so the same seed gives the same speeds.
         let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
-        let record = run_once(&course, runtime, config, engine, run, seed, speed)?;
+        let mut poses = Vec::new();
+        let filmed = options.render && run == 0;
+        let record = run_once(&course, runtime, config, options.engine, RunSpec { run, seed, speed }, filmed.then_some(&mut poses))?;
+        if filmed {
+            std::fs::create_dir_all(&config.output_dir)?;
+            let rate = 1.0 / acro_robot::CONTROL_PERIOD;
+            let files = progress.suspend(|| crate::video::render(&course.terrain, &crate::video::resample(&poses, rate), &config.output_dir.join("run_0")))?;
+            progress.suspend(|| println!("wrote {}", files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and ")));
+        }
         progress.suspend(|| println!("{}", run_line(&record)));
         records.push(record);
         progress.inc(1);
@@ -112,14 +141,14 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// table with a row per model, `comparison.csv` and `comparison.png` in
 /// `output_dir`. Every model is loaded (and refused, naming it) before the
 /// first run.
-pub fn compare(config: &CourseConfig, models: &[PathBuf], engine: Engine) -> Result<Vec<(String, EvaluationSummary)>> {
+pub fn compare(config: &CourseConfig, models: &[PathBuf], options: EvalOptions) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
     let mut runtimes = models.iter().map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
     for ((model, runtime), label) in models.iter().zip(&mut runtimes).zip(model_labels(models)) {
         println!("== {label}: {}", model.display());
         let config = CourseConfig { label: label.clone(), output_dir: config.output_dir.join(&label), ..config.clone() };
-        let (_, summary) = evaluate_loaded(&config, runtime, engine)?;
+        let (_, summary) = evaluate_loaded(&config, runtime, options)?;
         rows.push((label, summary));
     }
     let dir = &config.output_dir;

@@ -6,6 +6,7 @@
 mod aligned;
 pub mod config;
 pub mod eval;
+pub mod video;
 pub mod node;
 pub mod plot;
 

@@ -19,6 +19,7 @@
 //! `acro_terrain` shapes as rapier's colliders.
 
 mod ffi;
+pub mod render;
 
 use crate::engine::{Engine, PhysicsEngine};
 use crate::imu::GRAVITY;
@@ -151,7 +152,7 @@ impl MujocoSimulation {
     pub fn new_many(model: &RobotModel, terrain: &Terrain, config: SimConfig, starts: &[RobotStart]) -> Result<MujocoSimulation, SimError> {
         crate::sim::check_starts(starts)?;
         let lib = library()?;
-        let compiled = compile(lib, model, terrain, &config)?;
+        let compiled = compile(lib, model, terrain, &config, None)?;
         let layout = Layout::read(lib, compiled, model);
         let layout = match layout {
             Ok(layout) => layout,
@@ -255,8 +256,9 @@ impl MujocoSimulation {
     }
 }
 
-/// The world as MuJoCo compiles it: the robot from the URDF, the terrain, the options.
-fn compile(lib: &ffi::MuJoCo, model: &RobotModel, terrain: &Terrain, config: &SimConfig) -> Result<*mut ffi::mjModel, SimError> {
+/// The world as MuJoCo compiles it: the robot from the URDF, the terrain,
+/// the options; `offscreen`, the renderer's frame size.
+fn compile(lib: &ffi::MuJoCo, model: &RobotModel, terrain: &Terrain, config: &SimConfig, offscreen: Option<(usize, usize)>) -> Result<*mut ffi::mjModel, SimError> {
     let urdf = CString::new(urdf_for_mujoco(model)?).map_err(|_| SimError::Engine("URDF with a NUL byte".into()))?;
     let mut error = [0 as std::os::raw::c_char; 1000];
     // SAFETY: NUL-terminated input, an error buffer of the size given; the
@@ -265,6 +267,15 @@ fn compile(lib: &ffi::MuJoCo, model: &RobotModel, terrain: &Terrain, config: &Si
         let spec = lib.mj_parseXMLString(urdf.as_ptr(), std::ptr::null(), error.as_mut_ptr(), error.len() as i32);
         if spec.is_null() {
             return Err(SimError::Engine(format!("MuJoCo's URDF compiler refused the description: {}", CStr::from_ptr(error.as_ptr()).to_string_lossy())));
+        }
+        if let Some((width, height)) = offscreen {
+            let visual = &mut (*spec).visual;
+            visual.global.offwidth = width as i32;
+            visual.global.offheight = height as i32;
+            // No lights in a URDF: a brighter headlight than MuJoCo's default.
+            visual.headlight.ambient = [0.45; 3];
+            visual.headlight.diffuse = [0.65; 3];
+            visual.headlight.specular = [0.1; 3];
         }
         let result = build_spec(lib, spec, model, terrain, config).and_then(|()| {
             let compiled = lib.mj_compile(spec, std::ptr::null());
