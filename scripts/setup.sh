@@ -69,3 +69,10 @@ if [ ! -e "$mujoco_dir/libmujoco.so" ]; then
     ln -sf "$(basename "$lib")" "$mujoco_dir/libmujoco.so"
   fi
 fi
+# Headless OpenGL for MuJoCo's renderer (`acro render`, `acro eval --render`
+# and their test): Mesa's EGL with its software rasteriser, from Debian.
+# Installed only where missing, and only for the test peers.
+if [ "$need" = peers ] && [ ! -e /usr/lib/x86_64-linux-gnu/libEGL_mesa.so.0 ] && command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+  echo "setup: installing Mesa's EGL (libegl1, libegl-mesa0, libgl1-mesa-dri) for the renderer" >&2
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
+fi

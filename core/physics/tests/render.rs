@@ -2,7 +2,7 @@
 //! camera projects its base, and frames differ as it moves.
 #![cfg(feature = "mujoco")]
 
-use acro_physics::mujoco::render::{RobotPose, Renderer};
+use acro_physics::mujoco::render::{Renderer, RobotPose};
 use acro_physics::{Engine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, RobotModel};
 use acro_terrain::lanes::{Category, build_lane};

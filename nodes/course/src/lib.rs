@@ -6,8 +6,8 @@
 mod aligned;
 pub mod config;
 pub mod eval;
-pub mod video;
 pub mod node;
 pub mod plot;
+pub mod video;
 
 pub use config::CourseConfig;

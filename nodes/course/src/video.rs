@@ -6,7 +6,7 @@
 
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::JointState;
-use acro_physics::mujoco::render::{RobotPose, Renderer};
+use acro_physics::mujoco::render::{Renderer, RobotPose};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, JOINT_NAMES, RobotModel};
 use acro_terrain::Terrain;
 use anyhow::{Context, Result};

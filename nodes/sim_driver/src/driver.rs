@@ -309,7 +309,14 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     if let Some(h) = &config.hardware {
         tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
     }
-    tracing::info!("sim: {}, seed {}, {} engine{}, {:?} mode", world.arena.description, world.seed, config.engine, if config.engine == acro_physics::Engine::Rapier { format!(" ({} joints)", config.backend) } else { String::new() }, mode);
+    tracing::info!(
+        "sim: {}, seed {}, {} engine{}, {:?} mode",
+        world.arena.description,
+        world.seed,
+        config.engine,
+        if config.engine == acro_physics::Engine::Rapier { format!(" ({} joints)", config.backend) } else { String::new() },
+        mode
+    );
     outputs.publish(&mut world, true);
     let end_steps = (config.duration > 0.0).then(|| (config.duration / PHYSICS_DT).round() as u64);
     let (outputs, steps, sim_time) =

@@ -71,7 +71,17 @@ impl EglContext {
                 display
             }
         };
-        let attributes = [egl::RED_SIZE, 8, egl::GREEN_SIZE, 8, egl::BLUE_SIZE, 8, egl::ALPHA_SIZE, 8, egl::DEPTH_SIZE, 24, egl::STENCIL_SIZE, 8, egl::SURFACE_TYPE, egl::PBUFFER_BIT, egl::RENDERABLE_TYPE, egl::OPENGL_BIT, egl::NONE];
+        let wanted = [
+            (egl::RED_SIZE, 8),
+            (egl::GREEN_SIZE, 8),
+            (egl::BLUE_SIZE, 8),
+            (egl::ALPHA_SIZE, 8),
+            (egl::DEPTH_SIZE, 24),
+            (egl::STENCIL_SIZE, 8),
+            (egl::SURFACE_TYPE, egl::PBUFFER_BIT),
+            (egl::RENDERABLE_TYPE, egl::OPENGL_BIT),
+        ];
+        let attributes: Vec<egl::Int> = wanted.iter().flat_map(|(key, value)| [*key, *value]).chain([egl::NONE]).collect();
         let config = egl.choose_first_config(display, &attributes).map_err(|e| format!("EGL config: {e}"))?.ok_or("EGL offers no OpenGL config")?;
         egl.bind_api(egl::OPENGL_API).map_err(|e| format!("EGL OpenGL API: {e}"))?;
         let context = egl.create_context(display, config, None, &[egl::NONE]).map_err(|e| format!("EGL context: {e}"))?;
