@@ -69,8 +69,17 @@ fn sim_publishes_every_topic_at_its_rate_to_cyclone() {
 
 #[test]
 fn lockstep_advances_exactly_one_control_period_per_target() {
-    let domain = 52;
-    let _sim = sim(domain, &["--mode", "lockstep"]);
+    lockstep_and_reset(52, "rapier");
+}
+
+/// The same lock-step and /sim/reset contract with the sim on MuJoCo.
+#[test]
+fn lockstep_advances_exactly_one_control_period_per_target_on_mujoco() {
+    lockstep_and_reset(139, "mujoco");
+}
+
+fn lockstep_and_reset(domain: u16, engine: &str) {
+    let _sim = sim(domain, &["--mode", "lockstep", "--engine", engine]);
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async {
         let mut settings = NodeSettings::new("lockstep_driver");
