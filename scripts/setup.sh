@@ -60,14 +60,14 @@ fi
 # MuJoCo for the sim-to-sim engine (`engine = "mujoco"`): the shared library
 # inside the mujoco wheel (a test peer), copied where acro_physics loads it
 # at run time (or set MUJOCO_DYLIB_PATH). The nodes never need it on rapier.
+# A new wheel version (its library's name carries it) replaces the copy.
 mujoco_dir="$root/.cache/mujoco"
-if [ ! -e "$mujoco_dir/libmujoco.so" ]; then
-  lib=$(ls "$venv"/lib/python3*/site-packages/mujoco/libmujoco.so.* 2>/dev/null | head -n 1)
-  if [ -n "$lib" ]; then
-    mkdir -p "$mujoco_dir"
-    cp "$lib" "$mujoco_dir/"
-    ln -sf "$(basename "$lib")" "$mujoco_dir/libmujoco.so"
-  fi
+lib=$(ls "$venv"/lib/python3*/site-packages/mujoco/libmujoco.so.* 2>/dev/null | head -n 1)
+if [ -n "$lib" ] && [ ! -e "$mujoco_dir/$(basename "$lib")" ]; then
+  rm -rf "$mujoco_dir"
+  mkdir -p "$mujoco_dir"
+  cp "$lib" "$mujoco_dir/"
+  ln -sf "$(basename "$lib")" "$mujoco_dir/libmujoco.so"
 fi
 # Headless OpenGL for MuJoCo's renderer (`acro render`, `acro eval --render`
 # and their test): Mesa's EGL with its software rasteriser, from Debian.

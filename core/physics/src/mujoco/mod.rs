@@ -70,6 +70,12 @@ const TERRAIN_CONTYPE: i32 = 1;
 const TERRAIN_CONAFFINITY: i32 = 2;
 const ROBOT_CONTYPE: i32 = 2;
 const ROBOT_CONAFFINITY: i32 = 1;
+/// Contact stiffness as MuJoCo's (time constant [s], damping ratio). Its
+/// default, 20 ms, is a soft contact that the feet sink into; rapier's
+/// contacts are rigid. 10 ms, twice the 5 ms step, is the stiffest that
+/// MuJoCo's documentation calls stable, and it halved the shipped actor's
+/// falls at level 0 of the obstacle lanes (policy_models/README.md).
+const CONTACT_SOLREF: [f64; 2] = [0.01, 1.0];
 /// Geom groups: ray casts see group 0, the terrain.
 const ROBOT_GROUP: i32 = 3;
 
@@ -343,6 +349,7 @@ fn set_terrain_contact(geom: &mut ffi::mjsGeom, config: &SimConfig) {
     geom.conaffinity = TERRAIN_CONAFFINITY;
     geom.group = 0;
     geom.friction[0] = config.friction;
+    geom.solref = CONTACT_SOLREF;
 }
 
 /// Robot geoms: contact filtering, group, friction, capsules for long
@@ -365,6 +372,8 @@ unsafe fn configure_compiled(m: *mut ffi::mjModel, config: &SimConfig) {
             if bodies[g] == 0 {
                 continue;
             }
+            let solref = std::slice::from_raw_parts_mut((*m).geom_solref.add(2 * g), 2);
+            solref.copy_from_slice(&CONTACT_SOLREF);
             contype[g] = ROBOT_CONTYPE;
             conaffinity[g] = if config.self_collisions { ROBOT_CONAFFINITY | ROBOT_CONTYPE } else { ROBOT_CONAFFINITY };
             group[g] = ROBOT_GROUP;
