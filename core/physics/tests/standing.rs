@@ -1,4 +1,5 @@
-//! The robot stands, settles and carries its weight, on both joint backends.
+//! The robot stands, settles and carries its weight, on both joint backends
+//! (bit-identical repeats, on both engines, are in engines.rs).
 
 use acro_physics::{JointBackend, SimConfig, Simulation};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, RobotModel};
@@ -45,25 +46,6 @@ fn stands_for_10s_on_flat_ground_with_multibody_joints() {
     let z = state.base_position[2];
     assert!((0.50..=0.55).contains(&z), "base height {z}");
     assert!(state.foot_contact.iter().all(|c| *c), "{:?}", state.foot_contact);
-}
-
-#[test]
-fn same_seed_same_trajectory_bit_for_bit() {
-    let run = || {
-        let model = RobotModel::anymal_c();
-        let mut sim = Simulation::new(&model, &Terrain::flat(), SimConfig::default(), [0.0, 0.0, 0.6], 0.3, DEFAULT_JOINT_POSITIONS).unwrap();
-        let mut trace = Vec::new();
-        for step in 0..400 {
-            let mut targets = DEFAULT_JOINT_POSITIONS;
-            targets[1] += 0.3 * (step as f64 * 0.05).sin();
-            sim.set_targets(targets);
-            sim.step();
-            let s = sim.state();
-            trace.extend(s.base_position.iter().chain(&s.joint_positions).chain(&s.joint_torques).map(|v| v.to_bits()));
-        }
-        trace
-    };
-    assert_eq!(run(), run());
 }
 
 #[test]
