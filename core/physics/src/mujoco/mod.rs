@@ -14,9 +14,10 @@
 //!
 //! The model: our URDF through MuJoCo's own URDF compiler, a free joint on
 //! the base, then the settings a URDF cannot carry: the step, contact
-//! filtering (robots touch the terrain only), friction, and long
-//! cylinders as capsules as in rapier. The terrain comes from the same
-//! `acro_terrain` shapes as rapier's colliders.
+//! filtering (robots touch the terrain only), friction, long cylinders as
+//! capsules as in rapier, elliptic friction cones and a contact stiffness
+//! closer to rapier's rigid contacts (both measured, see below). The
+//! terrain comes from the same `acro_terrain` shapes as rapier's colliders.
 
 mod ffi;
 pub mod render;
