@@ -92,13 +92,9 @@ impl RenderArgs {
         let bag = bag_tools::bag_file::BagContents::read(&self.bag)?;
         let messages = bag.messages.iter().map(|m| (bag.topic(m), m.data.as_slice()));
         let (poses, rate) = course_node::video::poses_from_messages(messages)?;
-        let files = course_node::video::render(&terrain, &course_node::video::resample(&poses, rate), &self.output)?;
-        println!(
-            "{} frames of {} poses at {rate:.0} Hz: wrote {}",
-            poses.len().div_ceil((rate / course_node::video::FPS as f64).max(1.0) as usize),
-            poses.len(),
-            files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and ")
-        );
+        let frames = course_node::video::resample(&poses, rate);
+        let files = course_node::video::render(&terrain, &frames, &self.output)?;
+        println!("{} frames of {} poses at {rate:.0} Hz: wrote {}", frames.len(), poses.len(), files.iter().map(|f| f.display().to_string()).collect::<Vec<_>>().join(" and "));
         Ok(())
     }
 }

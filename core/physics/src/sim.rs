@@ -554,8 +554,7 @@ impl Simulation {
             joint_torques: robot.torques,
             ..Default::default()
         };
-        state.base_linear_velocity = state.world_to_base(state.base_linear_velocity_world);
-        state.base_angular_velocity = state.world_to_base(state.base_angular_velocity_world);
+        state.set_base_frame_velocities();
         for (i, foot) in robot.feet.iter().enumerate() {
             if let Some((magnitude, vector)) = self.contact_force(*foot) {
                 state.foot_contact[i] = true;

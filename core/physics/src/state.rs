@@ -52,6 +52,13 @@ impl RobotState {
         }
     }
 
+    /// The base-frame velocities from the world-frame ones (every engine
+    /// fills the world frame, then this).
+    pub fn set_base_frame_velocities(&mut self) {
+        self.base_linear_velocity = self.world_to_base(self.base_linear_velocity_world);
+        self.base_angular_velocity = self.world_to_base(self.base_angular_velocity_world);
+    }
+
     /// Rotates a world vector into the base frame.
     pub fn world_to_base(&self, v: [f64; 3]) -> [f64; 3] {
         let [x, y, z, w] = self.base_orientation;

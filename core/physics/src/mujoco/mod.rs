@@ -160,15 +160,10 @@ impl MujocoSimulation {
         crate::sim::check_starts(starts)?;
         let lib = library()?;
         let compiled = compile(lib, model, terrain, &config, None)?;
-        let layout = Layout::read(lib, compiled, model);
-        let layout = match layout {
-            Ok(layout) => layout,
-            Err(e) => {
-                // SAFETY: compiled above and not shared.
-                unsafe { lib.mj_deleteModel(compiled) };
-                return Err(e);
-            }
-        };
+        let layout = Layout::read(lib, compiled, model).inspect_err(|_| {
+            // SAFETY: compiled above and not shared.
+            unsafe { lib.mj_deleteModel(compiled) }
+        })?;
         let mut sim = MujocoSimulation { lib, config, layout, robots: Vec::with_capacity(starts.len()), time: 0.0 };
         for (index, start) in starts.iter().enumerate() {
             // SAFETY: the first robot takes the compiled model, the others copies of it.
@@ -200,12 +195,8 @@ impl MujocoSimulation {
         unsafe {
             lib.mj_resetData(robot.model, robot.data);
             let qpos = std::slice::from_raw_parts_mut((*robot.data).qpos, (*robot.model).nq as usize);
-            qpos[..3].copy_from_slice(&start.base_position);
             let (s, c) = (start.yaw / 2.0).sin_cos();
-            qpos[3..7].copy_from_slice(&[c, 0.0, 0.0, s]);
-            for j in 0..12 {
-                qpos[layout.qpos[j]] = start.joint_positions[j];
-            }
+            layout.write_qpos(qpos, start.base_position, [0.0, 0.0, s, c], &start.joint_positions);
             lib.mj_forward(robot.model, robot.data);
         }
     }
@@ -406,6 +397,16 @@ fn id_name(lib: &ffi::MuJoCo, m: *const ffi::mjModel, kind: ffi::mjtObj::Type, i
 }
 
 impl Layout {
+    /// A pose into `qpos`: the free joint (position, then MuJoCo's w x y z
+    /// from our x y z w), then each joint at its address.
+    fn write_qpos(&self, qpos: &mut [f64], base_position: [f64; 3], orientation: [f64; 4], joints: &[f64; 12]) {
+        qpos[..3].copy_from_slice(&base_position);
+        qpos[3..7].copy_from_slice(&[orientation[3], orientation[0], orientation[1], orientation[2]]);
+        for j in 0..12 {
+            qpos[self.qpos[j]] = joints[j];
+        }
+    }
+
     fn read(lib: &ffi::MuJoCo, m: *mut ffi::mjModel, model: &RobotModel) -> Result<Layout, SimError> {
         let base_body = name_id(lib, m, ffi::mjtObj::mjOBJ_BODY, model.base_link()).ok_or_else(|| SimError::MissingBody(model.base_link().into()))?;
         let mut qpos = [0; 12];
@@ -510,8 +511,7 @@ impl PhysicsEngine for MujocoSimulation {
             joint_torques: robot.torques,
             ..Default::default()
         };
-        state.base_linear_velocity = state.world_to_base(state.base_linear_velocity_world);
-        state.base_angular_velocity = state.world_to_base(state.base_angular_velocity_world);
+        state.set_base_frame_velocities();
         for (i, foot) in self.layout.feet.iter().enumerate() {
             if let Some((normal, force)) = self.contact_force(index, *foot) {
                 state.foot_contact[i] = true;

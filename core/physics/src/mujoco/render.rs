@@ -135,7 +135,10 @@ impl Renderer {
         let lib = library()?;
         let gl = EglContext::new().map_err(SimError::EngineUnavailable)?;
         let m = compile(lib, model, terrain, &SimConfig::default(), Some((width, height)))?;
-        let layout = Layout::read(lib, m, model)?;
+        let layout = Layout::read(lib, m, model).inspect_err(|_| {
+            // SAFETY: compiled above and not shared.
+            unsafe { lib.mj_deleteModel(m) }
+        })?;
         // SAFETY: a live compiled model; the structs are filled by MuJoCo's
         // own defaults before use, and the GL context is current.
         unsafe {
@@ -183,12 +186,7 @@ impl Renderer {
         // SAFETY: qpos has nq entries, the free joint first.
         unsafe {
             let qpos = std::slice::from_raw_parts_mut((*self.data).qpos, (*self.model).nq as usize);
-            qpos[..3].copy_from_slice(&pose.base_position);
-            let q = pose.base_orientation;
-            qpos[3..7].copy_from_slice(&[q[3], q[0], q[1], q[2]]);
-            for j in 0..12 {
-                qpos[self.layout.qpos[j]] = pose.joint_positions[j];
-            }
+            self.layout.write_qpos(qpos, pose.base_position, pose.base_orientation, &pose.joint_positions);
             self.lib.mj_forward(self.model, self.data);
         }
         self.camera.type_ = ffi::mjtCamera_::mjCAMERA_FREE as i32;
