@@ -76,3 +76,18 @@ if [ "$need" = peers ] && [ ! -e /usr/lib/x86_64-linux-gnu/libEGL_mesa.so.0 ] &&
   echo "setup: installing Mesa's EGL (libegl1, libegl-mesa0, libgl1-mesa-dri) for the renderer" >&2
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null
 fi
+# The Foxglove WebSocket client that tests `acro view` (tests/viewer.rs):
+# @foxglove/ws-protocol and @foxglove/rosmsg2-serialization from npm, pinned
+# by tests/foxglove_client/package-lock.json, run under Node.js (Debian's
+# nodejs and npm where the machine has none).
+if [ "$need" = peers ]; then
+  if ! command -v npm >/dev/null && command -v apt-get >/dev/null && [ "$(id -u)" = 0 ]; then
+    echo "setup: installing Node.js and npm (Debian) for the Foxglove client test" >&2
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/dev/null \
+      || { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/dev/null; }
+  fi
+  client="$root/tests/foxglove_client"
+  if [ "$client/package-lock.json" -nt "$client/node_modules/.package-lock.json" ] || [ ! -d "$client/node_modules" ]; then
+    (cd "$client" && npm ci --no-audit --no-fund --loglevel=error >/dev/null)
+  fi
+fi

@@ -41,14 +41,23 @@ impl MsgDef {
         out
     }
 
+    /// `pkg/Type`: how a `.msg` file's fields name the type.
+    pub fn field_type_name(&self) -> String {
+        format!("{}/{}", self.package, self.name)
+    }
+
     /// The complete `ros2msg` schema, as rosbag2's MCAP plugin stores it.
+    /// Each dependency is headed `MSG: pkg/Type`, the name the fields use:
+    /// Foxglove's parser (`@foxglove/rosmsg`) matches a qualified field type
+    /// to the header exactly, so `MSG: pkg/msg/Type` would leave every
+    /// nested type unresolved there. rosbags writes the same form.
     pub fn ros2msg_schema(&self) -> String {
         let mut schema = self.text.trim_end().to_string();
         for dep in self.all_dependencies() {
             schema.push('\n');
             schema.push_str(SCHEMA_SEPARATOR);
             schema.push_str("\nMSG: ");
-            schema.push_str(&dep.ros_name());
+            schema.push_str(&dep.field_type_name());
             schema.push('\n');
             schema.push_str(dep.text.trim_end());
         }

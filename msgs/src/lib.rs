@@ -3,7 +3,8 @@
 //! Each type implements [`RosMessage`]: it knows its ROS name
 //! (`pkg/msg/Type`), its DDS type name, its `.msg` text and its complete
 //! `ros2msg` schema (the MCAP form: the top-level definition, then every
-//! dependency after a line of 80 `=` and `MSG: pkg/msg/Type`).
+//! dependency after a line of 80 `=` and `MSG: pkg/Type`, the name its
+//! fields use).
 //! [`codec`] turns them into CDR bytes with the encapsulation header and back;
 //! [`registry`] finds a type by name for the tools that only know a string.
 

@@ -221,7 +221,7 @@ mod tests {
     fn schema_lists_each_dependency_once_after_the_separator() {
         let schema = nav_msgs::ODOMETRY.ros2msg_schema();
         assert!(schema.starts_with(nav_msgs::ODOMETRY.text.trim_end()));
-        for dep in ["std_msgs/msg/Header", "builtin_interfaces/msg/Time", "geometry_msgs/msg/Pose", "geometry_msgs/msg/Quaternion"] {
+        for dep in ["std_msgs/Header", "builtin_interfaces/Time", "geometry_msgs/Pose", "geometry_msgs/Quaternion"] {
             let marker = format!("{}\nMSG: {dep}\n", crate::definition::SCHEMA_SEPARATOR);
             assert_eq!(schema.matches(&marker).count(), 1, "{dep}");
         }

@@ -52,6 +52,8 @@ enum Command {
     Eval(EvalArgs),
     /// A video of a recorded run: the robot on its course from a chase camera (GIF, and MP4 with ffmpeg).
     Render(RenderArgs),
+    /// A live view in Foxglove: every topic over the Foxglove WebSocket, with the course as a 3D scene.
+    View(ViewArgs),
     /// Write and inspect policy models (ONNX).
     #[command(subcommand)]
     Model(policy_node::tools::ModelCommand),
@@ -60,12 +62,10 @@ enum Command {
     Param(ros_tools::param::ParamCommand),
 }
 
+/// The terrain a run is on: the course, or one training lane.
 #[derive(Debug, Clone, clap::Args)]
-struct RenderArgs {
-    /// An MCAP bag with /odometry and /joint_states (acro bag record).
-    #[arg(long)]
-    bag: std::path::PathBuf,
-    /// The course the run was on.
+struct TerrainArgs {
+    /// The course the run is on.
     #[arg(long, default_value = "launch_configs/courses/barkour_adapted.toml")]
     course: std::path::PathBuf,
     /// A training lane instead of the course: its category (with --level and --seed).
@@ -75,20 +75,50 @@ struct RenderArgs {
     level: u32,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Output path without extension: <output>.gif (and <output>.mp4).
-    #[arg(short, long)]
-    output: std::path::PathBuf,
 }
 
-impl RenderArgs {
-    fn run(&self) -> Result<()> {
-        let terrain = match &self.terrain {
+impl TerrainArgs {
+    fn build(&self) -> Result<acro_terrain::Terrain> {
+        Ok(match &self.terrain {
             Some(name) => {
                 let category = acro_terrain::lanes::Category::parse(name).with_context(|| format!("unknown terrain {name:?}"))?;
                 acro_terrain::lanes::build_lane(category, self.level, self.seed).terrain
             }
             None => acro_terrain::course::CourseFile::from_file(&self.course)?.build()?.terrain,
-        };
+        })
+    }
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct RenderArgs {
+    /// An MCAP bag with /odometry and /joint_states (acro bag record).
+    #[arg(long)]
+    bag: std::path::PathBuf,
+    #[command(flatten)]
+    terrain: TerrainArgs,
+    /// Output path without extension: <output>.gif (and <output>.mp4).
+    #[arg(short, long)]
+    output: std::path::PathBuf,
+}
+
+#[derive(Debug, Clone, clap::Args)]
+struct ViewArgs {
+    /// The address the Foxglove WebSocket server listens on.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: String,
+    /// Its port (0: any free one, printed at start).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// Stop after this many seconds (default: until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    #[command(flatten)]
+    terrain: TerrainArgs,
+}
+
+impl RenderArgs {
+    fn run(&self) -> Result<()> {
+        let terrain = self.terrain.build()?;
         let bag = bag_tools::bag_file::BagContents::read(&self.bag)?;
         let messages = bag.messages.iter().map(|m| (bag.topic(m), m.data.as_slice()));
         let (poses, rate) = course_node::video::poses_from_messages(messages)?;
@@ -415,6 +445,17 @@ async fn run() -> Result<()> {
             }
             let mut node = tool_node(&cli)?;
             let result = bag_tools::run(command.clone(), &mut node).await;
+            node.close().await;
+            result
+        }
+        Command::View(ref args) => {
+            let duration = args
+                .duration
+                .map(|d| if d.is_finite() && d > 0.0 { Ok(std::time::Duration::from_secs_f64(d)) } else { Err(anyhow::anyhow!("--duration must be a positive number of seconds, not {d}")) })
+                .transpose()?;
+            let options = viewer_node::ViewOptions { host: args.host.clone(), port: args.port, duration, terrain: args.terrain.build()? };
+            let mut node = tool_node(&cli)?;
+            let result = viewer_node::view(&mut node, options).await;
             node.close().await;
             result
         }

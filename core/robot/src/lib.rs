@@ -49,6 +49,18 @@ pub enum ModelError {
     MissingInertia(String),
 }
 
+/// A foot: the sphere collision named in [`FOOT_NAMES`], on its link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Foot {
+    pub name: String,
+    /// The link that carries the sphere (a shank).
+    pub link: String,
+    /// The sphere's centre in the link frame (its collision origin).
+    pub center: [f64; 3],
+    /// 0 where the collision is not a sphere.
+    pub radius: f64,
+}
+
 /// One revolute joint as the description gives it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointSpec {
@@ -116,6 +128,23 @@ impl RobotModel {
         self.urdf.links.iter().map(|l| l.inertial.mass.value).sum()
     }
 
+    /// The four feet in [`FOOT_NAMES`] order (the description was checked to have them).
+    pub fn feet(&self) -> Vec<Foot> {
+        FOOT_NAMES
+            .iter()
+            .filter_map(|foot| {
+                self.urdf.links.iter().find_map(|link| {
+                    let collision = link.collision.iter().find(|c| c.name.as_deref() == Some(*foot))?;
+                    let radius = match collision.geometry {
+                        urdf_rs::Geometry::Sphere { radius } => radius,
+                        _ => 0.0,
+                    };
+                    Some(Foot { name: foot.to_string(), link: link.name.clone(), center: collision.origin.xyz.0, radius })
+                })
+            })
+            .collect()
+    }
+
     /// The root link (the one no joint has as child).
     pub fn base_link(&self) -> &str {
         let children: Vec<&str> = self.urdf.joints.iter().map(|j| j.child.link.as_str()).collect();
@@ -133,6 +162,10 @@ mod tests {
         assert_eq!(model.urdf.links.len(), 13);
         assert!((model.total_mass() - 52.13).abs() < 0.01, "{}", model.total_mass());
         assert_eq!(model.base_link(), "base");
+        let feet = model.feet();
+        assert_eq!(feet.iter().map(|f| f.name.as_str()).collect::<Vec<_>>(), FOOT_NAMES);
+        assert_eq!(feet.iter().map(|f| f.link.as_str()).collect::<Vec<_>>(), ["LF_SHANK", "RF_SHANK", "LH_SHANK", "RH_SHANK"]);
+        assert!(feet.iter().all(|f| f.radius > 0.02 && f.center.iter().any(|c| c.abs() > 0.1)), "{feet:?}");
         let lf_haa = &model.joints[0];
         assert_eq!((lf_haa.lower, lf_haa.upper, lf_haa.effort, lf_haa.velocity), (-0.72, 0.49, 80.0, 7.5));
         let collisions: usize = model.urdf.links.iter().map(|l| l.collision.len()).sum();

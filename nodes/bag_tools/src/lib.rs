@@ -10,6 +10,7 @@ pub mod info;
 pub mod play;
 pub mod raw;
 pub mod record;
+pub mod tap;
 pub mod writer;
 
 use clap::Subcommand;

@@ -1,17 +1,14 @@
 //! The recorder: topics and types from DDS discovery, a raw reader per
-//! topic with a QoS every publisher can serve, an MCAP file in rosbag2's
+//! topic with a QoS every publisher can serve (`crate::tap`), an MCAP file in rosbag2's
 //! layout, finished properly on Ctrl-C.
 
 use crate::raw::{RawAdapter, RawCdr};
+use crate::tap::{Tap, rtps_nanos};
 use crate::writer::{BagWriter, ChannelSpec, SplitPolicy};
-use acro_msgs::registry;
 use acro_node::AcroNode;
-use acro_node::graph::EndpointKind;
 use anyhow::{Result, bail};
 use clap::Args;
 use ros2_client::dds::rustdds::no_key::SimpleDataReader;
-use ros2_client::dds::rustdds::policy::{Durability, History, Reliability};
-use ros2_client::dds::rustdds::{QosPolicyBuilder, TopicKind};
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::{Duration, Instant};
 
@@ -65,12 +62,6 @@ fn qos_yaml(reliable: bool, transient_local: bool) -> String {
     )
 }
 
-/// RTPS time (seconds, 2^-32 fractions) in nanoseconds since the epoch.
-fn rtps_nanos(t: ros2_client::dds::rustdds::Timestamp) -> u64 {
-    let ticks = t.to_ticks();
-    (ticks >> 32) * 1_000_000_000 + (((ticks & 0xFFFF_FFFF) * 1_000_000_000) >> 32)
-}
-
 pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
     if !args.all && args.topics.is_empty() {
         bail!("name the topics to record, or pass --all");
@@ -84,10 +75,8 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
     }
     let split = SplitPolicy { max_bytes: args.max_bag_size, max_duration_ns: (args.max_bag_duration * 1e9) as u64 };
     let mut writer = BagWriter::new(&output, split, args.chunk_size)?;
-    let participant = node.context().domain_participant();
-    let subscriber = participant.create_subscriber(&QosPolicyBuilder::new().build()).map_err(|e| anyhow::anyhow!("DDS subscriber: {e:?}"))?;
+    let mut tap = Tap::new(node)?;
     let mut channels: BTreeMap<String, Channel> = BTreeMap::new();
-    let mut skipped: BTreeSet<String> = BTreeSet::new();
     let wanted: BTreeSet<String> = args.topics.iter().map(|t| node.resolve(t)).collect::<Result<_, _>>()?;
     let started = Instant::now();
     let stop_at = args.duration.map(|d| started + Duration::from_secs_f64(d));
@@ -103,42 +92,24 @@ pub async fn record(node: &mut AcroNode, args: RecordArgs) -> Result<()> {
         // New topics: look every half second.
         if last_discovery.elapsed() > Duration::from_millis(500) {
             last_discovery = Instant::now();
-            for topic in node.discovered_topics() {
-                if channels.contains_key(&topic.name) || !(args.all || wanted.contains(&topic.name)) {
-                    continue;
-                }
-                let Ok(def) = registry::definition(&topic.type_name) else {
-                    // No schema to write for it: say so once.
-                    if skipped.insert(topic.name.clone()) {
-                        live.suspend(|| tracing::warn!("{}: type {} is not registered (no ros2msg schema to write); not recorded", topic.name, topic.type_name));
-                    }
-                    continue;
-                };
-                let publishers: Vec<_> = node.endpoints(&topic.name).into_iter().filter(|e| e.kind == EndpointKind::Publisher).collect();
-                if publishers.is_empty() {
-                    continue;
-                }
-                let reliable = publishers.iter().all(|p| p.reliable);
-                let transient = publishers.iter().all(|p| p.transient_local);
-                let qos = QosPolicyBuilder::new()
-                    .reliability(if reliable { Reliability::Reliable { max_blocking_time: ros2_client::dds::rustdds::Duration::from_millis(100) } } else { Reliability::BestEffort })
-                    .durability(if transient { Durability::TransientLocal } else { Durability::Volatile })
-                    .history(History::KeepLast { depth: 1000 })
-                    .build();
-                let dds_topic = participant.create_topic(format!("rt{}", topic.name), def.dds_type_name(), &qos, TopicKind::NoKey).map_err(|e| anyhow::anyhow!("topic {}: {e:?}", topic.name))?;
-                let reader = subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos)).map_err(|e| anyhow::anyhow!("reader {}: {e:?}", topic.name))?;
-                let ros_name = def.ros_name();
-                let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(reliable, transient))]);
+            let (tapped, unregistered) = tap.discover(node, |topic| args.all || wanted.contains(topic))?;
+            for topic in unregistered {
+                // No schema to write for it: said once (the tap reports each once).
+                live.suspend(|| tracing::warn!("{}: type {} is not registered (no ros2msg schema to write); not recorded", topic.topic, topic.type_name));
+            }
+            for topic in tapped {
+                let ros_name = topic.definition.ros_name();
+                let metadata = BTreeMap::from([("offered_qos_profiles".to_string(), qos_yaml(topic.reliable, topic.transient_local))]);
                 let index = writer.add_channel(ChannelSpec {
                     topic: topic.name.clone(),
                     schema_name: ros_name.clone(),
                     schema_encoding: "ros2msg".into(),
-                    schema_data: def.ros2msg_schema().into_bytes(),
+                    schema_data: topic.definition.ros2msg_schema().into_bytes(),
                     message_encoding: "cdr".into(),
                     metadata,
                 });
                 live.suspend(|| tracing::info!("recording {} [{}]", topic.name, ros_name));
-                channels.insert(topic.name.clone(), Channel { index, reader, count: 0, bytes: 0, sequence: 0, lost: 0, first_sequence: None, last_sequence: BTreeMap::new() });
+                channels.insert(topic.name, Channel { index, reader: topic.reader, count: 0, bytes: 0, sequence: 0, lost: 0, first_sequence: None, last_sequence: BTreeMap::new() });
             }
         }
         let mut took = 0;

@@ -1,0 +1,205 @@
+//! `acro view`: a live view in Foxglove. It serves the Foxglove WebSocket
+//! protocol with the official SDK (`foxglove` crate) and relays every DDS
+//! topic of a registered type as the CDR bytes that arrived, with its full
+//! `ros2msg` schema: the channel form our bags use, so Foxglove decodes
+//! them itself. Beside them it adds `/acro/scene` (`scene`): the terrain,
+//! the goals, the elevation map and the foot contacts. The robot is the
+//! relayed `/robot_description` and `/tf`, which Foxglove's 3D panel draws
+//! as it does from a ROS 2 system.
+//!
+//! Foxglove's WebSocket has no latching, so what DDS keeps for late joiners
+//! (transient-local topics, and the terrain) is sent again to each client
+//! that subscribes.
+
+pub mod scene;
+
+use acro_msgs::acrobotics_msgs::FootContacts;
+use acro_msgs::geometry_msgs::PoseArray;
+use acro_msgs::grid_map_msgs::GridMap;
+use acro_node::AcroNode;
+use acro_robot::{Foot, RobotModel};
+use acro_terrain::Terrain;
+use anyhow::{Context as _, Result};
+use bag_tools::raw::{RawAdapter, RawCdr};
+use bag_tools::tap::{Tap, rtps_nanos};
+use foxglove::messages::{SceneEntity, SceneUpdate};
+use foxglove::websocket::{ChannelView, Client, ServerListener};
+use foxglove::{Channel, ChannelBuilder, ChannelId, PartialMetadata, RawChannel, Schema, SinkId, WebSocketServer};
+use ros2_client::dds::rustdds::no_key::SimpleDataReader;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::sync::{Arc, mpsc};
+use std::time::{Duration, Instant};
+
+/// The scene's own channel.
+pub const SCENE_TOPIC: &str = "/acro/scene";
+
+pub struct ViewOptions {
+    pub host: String,
+    /// 0 picks a free port (printed at start).
+    pub port: u16,
+    /// Stop after this long (default: until Ctrl-C).
+    pub duration: Option<Duration>,
+    /// The terrain the robot is on (the sim's course or lane).
+    pub terrain: Terrain,
+}
+
+/// What the scene draws from a relayed topic, chosen by its type.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SceneRole {
+    Goals,
+    ElevationMap,
+    FootContacts,
+}
+
+impl SceneRole {
+    fn of(type_name: &str) -> Option<SceneRole> {
+        match type_name {
+            "geometry_msgs/msg/PoseArray" => Some(SceneRole::Goals),
+            "grid_map_msgs/msg/GridMap" => Some(SceneRole::ElevationMap),
+            "acrobotics_msgs/msg/FootContacts" => Some(SceneRole::FootContacts),
+            _ => None,
+        }
+    }
+
+    /// How often the scene redraws it: often enough to watch, far below
+    /// the sensor rates (the relayed topics themselves go at full rate).
+    fn interval(self) -> Duration {
+        match self {
+            SceneRole::Goals => Duration::ZERO,
+            SceneRole::ElevationMap => Duration::from_millis(200),
+            SceneRole::FootContacts => Duration::from_millis(40),
+        }
+    }
+}
+
+struct Relayed {
+    reader: SimpleDataReader<RawCdr, RawAdapter>,
+    channel: Arc<RawChannel>,
+    /// The newest message of a latched (transient-local) topic, for late subscribers.
+    latched: Option<Option<Vec<u8>>>,
+    role: Option<SceneRole>,
+    last_drawn: Option<Instant>,
+    count: u64,
+    /// A message the scene could not draw was reported (once per topic).
+    warned: bool,
+}
+
+/// Sends each new subscription to the relay loop; the loop answers it
+/// with what a late joiner would get from DDS.
+struct Subscriptions(std::sync::Mutex<mpsc::Sender<(Option<SinkId>, ChannelId)>>);
+
+impl ServerListener for Subscriptions {
+    fn on_subscribe(&self, client: Client, channel: ChannelView) {
+        if let Ok(sender) = self.0.lock() {
+            let _ = sender.send((client.sink_id(), channel.id()));
+        }
+    }
+}
+
+pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
+    let (subscribed, subscriptions) = mpsc::channel();
+    let server = WebSocketServer::new()
+        .name("acro view")
+        .bind(options.host.clone(), options.port)
+        .listener(Arc::new(Subscriptions(std::sync::Mutex::new(subscribed))))
+        .start()
+        .await
+        .with_context(|| format!("Foxglove WebSocket server on {}:{}", options.host, options.port))?;
+    println!("acro view: Foxglove WebSocket on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket; layout: launch_configs/foxglove_layout.json)", options.host, server.port());
+    std::io::stdout().flush()?;
+
+    let feet: Vec<Foot> = RobotModel::anymal_c().feet();
+    let scene_channel: Channel<SceneUpdate> = ChannelBuilder::new(SCENE_TOPIC).build();
+    let terrain = scene::terrain(&options.terrain);
+    // The scene's latched part: the terrain and the newest goals.
+    let mut goals: Option<SceneEntity> = None;
+    let mut tap = Tap::new(node)?;
+    let mut relayed: BTreeMap<String, Relayed> = BTreeMap::new();
+    let stop_at = options.duration.map(|d| Instant::now() + d);
+    let mut last_discovery = Instant::now() - Duration::from_secs(10);
+    scene_channel.log(&scene::update(vec![terrain.clone()]));
+    loop {
+        if acro_node::shutdown_requested() || stop_at.is_some_and(|t| Instant::now() >= t) {
+            break;
+        }
+        if last_discovery.elapsed() > Duration::from_millis(500) {
+            last_discovery = Instant::now();
+            let (tapped, unregistered) = tap.discover(node, |topic| topic != SCENE_TOPIC)?;
+            for topic in unregistered {
+                tracing::warn!("{}: type {} is not registered (no ros2msg schema to send); not relayed", topic.topic, topic.type_name);
+            }
+            for topic in tapped {
+                let ros_name = topic.definition.ros_name();
+                let channel = ChannelBuilder::new(&topic.name)
+                    .message_encoding("cdr")
+                    .schema(Schema::new(ros_name.clone(), "ros2msg", topic.definition.ros2msg_schema().into_bytes()))
+                    .build_raw()
+                    .with_context(|| format!("Foxglove channel {}", topic.name))?;
+                tracing::info!("relaying {} [{ros_name}]", topic.name);
+                let role = SceneRole::of(&ros_name).filter(|role| !relayed.values().any(|r| r.role == Some(*role)));
+                relayed.insert(topic.name, Relayed { reader: topic.reader, channel, latched: topic.transient_local.then_some(None), role, last_drawn: None, count: 0, warned: false });
+            }
+        }
+        while let Ok((sink, subscribed_to)) = subscriptions.try_recv() {
+            if subscribed_to == scene_channel.id() {
+                scene_channel.log_to_sink(&scene::update(std::iter::once(terrain.clone()).chain(goals.clone()).collect()), sink);
+            } else if let Some(Relayed { latched: Some(Some(message)), channel, .. }) = relayed.values().find(|r| r.channel.id() == subscribed_to) {
+                channel.log_to_sink(message, sink);
+            }
+        }
+        let mut took = 0;
+        for (topic, r) in relayed.iter_mut() {
+            while let Ok(Some(sample)) = r.reader.try_take_one() {
+                let log_time = rtps_nanos(sample.receive_instant);
+                let data = sample.into_value().0;
+                r.channel.log_with_meta(&data, PartialMetadata { log_time: Some(log_time) });
+                r.count += 1;
+                took += 1;
+                if let Some(latched) = &mut r.latched {
+                    *latched = Some(data.clone());
+                }
+                let Some(role) = r.role else { continue };
+                if r.last_drawn.is_some_and(|t| t.elapsed() < role.interval()) {
+                    continue;
+                }
+                r.last_drawn = Some(Instant::now());
+                match draw(role, &data, &feet) {
+                    Ok(entities) => {
+                        if role == SceneRole::Goals {
+                            goals = entities.first().cloned();
+                        }
+                        scene_channel.log(&scene::update(entities));
+                    }
+                    // Malformed for the scene: still relayed as it came; said once per topic.
+                    Err(e) if !r.warned => {
+                        r.warned = true;
+                        tracing::warn!("{topic}: not drawn in the scene: {e}");
+                    }
+                    Err(_) => {}
+                }
+            }
+        }
+        if took == 0 {
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
+    }
+    println!("{:<32} {:>9}", "topic", "relayed");
+    for (topic, r) in &relayed {
+        println!("{topic:<32} {:>9}", r.count);
+    }
+    server.stop().wait().await;
+    Ok(())
+}
+
+fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot]) -> Result<Vec<SceneEntity>> {
+    Ok(match role {
+        SceneRole::Goals => vec![scene::goals(&acro_msgs::decode::<PoseArray>(cdr)?)],
+        SceneRole::ElevationMap => {
+            let message = acro_msgs::decode::<GridMap>(cdr)?;
+            let grid = policy_node::inputs::grid_from_message(&message).map_err(anyhow::Error::msg)?;
+            vec![scene::elevation_map(&grid, &message.header.frame_id, &message.header.stamp)]
+        }
+        SceneRole::FootContacts => scene::foot_contacts(&acro_msgs::decode::<FootContacts>(cdr)?, feet),
+    })
+}
