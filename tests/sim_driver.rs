@@ -181,3 +181,23 @@ fn a_late_joining_cyclone_reader_gets_the_robot_description() {
     assert_eq!(result["extra"], 0, "{out}");
     assert_eq!(result["mismatches"].as_array().unwrap().len(), 0, "{out}");
 }
+
+/// What RViz or Foxglove would draw agrees with the physics: a late-joined
+/// Cyclone DDS peer takes the URDF from `/robot_description`, chains `/tf`
+/// to each foot sphere, and finds its bottom within 1 mm of the sim's
+/// contact point (`/foot_contacts/points`) at the same stamp, on both engines.
+#[test]
+fn feet_from_the_urdf_and_tf_sit_on_the_sims_contact_points_to_1_mm() {
+    for (domain, engine) in [(163, "rapier"), (164, "mujoco")] {
+        let _sim = sim(domain, &["--engine", engine]);
+        // Joined after the URDF was latched.
+        std::thread::sleep(Duration::from_secs(3));
+        let out = run_ok("cyclone feet", cyclone(&["feet", "--count", "100", "--timeout", "40"], domain), Duration::from_secs(60));
+        let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+        assert!(result["description_bytes"].as_u64().unwrap() > 10_000, "{engine}: {result}");
+        assert_eq!(result["matched"], 100, "{engine}: {result}");
+        let error = result["max_error_m"].as_f64().unwrap();
+        assert!(error < 1e-3, "{engine}: a foot from /tf is {:.2} mm from its contact point", error * 1e3);
+        println!("{engine}: worst foot error {:.3} mm over 100 stamps", error * 1e3);
+    }
+}

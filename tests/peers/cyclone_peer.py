@@ -5,6 +5,7 @@ in the DDS naming ROS 2 uses (`pkg::msg::dds_::Type_` on topic `rt/name`).
   receive   --topic /joint_states --type JointState --expect-file V.yaml --count N
   publish   --topic /joint_states --type JointState --values-file V.yaml --count N --rate R
   discovery --expect-node /ns/name
+  feet      --count N    (feet from /robot_description + /tf against /foot_contacts/points)
 
 Each prints one JSON object on stdout. Needs CYCLONEDDS_URI with
 ParticipantIndex=auto on a loopback without multicast (see README).
@@ -225,9 +226,15 @@ class Log(IdlStruct, typename="rcl_interfaces::msg::dds_::Log_"):
     line: uint32 = 0
 
 
+@dataclass
+class PoseArray(IdlStruct, typename="geometry_msgs::msg::dds_::PoseArray_"):
+    header: Header = None
+    poses: sequence[Pose] = None
+
+
 TYPES = {"JointState": JointState, "Twist": Twist, "GridMap": GridMap, "Imu": Imu, "Odometry": Odometry,
          "FootContacts": FootContacts, "TFMessage": TFMessage, "Clock": Clock,
-         "String": String, "Log": Log}
+         "String": String, "Log": Log, "PoseArray": PoseArray}
 
 
 def rates(args, participant):
@@ -484,6 +491,88 @@ def discovery(args, participant):
                                         for ns, n, r, w in seen], key=lambda d: (d["namespace"], d["name"]))}))
 
 
+def rotate(q, v):
+    """Rotates v by the unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    # v + 2 w (u x v) + 2 u x (u x v), u = (x, y, z)
+    cx, cy, cz = y * v[2] - z * v[1], z * v[0] - x * v[2], x * v[1] - y * v[0]
+    return [v[0] + 2 * (w * cx + y * cz - z * cy), v[1] + 2 * (w * cy + z * cx - x * cz),
+            v[2] + 2 * (w * cz + x * cy - y * cx)]
+
+
+def compose(a, b):
+    """Pose a then b, each (translation, quaternion xyzw)."""
+    (ta, qa), (tb, qb) = a, b
+    t = [p + r for p, r in zip(ta, rotate(qa, tb))]
+    x1, y1, z1, w1 = qa
+    x2, y2, z2, w2 = qb
+    q = (w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2, w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2, w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2)
+    return t, q
+
+
+def feet(args, participant):
+    """Computes each foot from what a ROS 2 viewer gets: the URDF from the
+    latched /robot_description (joined late), each foot sphere's link and
+    centre from its collision, and the link's pose from /tf; compares the
+    sphere's bottom with the sim's contact point on /foot_contacts/points at
+    the same stamp. Prints {matched, max_error_m, feet, description_bytes}."""
+    import xml.etree.ElementTree as ET
+    description = DataReader(participant, Topic(participant, "rt/robot_description", String),
+                             qos=reliable_qos(transient=True))
+    tf = DataReader(participant, Topic(participant, "rt/tf", TFMessage), qos=reliable_qos())
+    points = DataReader(participant, Topic(participant, "rt/foot_contacts/points", PoseArray),
+                        qos=Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(400)))
+    deadline = time.monotonic() + args.timeout
+    urdf, trees, contacts = None, {}, {}
+    matched, worst = 0, 0.0
+    while time.monotonic() < deadline and matched < args.count:
+        for sample in description.take(N=4):
+            if isinstance(sample, IdlStruct):
+                urdf = sample.data
+        for sample in tf.take(N=64):
+            if isinstance(sample, IdlStruct):
+                stamp = (sample.transforms[0].header.stamp.sec, sample.transforms[0].header.stamp.nanosec)
+                trees[stamp] = sample
+        for sample in points.take(N=256):
+            if isinstance(sample, IdlStruct):
+                contacts[(sample.header.stamp.sec, sample.header.stamp.nanosec)] = sample
+        if urdf is None:
+            time.sleep(0.005)
+            continue
+        robot = ET.fromstring(urdf)
+        spheres = []
+        for name in args.feet:
+            for link in robot.iter("link"):
+                for collision in link.iter("collision"):
+                    if collision.get("name") == name:
+                        origin = collision.find("origin")
+                        xyz = [float(v) for v in origin.get("xyz").split()] if origin is not None else [0.0] * 3
+                        radius = float(collision.find("geometry/sphere").get("radius"))
+                        spheres.append((name, link.get("name"), xyz, radius))
+        if len(spheres) != len(args.feet):
+            raise SystemExit(f"the URDF lacks some of the feet {args.feet}: found {[s[0] for s in spheres]}")
+        for stamp in sorted(set(trees) & set(contacts)):
+            tree, contact = trees.pop(stamp), contacts.pop(stamp)
+            poses = {"odom": ([0.0, 0.0, 0.0], (0.0, 0.0, 0.0, 1.0))}
+            for t in tree.transforms:
+                parent = poses[t.header.frame_id]
+                tr, rot = t.transform.translation, t.transform.rotation
+                poses[t.child_frame_id] = compose(parent, ([tr.x, tr.y, tr.z], (rot.x, rot.y, rot.z, rot.w)))
+            for (name, link, center, radius), point in zip(spheres, contact.poses):
+                p = [point.position.x, point.position.y, point.position.z]
+                if any(math.isnan(c) for c in p):
+                    continue  # in the air
+                translation, rotation = poses[link]
+                c = [a + b for a, b in zip(translation, rotate(rotation, center))]
+                bottom = [c[0], c[1], c[2] - radius]
+                worst = max(worst, math.dist(bottom, p))
+            matched += 1
+        time.sleep(0.002)
+    print(json.dumps({"matched": matched, "max_error_m": worst, "feet": len(args.feet),
+                      "description_bytes": len(urdf or "")}))
+
+
 def main():
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command", required=True)
@@ -525,11 +614,15 @@ def main():
     d = sub.add_parser("discovery")
     d.add_argument("--expect-node", required=True)
     d.add_argument("--timeout", type=float, default=20.0)
+    f = sub.add_parser("feet")
+    f.add_argument("--feet", nargs="+", default=["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"])
+    f.add_argument("--count", type=int, default=50, help="stamps with both /tf and contact points to compare")
+    f.add_argument("--timeout", type=float, default=30.0)
     args = parser.parse_args()
     import os
     participant = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
     {"receive": receive, "publish": publish, "clock": clock, "discovery": discovery, "rates": rates,
-     "grid-check": grid_check, "arrivals": arrivals}[args.command](args, participant)
+     "grid-check": grid_check, "arrivals": arrivals, "feet": feet}[args.command](args, participant)
 
 
 if __name__ == "__main__":

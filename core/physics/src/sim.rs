@@ -179,6 +179,13 @@ fn with_capsules_for_cylinders(urdf: &rapier3d_urdf::urdf_rs::Robot) -> rapier3d
     urdf
 }
 
+/// A collider's contact with the terrain.
+struct TerrainContact {
+    magnitude: f64,
+    force: [f64; 3],
+    point: Option<[f64; 3]>,
+}
+
 fn v3(a: [f64; 3]) -> Vector {
     Vector::new(a[0] as Real, a[1] as Real, a[2] as Real)
 }
@@ -510,9 +517,17 @@ impl Simulation {
     /// magnitude [N] and the force vector [N, world frame] from the normal
     /// impulses (a foot against a riser shows as a horizontal force).
     fn contact_force(&self, collider: ColliderHandle) -> Option<(f64, [f64; 3])> {
+        self.terrain_contact(collider).map(|c| (c.magnitude, c.force))
+    }
+
+    /// The terrain's contact on a collider: force, and the point on the
+    /// collider's surface (impulse-weighted over the manifolds' points).
+    fn terrain_contact(&self, collider: ColliderHandle) -> Option<TerrainContact> {
         let mut touching = false;
         let mut magnitude = 0.0;
         let mut vector = [0.0; 3];
+        let (mut point_sum, mut weight, mut plain_sum, mut plain_count) = ([0.0; 3], 0.0, [0.0; 3], 0usize);
+        let own_pose = self.world.colliders.get(collider).map(|c| *c.position());
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
             let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
             // Terrain colliders are the ones without a body (a lookup, where
@@ -525,9 +540,25 @@ impl Simulation {
                 for k in 0..3 {
                     vector[k] += impulse[k];
                 }
+                let Some(pose) = own_pose else { continue };
+                let ours_first = pair.collider1 == collider;
+                for manifold in pair.manifolds() {
+                    for contact in manifold.points.iter().filter(|c| c.dist <= 0.0 || c.data.impulse > 0.0) {
+                        let local = if ours_first { contact.local_p1 } else { contact.local_p2 };
+                        let world = a3(pose.transform_point(local));
+                        let w = contact.data.impulse as f64;
+                        for k in 0..3 {
+                            point_sum[k] += w * world[k];
+                            plain_sum[k] += world[k];
+                        }
+                        weight += w;
+                        plain_count += 1;
+                    }
+                }
             }
         }
-        touching.then(|| (magnitude / self.config.dt, vector.map(|v| v / self.config.dt)))
+        let point = if weight > 0.0 { Some(point_sum.map(|p| p / weight)) } else { (plain_count > 0).then(|| plain_sum.map(|p| p / plain_count as f64)) };
+        touching.then(|| TerrainContact { magnitude: magnitude / self.config.dt, force: vector.map(|v| v / self.config.dt), point })
     }
 
     /// Robot 0's state.
@@ -556,10 +587,11 @@ impl Simulation {
         };
         state.set_base_frame_velocities();
         for (i, foot) in robot.feet.iter().enumerate() {
-            if let Some((magnitude, vector)) = self.contact_force(*foot) {
+            if let Some(contact) = self.terrain_contact(*foot) {
                 state.foot_contact[i] = true;
-                state.foot_normal_force[i] = magnitude;
-                state.foot_force[i] = vector;
+                state.foot_normal_force[i] = contact.magnitude;
+                state.foot_force[i] = contact.force;
+                state.foot_contact_point[i] = contact.point;
             }
         }
         state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();

@@ -23,6 +23,10 @@ pub struct RobotState {
     pub foot_normal_force: [f64; 4],
     /// The terrain's force on each foot [N, world frame] (stumbling: large horizontal part).
     pub foot_force: [[f64; 3]; 4],
+    /// Where each foot touches the terrain [m, world frame]: the point on
+    /// the foot's surface (the mean over its contact points, weighted by
+    /// their normal impulse); None in the air.
+    pub foot_contact_point: [Option<[f64; 3]>; 4],
     /// Names of non-foot collision shapes touching the terrain (trips, collision reward).
     pub body_contacts: Vec<String>,
 }

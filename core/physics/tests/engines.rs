@@ -53,6 +53,18 @@ fn each_engine_stands_for_10s_with_the_weight_on_its_feet() {
         }
         let speed = state.base_linear_velocity_world.iter().map(|v| v * v).sum::<f64>().sqrt();
         assert!(speed < 0.01, "{engine}: still moving at {speed} m/s");
+        // Each foot touches at the bottom of its sphere, on the ground.
+        let poses = sim.body_poses();
+        for (foot, point) in RobotModel::anymal_c().feet().iter().zip(state.foot_contact_point) {
+            let point = point.unwrap_or_else(|| panic!("{engine}: {} has no contact point", foot.name));
+            let (_, position, orientation) = poses.iter().find(|p| p.0 == foot.link).expect("the shank's pose");
+            let offset = acro_physics::state::rotate(*orientation, foot.center);
+            let bottom = [position[0] + offset[0], position[1] + offset[1], position[2] + offset[2] - foot.radius];
+            let error = (0..3).map(|k| (point[k] - bottom[k]).powi(2)).sum::<f64>().sqrt();
+            assert!(error < 1e-3, "{engine}: {} touches at {point:?}, its sphere's bottom is {bottom:?} ({:.2} mm)", foot.name, error * 1e3);
+            // The ground is at z = 0; the engines let a loaded foot sink a few millimetres (rapier ~3 mm).
+            assert!(point[2].abs() < 5e-3, "{engine}: {} touches at height {}", foot.name, point[2]);
+        }
     }
 }
 

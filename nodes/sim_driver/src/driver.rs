@@ -7,6 +7,7 @@ use crate::messages;
 use crate::targets::apply_targets;
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::geometry_msgs::PoseArray;
 use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::rosgraph_msgs::Clock;
@@ -130,6 +131,7 @@ struct Outputs {
     imu: Pub<ImuMsg>,
     odometry: Pub<Odometry>,
     foot_contacts: Pub<FootContacts>,
+    foot_contact_points: Pub<PoseArray>,
     elevation_map: Pub<GridMap>,
     tf: Pub<TFMessage>,
     divisors: Divisors,
@@ -145,6 +147,7 @@ impl Outputs {
             imu: node.publisher("imu", QosPreset::SensorData)?,
             odometry: node.publisher("odometry", QosPreset::SensorData)?,
             foot_contacts: node.publisher("foot_contacts", QosPreset::SensorData)?,
+            foot_contact_points: node.publisher("foot_contacts/points", QosPreset::SensorData)?,
             elevation_map: node.publisher("elevation_map", QosPreset::SensorData)?,
             tf: node.publisher("/tf", QosPreset::Default)?,
             divisors,
@@ -159,6 +162,7 @@ impl Outputs {
             (self.imu.resolved(), self.imu.published()),
             (self.odometry.resolved(), self.odometry.published()),
             (self.foot_contacts.resolved(), self.foot_contacts.published()),
+            (self.foot_contact_points.resolved(), self.foot_contact_points.published()),
             (self.elevation_map.resolved(), self.elevation_map.published()),
             (self.tf.resolved(), self.tf.published()),
         ];
@@ -193,6 +197,7 @@ impl Outputs {
         // (the course node) has the same step's contacts and torques already.
         if frame.foot_contacts {
             self.foot_contacts.publish(messages::foot_contacts(state, stamp));
+            self.foot_contact_points.publish(messages::foot_contact_points(state, stamp));
         }
         if frame.odometry {
             self.odometry.publish(messages::odometry(state, stamp));

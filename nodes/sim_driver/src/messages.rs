@@ -3,7 +3,7 @@
 
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
-use acro_msgs::geometry_msgs::{Point, Pose, Quaternion, Transform, TransformStamped, Vector3};
+use acro_msgs::geometry_msgs::{Point, Pose, PoseArray, Quaternion, Transform, TransformStamped, Vector3};
 use acro_msgs::grid_map_msgs::{GridMap, GridMapInfo};
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
@@ -61,6 +61,21 @@ pub fn foot_contacts(state: &RobotState, stamp: Time) -> FootContacts {
         normal_force: state.foot_normal_force.to_vec(),
         body_contacts: state.body_contacts.clone(),
     }
+}
+
+/// Where each foot touches the terrain (the point on its sphere), in
+/// `odom`, one pose per foot in `/foot_contacts`' order; a foot in the air
+/// has a NaN position. Orientation is the identity.
+pub fn foot_contact_points(state: &RobotState, stamp: Time) -> PoseArray {
+    let poses = state
+        .foot_contact_point
+        .iter()
+        .map(|point| {
+            let [x, y, z] = point.unwrap_or([f64::NAN; 3]);
+            Pose { position: Point { x, y, z }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 } }
+        })
+        .collect();
+    PoseArray { header: Header::new(stamp, ODOM_FRAME), poses }
 }
 
 /// `odom → base` and every moving joint's transform (parent link → child

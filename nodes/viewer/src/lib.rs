@@ -53,9 +53,11 @@ enum SceneRole {
 }
 
 impl SceneRole {
-    fn of(type_name: &str) -> Option<SceneRole> {
+    /// By type; a PoseArray only on a goals topic (the sim's contact
+    /// points are PoseArrays too).
+    fn of(topic: &str, type_name: &str) -> Option<SceneRole> {
         match type_name {
-            "geometry_msgs/msg/PoseArray" => Some(SceneRole::Goals),
+            "geometry_msgs/msg/PoseArray" if topic.ends_with("/goals") => Some(SceneRole::Goals),
             "grid_map_msgs/msg/GridMap" => Some(SceneRole::ElevationMap),
             "acrobotics_msgs/msg/FootContacts" => Some(SceneRole::FootContacts),
             _ => None,
@@ -137,7 +139,7 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
                     .build_raw()
                     .with_context(|| format!("Foxglove channel {}", topic.name))?;
                 tracing::info!("relaying {} [{ros_name}]", topic.name);
-                let role = SceneRole::of(&ros_name).filter(|role| !relayed.values().any(|r| r.role == Some(*role)));
+                let role = SceneRole::of(&topic.name, &ros_name).filter(|role| !relayed.values().any(|r| r.role == Some(*role)));
                 relayed.insert(topic.name, Relayed { reader: topic.reader, channel, latched: topic.transient_local.then_some(None), role, last_drawn: None, count: 0, warned: false });
             }
         }
@@ -202,4 +204,18 @@ fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot]) -> Result<Vec<SceneEntity>> 
         }
         SceneRole::FootContacts => scene::foot_contacts(&acro_msgs::decode::<FootContacts>(cdr)?, feet),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SceneRole;
+
+    #[test]
+    fn scene_roles_come_from_the_type_and_for_goals_the_topic() {
+        assert_eq!(SceneRole::of("/course/goals", "geometry_msgs/msg/PoseArray"), Some(SceneRole::Goals));
+        assert_eq!(SceneRole::of("/foot_contacts/points", "geometry_msgs/msg/PoseArray"), None);
+        assert_eq!(SceneRole::of("/acro/elevation_map", "grid_map_msgs/msg/GridMap"), Some(SceneRole::ElevationMap));
+        assert_eq!(SceneRole::of("/robot/foot_contacts", "acrobotics_msgs/msg/FootContacts"), Some(SceneRole::FootContacts));
+        assert_eq!(SceneRole::of("/joint_states", "sensor_msgs/msg/JointState"), None);
+    }
 }

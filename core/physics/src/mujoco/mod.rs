@@ -221,6 +221,14 @@ impl MujocoSimulation {
     /// The terrain's force on geom `geom` of robot `index` [N, world frame]
     /// and its normal part, if they touch.
     fn contact_force(&self, index: usize, geom: usize) -> Option<(f64, [f64; 3])> {
+        self.terrain_contact(index, geom).map(|(normal, force, _)| (normal, force))
+    }
+
+    /// The terrain's contact on a geom: the normal force, the force vector
+    /// and the point on the geom's surface, weighted by normal force.
+    /// MuJoCo's contact position is midway between the two surfaces; the
+    /// geom's own surface is half the signed distance from it along the normal.
+    fn terrain_contact(&self, index: usize, geom: usize) -> Option<(f64, [f64; 3], [f64; 3])> {
         let robot = &self.robots[index];
         // SAFETY: ncon contacts, geom_bodyid has ngeom entries.
         unsafe {
@@ -228,6 +236,7 @@ impl MujocoSimulation {
             let bodies = std::slice::from_raw_parts((*robot.model).geom_bodyid, (*robot.model).ngeom as usize);
             let mut touching = false;
             let (mut normal, mut force) = (0.0, [0.0; 3]);
+            let (mut point_sum, mut plain_sum, mut count) = ([0.0; 3], [0.0; 3], 0.0);
             for (i, contact) in contacts.iter().enumerate() {
                 let (g1, g2) = (contact.geom1 as usize, contact.geom2 as usize);
                 // Which side is ours; the other must be the terrain (the world body).
@@ -248,8 +257,16 @@ impl MujocoSimulation {
                     force[k] += sign * (local[0] * f[k] + local[1] * f[3 + k] + local[2] * f[6 + k]);
                 }
                 normal += local[0];
+                // geom2's surface is at pos + dist/2 n, geom1's at pos - dist/2 n.
+                for k in 0..3 {
+                    let surface = contact.pos[k] + sign * contact.dist / 2.0 * f[k];
+                    point_sum[k] += local[0].max(0.0) * surface;
+                    plain_sum[k] += surface;
+                }
+                count += 1.0;
             }
-            touching.then_some((normal, force))
+            let point = if normal > 0.0 { point_sum.map(|p| p / normal) } else { plain_sum.map(|p| p / count) };
+            touching.then_some((normal, force, point))
         }
     }
 }
@@ -513,10 +530,11 @@ impl PhysicsEngine for MujocoSimulation {
         };
         state.set_base_frame_velocities();
         for (i, foot) in self.layout.feet.iter().enumerate() {
-            if let Some((normal, force)) = self.contact_force(index, *foot) {
+            if let Some((normal, force, point)) = self.terrain_contact(index, *foot) {
                 state.foot_contact[i] = true;
                 state.foot_normal_force[i] = normal;
                 state.foot_force[i] = force;
+                state.foot_contact_point[i] = Some(point);
             }
         }
         state.body_contacts = self.layout.body_geoms.iter().filter(|(g, _)| self.contact_force(index, *g).is_some()).map(|(_, n)| n.clone()).collect();
