@@ -131,3 +131,47 @@ fn topic_info_verbose_ties_rclpys_publisher_and_the_sims_reader_to_their_nodes()
     let gid = out.lines().find_map(|l| l.strip_prefix("GID: ")).expect("a GID line");
     assert_eq!(gid.split('.').count(), 16, "16 bytes, dotted: {gid}");
 }
+
+/// `ros2 param list/get/describe/set` through rclpy's parameter client, on
+/// every node kind that runs alone: each lists its config keys with their
+/// values and types, and a set is refused with the way to change it (a
+/// parameter is read when the node starts; accepting the set would change
+/// nothing but the stored value).
+#[test]
+fn rclpy_lists_gets_and_describes_every_nodes_parameters_and_a_set_is_refused_with_the_fix() {
+    let domain = 168;
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let _sim = spawn(domain, &["sim", "--duration", "60"]);
+    let _policy = spawn(domain, &["policy", "--model", model.to_str().unwrap()]);
+    let _bridge = spawn(domain, &["bridge"]);
+    let out = run_ok("rclpy params", rclpy(domain, &["params", "--nodes", "/sim_driver,/policy,/bridge", "--set", "use_sim_time_is_not_it"]), Duration::from_secs(90));
+    let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    // rcl_interfaces ParameterType: 1 bool, 2 integer, 3 double, 4 string.
+    let type_of = |v: &serde_json::Value| match v {
+        serde_json::Value::Bool(_) => 1,
+        serde_json::Value::Number(n) if n.is_i64() => 2,
+        serde_json::Value::Number(_) => 3,
+        serde_json::Value::String(_) => 4,
+        _ => 0,
+    };
+    for (node, key, value) in [("/sim_driver", "duration", serde_json::json!(60.0)), ("/policy", "mode", serde_json::json!("periodic")), ("/bridge", "thread_priority", serde_json::json!(50))] {
+        let params = &result[node];
+        assert!(params["error"].is_null(), "{node}: {params}");
+        let names: Vec<&str> = params["names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap()).collect();
+        assert!(names.len() >= 5 && names.contains(&"use_sim_time"), "{node}: {names:?}");
+        assert_eq!(params["values"][key], value, "{node} {key}: {params}");
+        for name in names {
+            let v = &params["values"][name];
+            // Arrays aside, a descriptor's type is the value's.
+            if !v.is_array() {
+                assert_eq!(params["types"][name], type_of(v), "{node} {name}: value {v}, types {}", params["types"]);
+            }
+        }
+    }
+    // A real set, with the value the node has, is refused with the fix.
+    let out = run_ok("rclpy params set", rclpy(domain, &["params", "--nodes", "/sim_driver", "--set", "seed"]), Duration::from_secs(90));
+    let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    let set = &result["/sim_driver"]["set"];
+    assert_eq!(set["successful"], false, "{set}");
+    assert!(set["reason"].as_str().unwrap().contains("--param seed:=VALUE"), "{set}");
+}

@@ -8,6 +8,10 @@
          them) as [{name, level, msg}].
   hold   --seconds S: a /joint_targets publisher (default QoS) that only
          exists for S s, for the graph tools to find.
+  params --nodes /a,/b --set NAME: for each node, what `ros2 param list`,
+         `get`, `describe` and `set` show, through rclpy's parameter client
+         (the four rcl_interfaces services). The set writes the value the node
+         already has (so a node that accepts it changes nothing).
   drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
          ROS 2's default QoS and records /joint_states (sensor-data QoS):
          rate, names, and the knee's position before and after, as JSON.
@@ -89,9 +93,46 @@ def rosout(node, seconds):
     return [line for line in lines if line["name"] != "rclpy_peer"]
 
 
+def params(node, nodes, set_name):
+    from rclpy.parameter import Parameter, parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    def wait(future, what):
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        if not future.done():
+            raise SystemExit(f"{what} did not answer within 10 s")
+        return future.result()
+
+    out = {}
+    for name in nodes:
+        client = AsyncParameterClient(node, name)
+        if not client.wait_for_services(timeout_sec=20.0):
+            out[name] = {"error": "parameter services not found"}
+            continue
+        names = list(wait(client.list_parameters(), f"{name}/list_parameters").result.names)
+        # At most 8 names a request: a reply over about 1.3 KB (16 of our
+        # descriptors) never reaches rclpy (RustDDS's fragmented service reply
+        # to Fast DDS; README, "Talking to ROS 2").
+        values, descriptors = [], []
+        for k in range(0, len(names), 8):
+            chunk = names[k:k + 8]
+            values += wait(client.get_parameters(chunk), f"{name}/get_parameters").values
+            descriptors += wait(client.describe_parameters(chunk), f"{name}/describe_parameters").descriptors
+        got = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
+        types = {d.name: int(d.type) for d in descriptors}
+        result = {"names": names, "values": got, "types": types}
+        if set_name in got:
+            answer = wait(client.set_parameters([Parameter(set_name, value=got[set_name])]), f"{name}/set_parameters").results[0]
+            result["set"] = {"name": set_name, "successful": answer.successful, "reason": answer.reason}
+        out[name] = result
+    return out
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold"])
+    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold", "params"])
+    p.add_argument("--nodes", default="")
+    p.add_argument("--set", default="")
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--names", default="")
     p.add_argument("--knee", default="")
@@ -104,6 +145,8 @@ def main():
             out = graph(node, a.seconds)
         elif a.command == "goals":
             out = goals(node, a.seconds)
+        elif a.command == "params":
+            out = params(node, a.nodes.split(","), a.set)
         elif a.command == "rosout":
             out = rosout(node, a.seconds)
         elif a.command == "hold":

@@ -78,11 +78,25 @@ impl AcroNode {
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(|e| NodeError::Dds(format!("cannot create DDS participant on domain {domain_id}: {e}")))?;
         let node_name =
             NodeName::new(&settings.namespace, &settings.name).map_err(|e| NodeError::BadName { namespace: settings.namespace.clone(), name: settings.name.clone(), reason: format!("{e:?}") })?;
-        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+        // Every parameter is a config key, read once when the node starts:
+        // a set over the parameter services would change the stored value and
+        // nothing else, so it is refused with the way to change it.
+        // (ros2-client checks use_sim_time itself, before this validator, and
+        // runs the validator on the declarations too: those pass until the
+        // node exists.)
+        let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let declared = started.clone();
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true).parameter_validator(Box::new(move |name: &str, _: &ParameterValue| {
+            if !declared.load(std::sync::atomic::Ordering::SeqCst) {
+                return Ok(());
+            }
+            Err(format!("parameter '{name}' is read when the node starts: restart it with --param {name}:=VALUE (or set it in the launch file)"))
+        }));
         for (name, value) in settings.params.iter() {
             options = options.declare_parameter(name, value.clone());
         }
         let mut node = context.new_node(node_name, options).map_err(|e| NodeError::Dds(format!("cannot create node: {e:?}")))?;
+        started.store(true, std::sync::atomic::Ordering::SeqCst);
         if settings.use_sim_time {
             node.set_parameter("use_sim_time", ParameterValue::Boolean(true)).map_err(|e| NodeError::Dds(format!("cannot set use_sim_time: {e}")))?;
         }
