@@ -175,3 +175,32 @@ fn rclpy_lists_gets_and_describes_every_nodes_parameters_and_a_set_is_refused_wi
     assert_eq!(set["successful"], false, "{set}");
     assert!(set["reason"].as_str().unwrap().contains("--param seed:=VALUE"), "{set}");
 }
+
+/// A lock-step sim + policy run driven from rclpy alone: rclpy commands
+/// 0.4 m/s on `/cmd_vel` (the policy's default is 0.6), restarts the run on
+/// `/sim/reset`, and sees one `/joint_targets` per 20 ms control period,
+/// each period exactly once, while the robot walks at its command.
+#[test]
+fn rclpy_drives_a_lock_step_sim_and_policy_run_on_its_own() {
+    let domain = 141;
+    let model = repo_root().join("policy_models/cpu_small/policy.onnx");
+    let _sim = spawn(domain, &["sim", "--mode", "lockstep"]);
+    let _policy = spawn(domain, &["policy", "--mode", "lockstep", "--model", model.to_str().unwrap()]);
+    let out = run_ok("rclpy lockstep", rclpy(domain, &["lockstep", "--seconds", "8", "--speed", "0.4"]), Duration::from_secs(180));
+    let run: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+    let odometry: Vec<(f64, f64, f64)> = run["odometry"].as_array().unwrap().iter().map(|o| (o[0].as_f64().unwrap(), o[1].as_f64().unwrap(), o[2].as_f64().unwrap())).collect();
+    assert!(odometry.first().is_some_and(|o| o.0 < 0.05), "the run restarts at sim time 0 on rclpy's /sim/reset: {:?}", odometry.first());
+    let last = *odometry.last().unwrap();
+    assert!(last.0 >= 8.0, "only {} s of sim time", last.0);
+    // One target per control period, none twice, none missing.
+    let periods: Vec<i64> = run["targets"].as_array().unwrap().iter().map(|t| (t.as_f64().unwrap() / 0.02).round() as i64).collect();
+    let expected: Vec<i64> = (0..=periods.last().copied().unwrap_or(0)).collect();
+    assert!(periods.len() > 350, "{} targets", periods.len());
+    assert_eq!(periods, expected, "each 20 ms period has exactly one /joint_targets");
+    let from = odometry.iter().find(|o| o.0 >= 2.0).unwrap();
+    let speed = (last.1 - from.1) / (last.0 - from.0);
+    let lowest = odometry.iter().map(|o| o.2).fold(f64::INFINITY, f64::min);
+    eprintln!("rclpy-driven lock-step run: {speed:.3} m/s at a command of 0.4, lowest base {lowest:.3} m, {:.1} s of wall time", run["wall_s"].as_f64().unwrap());
+    assert!((0.3..=0.5).contains(&speed), "{speed:.3} m/s at rclpy's command of 0.4 m/s");
+    assert!(lowest > 0.35, "a fall: lowest base {lowest:.3} m");
+}

@@ -12,6 +12,10 @@
          `get`, `describe` and `set` show, through rclpy's parameter client
          (the four rcl_interfaces services). The set writes the value the node
          already has (so a node that accepts it changes nothing).
+  lockstep --seconds S --speed V: runs a lock-step sim + policy from rclpy
+         alone: commands V m/s on /cmd_vel, restarts the run on /sim/reset,
+         and records /odometry (sim time, x, height) and /joint_targets for
+         S s of sim time after the reset, as JSON.
   drive  --seconds S: publishes /joint_targets (a knee bend) at 50 Hz with
          ROS 2's default QoS and records /joint_states (sensor-data QoS):
          rate, names, and the knee's position before and after, as JSON.
@@ -128,9 +132,49 @@ def params(node, nodes, set_name):
     return out
 
 
+def lockstep(node, seconds, speed):
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import String
+    odometry, targets = [], []
+    stamp = lambda h: h.stamp.sec + h.stamp.nanosec * 1e-9
+    node.create_subscription(Odometry, "/odometry", lambda m: odometry.append((stamp(m.header), m.pose.pose.position.x, m.pose.pose.position.z)), qos_profile_sensor_data)
+    node.create_subscription(JointState, "/joint_targets", lambda m: targets.append(stamp(m.header)), 100)
+    cmd_vel = node.create_publisher(Twist, "/cmd_vel", 10)
+    reset = node.create_publisher(String, "/sim/reset", 10)
+    # Until both of our nodes match: the command first, then the restart.
+    deadline = time.monotonic() + 30
+    while (cmd_vel.get_subscription_count() == 0 or reset.get_subscription_count() == 0) and time.monotonic() < deadline:
+        spin_for(node, 0.1)
+    command = Twist()
+    command.linear.x = speed
+    for _ in range(5):
+        cmd_vel.publish(command)
+        spin_for(node, 0.1)
+    reset.publish(String(data="7"))
+    reset_wall = time.monotonic()
+    # The run restarts at sim time 0: keep what comes after the time went back.
+    deadline = time.monotonic() + 120
+    since_reset = []
+    while time.monotonic() < deadline:
+        spin_for(node, 0.1)
+        cmd_vel.publish(command)
+        back = [i for i in range(1, len(odometry)) if odometry[i][0] < odometry[i - 1][0]]
+        if back:
+            since_reset = odometry[back[-1]:]
+            if since_reset[-1][0] >= seconds:
+                break
+    # The targets likewise: those after their stamps went back, up to the last odometry kept.
+    back = [i for i in range(1, len(targets)) if targets[i] < targets[i - 1]]
+    run_targets = [t for t in targets[back[-1] if back else 0:] if since_reset and t <= since_reset[-1][0]]
+    return {"odometry": since_reset, "targets": run_targets, "wall_s": time.monotonic() - reset_wall,
+            "cmd_vel_readers": cmd_vel.get_subscription_count(), "reset_readers": reset.get_subscription_count()}
+
+
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold", "params"])
+    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold", "params", "lockstep"])
+    p.add_argument("--speed", type=float, default=0.4)
     p.add_argument("--nodes", default="")
     p.add_argument("--set", default="")
     p.add_argument("--seconds", type=float, default=5.0)
@@ -145,6 +189,8 @@ def main():
             out = graph(node, a.seconds)
         elif a.command == "goals":
             out = goals(node, a.seconds)
+        elif a.command == "lockstep":
+            out = lockstep(node, a.seconds, a.speed)
         elif a.command == "params":
             out = params(node, a.nodes.split(","), a.set)
         elif a.command == "rosout":
