@@ -139,7 +139,7 @@ struct PolicyArgs {
     model: Option<std::path::PathBuf>,
     /// periodic (50 Hz) or lockstep (once per sensor set).
     #[arg(long)]
-    mode: Option<String>,
+    mode: Option<policy_node::config::PolicyMode>,
     /// Inputs older than this [s] stop the targets.
     #[arg(long)]
     max_input_age: Option<f64>,
@@ -154,8 +154,8 @@ impl PolicyArgs {
         if let Some(m) = &self.model {
             config.model = m.clone();
         }
-        if let Some(m) = &self.mode {
-            config.mode = m.clone();
+        if let Some(m) = self.mode {
+            config.mode = m;
         }
         if let Some(a) = self.max_input_age {
             config.max_input_age = a;
@@ -260,10 +260,10 @@ struct SimArgs {
     seed: Option<u64>,
     /// realtime, lockstep or fast.
     #[arg(long)]
-    mode: Option<String>,
+    mode: Option<sim_driver::config::Mode>,
     /// rapier's joints: impulse or multibody.
     #[arg(long)]
-    backend: Option<String>,
+    backend: Option<acro_physics::JointBackend>,
     /// Physics engine: rapier (default) or mujoco (sim-to-sim).
     #[arg(long)]
     engine: Option<acro_physics::Engine>,
@@ -292,11 +292,11 @@ impl SimArgs {
         if let Some(s) = self.seed {
             config.seed = s;
         }
-        if let Some(m) = &self.mode {
-            config.mode = m.clone();
+        if let Some(m) = self.mode {
+            config.mode = m;
         }
-        if let Some(b) = &self.backend {
-            config.backend = b.clone();
+        if let Some(b) = self.backend {
+            config.backend = b;
         }
         if let Some(e) = self.engine {
             config.engine = e;

@@ -7,12 +7,39 @@ use rapier3d::prelude::*;
 use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
 
 /// How the legs are jointed in rapier.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum JointBackend {
     /// Impulse joints: constraints between free bodies; fast (the default).
     Impulse,
     /// Reduced-coordinate multibody: exact joints, slower (the reference).
     Multibody,
+}
+
+impl JointBackend {
+    pub fn name(self) -> &'static str {
+        match self {
+            JointBackend::Impulse => "impulse",
+            JointBackend::Multibody => "multibody",
+        }
+    }
+}
+
+impl std::str::FromStr for JointBackend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<JointBackend, String> {
+        match s {
+            "impulse" => Ok(JointBackend::Impulse),
+            "multibody" => Ok(JointBackend::Multibody),
+            other => Err(format!("'{other}' is not impulse or multibody")),
+        }
+    }
+}
+
+impl std::fmt::Display for JointBackend {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]

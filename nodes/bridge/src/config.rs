@@ -5,15 +5,41 @@ use acro_safety::SafetyConfig;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 
+/// The robot's command interface (`output` in the bridge's section).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandOutput {
+    /// std_msgs/Float64MultiArray in the controller's joint order (ros2_control's forward_command_controller).
+    ForwardPosition,
+    /// A one-point trajectory_msgs/JointTrajectory.
+    JointTrajectory,
+    /// acrobotics_msgs/JointPdCommand: position, velocity, kp, kd, effort.
+    PdCommand,
+}
+
+impl CommandOutput {
+    pub fn name(self) -> &'static str {
+        match self {
+            CommandOutput::ForwardPosition => "forward_position",
+            CommandOutput::JointTrajectory => "joint_trajectory",
+            CommandOutput::PdCommand => "pd_command",
+        }
+    }
+}
+
+impl std::fmt::Display for CommandOutput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
     /// The safety cycle [Hz]: state checks and one command to the robot each.
     pub rate_hz: f64,
-    /// "forward_position" (std_msgs/Float64MultiArray in the controller's
-    /// joint order), "joint_trajectory" (a one-point trajectory_msgs/JointTrajectory)
-    /// or "pd_command" (acrobotics_msgs/JointPdCommand: position, velocity, kp, kd, effort).
-    pub output: String,
+    /// The command interface the robot takes.
+    pub output: CommandOutput,
     pub command_topic: String,
     /// Where the policy node's topics live: its inputs are published as
     /// `<policy_namespace>/joint_states` etc., its targets read from
@@ -49,7 +75,7 @@ impl Default for BridgeConfig {
     fn default() -> Self {
         BridgeConfig {
             rate_hz: 200.0,
-            output: "forward_position".into(),
+            output: CommandOutput::ForwardPosition,
             command_topic: "/forward_position_controller/commands".into(),
             policy_namespace: "/acro".into(),
             arm_after: 0.0,
@@ -107,9 +133,6 @@ impl BridgeConfig {
         if !(self.rate_hz > 0.0 && self.rate_hz <= 2000.0) {
             anyhow::bail!("rate_hz: {} must be in (0, 2000]", self.rate_hz);
         }
-        if !matches!(self.output.as_str(), "forward_position" | "joint_trajectory" | "pd_command") {
-            anyhow::bail!("output: '{}' is not forward_position, joint_trajectory or pd_command", self.output);
-        }
         for key in self.robot.name_map.keys() {
             if !JOINT_NAMES.contains(&key.as_str()) {
                 anyhow::bail!("robot.name_map: '{key}' is not one of our joints ({})", JOINT_NAMES.join(", "));
@@ -130,5 +153,19 @@ impl BridgeConfig {
         }
         self.safety.validate()?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_command_output_is_an_enum_that_names_its_choices() {
+        let config: BridgeConfig = toml::from_str("output = 'pd_command'").unwrap();
+        assert_eq!(config.output, CommandOutput::PdCommand);
+        let bad = toml::from_str::<BridgeConfig>("output = 'torque'").unwrap_err().to_string();
+        assert!(bad.contains("torque") && bad.contains("forward_position") && bad.contains("joint_trajectory"), "{bad}");
+        assert_eq!(BridgeConfig::default().output.to_string(), "forward_position");
     }
 }

@@ -1,7 +1,7 @@
 //! The robot side: its joint states in our order, and our safety output as
 //! the robot's command message.
 
-use crate::config::BridgeConfig;
+use crate::config::{BridgeConfig, CommandOutput};
 use acro_msgs::acrobotics_msgs::JointPdCommand;
 use acro_msgs::builtin_interfaces::{Duration as RosDuration, Time};
 use acro_msgs::sensor_msgs::JointState;
@@ -43,13 +43,13 @@ pub fn command(config: &BridgeConfig, order: &[usize], output: &Output, stamp: T
         Output::Damping { kd, hold } => (*hold, 0.0, *kd),
     };
     let in_order: Vec<f64> = order.iter().map(|&i| targets[i]).collect();
-    match config.output.as_str() {
-        "joint_trajectory" => RobotCommand::Trajectory(JointTrajectory {
+    match config.output {
+        CommandOutput::JointTrajectory => RobotCommand::Trajectory(JointTrajectory {
             header: Header::new(stamp, ""),
             joint_names: config.robot.joint_names.clone(),
             points: vec![JointTrajectoryPoint { positions: in_order, time_from_start: RosDuration::from_nanos((1e9 / config.rate_hz) as i64), ..Default::default() }],
         }),
-        "pd_command" => RobotCommand::Pd(JointPdCommand {
+        CommandOutput::PdCommand => RobotCommand::Pd(JointPdCommand {
             header: Header::new(stamp, ""),
             name: config.robot.joint_names.clone(),
             velocity: vec![0.0; 12],
@@ -58,6 +58,6 @@ pub fn command(config: &BridgeConfig, order: &[usize], output: &Output, stamp: T
             effort: vec![0.0; 12],
             position: in_order,
         }),
-        _ => RobotCommand::Forward(Float64MultiArray { data: in_order, ..Default::default() }),
+        CommandOutput::ForwardPosition => RobotCommand::Forward(Float64MultiArray { data: in_order, ..Default::default() }),
     }
 }

@@ -1,7 +1,7 @@
 //! The bridge node's loop: robot state in (renamed for the policy), policy
 //! targets in, one safety cycle per period, one robot command out.
 
-use crate::config::BridgeConfig;
+use crate::config::{BridgeConfig, CommandOutput};
 use crate::cycle::{BridgeCycle, BridgeInputs, CycleReport};
 use crate::interface::{RobotCommand, command, model_joints, policy_joint_state};
 use acro_msgs::acrobotics_msgs::{BridgeStatus, FootContacts, JointPdCommand};
@@ -148,10 +148,10 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     // would; odom -> base is the robot's state estimator's.
     let model = acro_robot::RobotModel::anymal_c();
     let tf_pub: Pub<acro_msgs::tf2_msgs::TFMessage> = node.publisher("/tf", QosPreset::Default)?;
-    let command_pub = match config.output.as_str() {
-        "joint_trajectory" => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
-        "pd_command" => CommandPub::Pd(node.publisher(&config.command_topic, QosPreset::Command)?),
-        _ => CommandPub::Forward(node.publisher(&config.command_topic, QosPreset::Command)?),
+    let command_pub = match config.output {
+        CommandOutput::JointTrajectory => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
+        CommandOutput::PdCommand => CommandPub::Pd(node.publisher(&config.command_topic, QosPreset::Command)?),
+        CommandOutput::ForwardPosition => CommandPub::Forward(node.publisher(&config.command_topic, QosPreset::Command)?),
     };
     tracing::info!(
         "bridge: {} on {} at {} Hz; robot joints {:?}; policy topics under {ns}/; disarmed (arm on /bridge/arm)",
@@ -187,7 +187,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
             last_cycle = report.cycle;
             // Without any robot state a position-only interface gets nothing (a
             // pose it never reported is no damping); kp 0 needs no pose.
-            if report.have_state || publisher_config.output == "pd_command" {
+            if report.have_state || publisher_config.output == CommandOutput::PdCommand {
                 command_pub.publish(command(&publisher_config, &order, &report.output, report.stamp));
             }
             for t in transitions_rx.try_iter() {

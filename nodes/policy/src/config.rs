@@ -3,17 +3,45 @@
 use serde::Deserialize;
 use std::path::PathBuf;
 
+/// When the policy acts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PolicyMode {
+    /// 50 Hz on absolute deadlines (wall time or /clock).
+    Periodic,
+    /// Once per complete sensor set, i.e. when every input (the elevation
+    /// map included) carries the same stamp at a control period boundary,
+    /// as a lock-step sim or a bag of one sends them (deterministic runs
+    /// and replays).
+    Lockstep,
+}
+
+impl std::str::FromStr for PolicyMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<PolicyMode, String> {
+        match s {
+            "periodic" => Ok(PolicyMode::Periodic),
+            "lockstep" => Ok(PolicyMode::Lockstep),
+            other => Err(format!("'{other}' is not periodic or lockstep")),
+        }
+    }
+}
+
+impl std::fmt::Display for PolicyMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            PolicyMode::Periodic => "periodic",
+            PolicyMode::Lockstep => "lockstep",
+        })
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PolicyConfig {
     /// The ONNX model (policy_models/).
     pub model: PathBuf,
-    /// "periodic": 50 Hz on absolute deadlines (wall time or /clock);
-    /// "lockstep": once per complete sensor set, i.e. when every input
-    /// (the elevation map included) carries the same stamp at a control
-    /// period boundary, as a lock-step sim or a bag of one sends them
-    /// (deterministic runs and replays).
-    pub mode: String,
+    pub mode: PolicyMode,
     /// A required input older than this [s] stops the targets.
     pub max_input_age: f64,
     /// Commanded speed until /cmd_vel says otherwise [m/s].
@@ -29,7 +57,7 @@ impl Default for PolicyConfig {
         let realtime = acro_node::RealtimeConfig::default();
         PolicyConfig {
             model: PathBuf::from("policy_models/stand_still.onnx"),
-            mode: "periodic".into(),
+            mode: PolicyMode::Periodic,
             max_input_age: 0.1,
             velocity_command: 0.6,
             thread_priority: realtime.thread_priority,
@@ -51,13 +79,10 @@ impl PolicyConfig {
     }
 
     pub fn lockstep(&self) -> bool {
-        self.mode == "lockstep"
+        self.mode == PolicyMode::Lockstep
     }
 
     pub fn validate(&self) -> anyhow::Result<()> {
-        if !matches!(self.mode.as_str(), "periodic" | "lockstep") {
-            anyhow::bail!("mode: '{}' is not periodic or lockstep", self.mode);
-        }
         if !(self.max_input_age > 0.0) {
             anyhow::bail!("max_input_age: {} must be positive", self.max_input_age);
         }

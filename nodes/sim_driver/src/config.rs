@@ -17,12 +17,9 @@ pub struct SimDriverConfig {
     /// The physics engine: rapier (the trainer's, the default) or mujoco
     /// (the sim-to-sim check; its library comes from ./scripts/setup.sh).
     pub engine: acro_physics::Engine,
-    /// rapier's joints: "impulse" (fast) or "multibody" (reference).
-    pub backend: String,
-    /// "realtime": physics paced by the wall clock; "lockstep": one control
-    /// period per /joint_targets message (reproducible); "fast": as fast as
-    /// possible, taking targets as they come.
-    pub mode: String,
+    /// rapier's joints: impulse (fast) or multibody (reference).
+    pub backend: acro_physics::JointBackend,
+    pub mode: Mode,
     pub real_time_factor: f64,
     /// Publishing rates [Hz]; each must divide the 200 Hz physics rate.
     pub rates: Rates,
@@ -125,8 +122,8 @@ impl Default for SimDriverConfig {
             course: None,
             seed: 1,
             engine: acro_physics::Engine::Rapier,
-            backend: "impulse".into(),
-            mode: "realtime".into(),
+            backend: acro_physics::JointBackend::Impulse,
+            mode: Mode::Realtime,
             real_time_factor: 1.0,
             rates: Rates::default(),
             imu_noise: ImuNoiseConfig::default(),
@@ -158,11 +155,38 @@ impl Default for ElevationMapConfig {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Mode::Realtime => "realtime",
+            Mode::Lockstep => "lockstep",
+            Mode::Fast => "fast",
+        })
+    }
+}
+
+/// How the sim paces its physics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Mode {
+    /// Paced by the wall clock.
     Realtime,
+    /// One control period per /joint_targets message (reproducible).
     Lockstep,
+    /// As fast as possible, taking targets as they come.
     Fast,
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Mode, String> {
+        match s {
+            "realtime" => Ok(Mode::Realtime),
+            "lockstep" => Ok(Mode::Lockstep),
+            "fast" => Ok(Mode::Fast),
+            other => Err(format!("'{other}' is not realtime, lockstep or fast")),
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -192,23 +216,6 @@ impl SimDriverConfig {
         let config: SimDriverConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse { path: path.display().to_string(), reason: e.to_string() })?;
         config.validate()?;
         Ok(config)
-    }
-
-    pub fn mode(&self) -> Result<Mode, ConfigError> {
-        match self.mode.as_str() {
-            "realtime" => Ok(Mode::Realtime),
-            "lockstep" => Ok(Mode::Lockstep),
-            "fast" => Ok(Mode::Fast),
-            other => Err(ConfigError::Invalid { field: "mode", reason: format!("'{other}' is not realtime, lockstep or fast") }),
-        }
-    }
-
-    pub fn backend(&self) -> Result<acro_physics::JointBackend, ConfigError> {
-        match self.backend.as_str() {
-            "impulse" => Ok(acro_physics::JointBackend::Impulse),
-            "multibody" => Ok(acro_physics::JointBackend::Multibody),
-            other => Err(ConfigError::Invalid { field: "backend", reason: format!("'{other}' is not impulse or multibody") }),
-        }
     }
 
     pub fn category(&self) -> Result<Category, ConfigError> {
@@ -248,8 +255,6 @@ impl SimDriverConfig {
             let course = acro_terrain::course::CourseFile::from_file(path).map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
             course.build().map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
         }
-        self.mode()?;
-        self.backend()?;
         self.category()?;
         self.divisors()?;
         if self.terrain.level >= acro_terrain::lanes::LEVELS {
@@ -267,7 +272,7 @@ impl SimDriverConfig {
         }
         if let Some(hardware) = &self.hardware {
             hardware.order()?;
-            if self.mode()? == Mode::Lockstep {
+            if self.mode == Mode::Lockstep {
                 return Err(ConfigError::Invalid { field: "hardware", reason: "a robot does not run in lock-step: use mode realtime".into() });
             }
         }
@@ -290,5 +295,17 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("rates.imu"));
         let bad: SimDriverConfig = toml::from_str("[terrain]\ncategory = 'lava'").unwrap();
         assert!(bad.validate().unwrap_err().to_string().contains("lava"));
+    }
+
+    #[test]
+    fn modes_are_enums_that_name_their_choices() {
+        let config: SimDriverConfig = toml::from_str("mode = 'lockstep'\nbackend = 'multibody'").unwrap();
+        assert_eq!((config.mode, config.backend), (Mode::Lockstep, acro_physics::JointBackend::Multibody));
+        let bad = toml::from_str::<SimDriverConfig>("mode = 'turbo'").unwrap_err().to_string();
+        assert!(bad.contains("turbo") && bad.contains("realtime") && bad.contains("lockstep") && bad.contains("fast"), "{bad}");
+        assert_eq!("fast".parse::<Mode>(), Ok(Mode::Fast));
+        assert_eq!(Mode::Realtime.to_string(), "realtime");
+        // A parameter keeps its string form (ros2 param get shows "lockstep").
+        assert_eq!(toml::to_string(&config).unwrap().lines().find(|l| l.starts_with("mode")), Some("mode = \"lockstep\""));
     }
 }

@@ -81,7 +81,7 @@ impl World {
     /// The arena, the robot at its start pose, and the IMU model for `seed`.
     fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Box<dyn PhysicsEngine>, Imu)> {
         let arena = Arena::from_config(config, seed)?;
-        let sim_config = SimConfig { backend: config.backend()?, ..Default::default() };
+        let sim_config = SimConfig { backend: config.backend, ..Default::default() };
         let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
         let sim = build_engine(config.engine, model, &arena.terrain, sim_config, &[RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }])?;
         let n = &config.imu_noise;
@@ -283,7 +283,7 @@ fn handle_reset(world: &mut World, message: &StringMsg) -> Result<()> {
 
 pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> {
     config.validate()?;
-    let mode = config.mode()?;
+    let mode = config.mode;
     let mut world = World::new(&config, config.seed)?;
     // Realtime mode's DDS threads on real-time scheduling below the stepping thread.
     let dds_priority = if mode == Mode::Realtime { acro_node::rt::dds_priority(config.thread_priority) } else { 0 };
