@@ -6,7 +6,8 @@
 //! so for one seed both give the same metrics (tested).
 
 use crate::config::CourseConfig;
-use crate::node::{RunRecord, progress_bar, report, run_line};
+use crate::record::RunRecord;
+use crate::report::{progress_bar, report, run_line};
 use acro_model::ModelInfo;
 use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
 use acro_physics::mujoco::render::RobotPose;

@@ -8,6 +8,8 @@ pub mod config;
 pub mod eval;
 pub mod node;
 pub mod plot;
+pub mod record;
+pub mod report;
 pub mod video;
 
 pub use config::CourseConfig;

@@ -3,6 +3,8 @@
 
 use crate::aligned::Aligned;
 use crate::config::CourseConfig;
+use crate::record::RunRecord;
+use crate::report::{progress_bar, report, run_line};
 use acro_msgs::acrobotics_msgs::{BarkourScore, CourseEvent, FootContacts};
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::geometry_msgs::{Point, Pose, PoseArray, Quaternion, Twist, Vector3};
@@ -13,7 +15,7 @@ use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_scoring::evaluation::{self, EvaluationSummary};
 use acro_scoring::{Event, RunMetrics, RunScorer, Sample, ScoringConfig};
 use acro_terrain::course::{Course, CourseFile};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use rand::{Rng, SeedableRng};
 use std::time::{Duration, Instant};
 
@@ -26,17 +28,6 @@ struct Io {
     odometry: Sub<Odometry>,
     feet: Sub<FootContacts>,
     joints: Sub<JointState>,
-}
-
-/// One finished run: its metrics, path and events (for the report and the plot).
-#[derive(Debug, Clone, serde::Serialize)]
-pub struct RunRecord {
-    pub run: u32,
-    pub seed: u64,
-    pub metrics: RunMetrics,
-    pub events: Vec<Event>,
-    #[serde(skip)]
-    pub trajectory: Vec<[f64; 3]>,
 }
 
 fn goals_message(course: &Course) -> PoseArray {
@@ -223,51 +214,4 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
     }
     let summary = report(&course, &records, &config.label, &config.output_dir)?;
     Ok((records, summary))
-}
-
-/// The progress bar over an evaluation's runs (hidden without a terminal).
-pub fn progress_bar(runs: u32, label: &str) -> indicatif::ProgressBar {
-    let progress = indicatif::ProgressBar::new(runs as u64);
-    progress.set_style(indicatif::ProgressStyle::with_template("{msg:>10} [{bar:30}] {pos}/{len} runs, {elapsed} (eta {eta})").expect("template").progress_chars("=> "));
-    progress.set_message(label.to_string());
-    progress
-}
-
-/// The run line printed after each run.
-pub fn run_line(record: &RunRecord) -> String {
-    let m = &record.metrics;
-    format!(
-        "run {}: {} score {:.3}, t_run {:.1} s (E {:.1} s at {:.2} m/s), gates {}/{}, trips {}, {}",
-        record.run,
-        if m.completed { "completed" } else { "not completed" },
-        m.score,
-        m.run_time,
-        m.expected_time,
-        m.commanded_speed,
-        m.gates_passed,
-        m.gates_total,
-        m.trips,
-        m.end_reason
-    )
-}
-
-/// The table on stdout; summary.json, runs.csv, run_NNN.json and
-/// trajectories.png in `dir` (shared by `acro course` and `acro eval`).
-pub fn report(course: &Course, records: &[RunRecord], label: &str, dir: &std::path::Path) -> Result<EvaluationSummary> {
-    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    for record in records {
-        let path = dir.join(format!("run_{:03}.json", record.run));
-        std::fs::write(&path, serde_json::to_string_pretty(record)?).with_context(|| format!("cannot write {}", path.display()))?;
-    }
-    let metrics: Vec<RunMetrics> = records.iter().map(|r| r.metrics.clone()).collect();
-    let summary = evaluation::summarize(&metrics);
-    println!("{}", evaluation::table(&summary, label));
-    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
-    std::fs::write(dir.join("runs.csv"), evaluation::csv(&metrics))?;
-    let png = dir.join("trajectories.png");
-    match crate::plot::trajectories(course, records, &png) {
-        Ok(()) => println!("wrote {}, summary.json, runs.csv and run_*.json in {}", png.display(), dir.display()),
-        Err(e) => tracing::warn!("no plot: {e}"),
-    }
-    Ok(summary)
 }

@@ -1,7 +1,7 @@
 //! Every run's base path over the course map (PNG): obstacles in grey,
 //! gates in blue, trips as red crosses, where failed runs ended as black dots.
 
-use crate::node::RunRecord;
+use crate::record::RunRecord;
 use acro_scoring::Event;
 use acro_terrain::Shape;
 use acro_terrain::course::Course;

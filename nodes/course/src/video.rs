@@ -32,7 +32,7 @@ pub fn resample(poses: &[RobotPose], rate: f64) -> Vec<RobotPose> {
 pub fn render(terrain: &Terrain, poses: &[RobotPose], stem: &Path) -> Result<Vec<PathBuf>> {
     anyhow::ensure!(!poses.is_empty(), "no poses to render");
     let mut renderer = Renderer::new(&RobotModel::anymal_c(), terrain, WIDTH, HEIGHT).context("the renderer")?;
-    let progress = crate::node::progress_bar(poses.len() as u32, "render");
+    let progress = crate::report::progress_bar(poses.len() as u32, "render");
     let mut frames = Vec::with_capacity(poses.len());
     for pose in poses {
         frames.push(renderer.frame(pose));
