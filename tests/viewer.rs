@@ -169,3 +169,30 @@ fn the_foxglove_layout_shows_topics_that_acro_view_serves() {
         assert!(readme.contains(&format!("| `{topic}` |")), "{topic} is in no topic table of the README");
     }
 }
+
+/// Foxglove's own parser (`@foxglove/rosmsg`, what the app uses for bags
+/// and WebSocket channels) reads every `ros2msg` schema we write, and every
+/// schema in the sample bag, and builds a CDR reader from each.
+#[test]
+fn foxglove_parses_every_schema_we_write_and_the_sample_bags() {
+    let mut schemas = serde_json::Map::new();
+    for def in acro_msgs::registry::all() {
+        schemas.insert(def.ros_name(), def.ros2msg_schema().into());
+    }
+    let bag = bag_tools::bag_file::BagContents::read(&repo_root().join("bags/barkour_lockstep.mcap")).expect("the sample bag");
+    for channel in bag.channels.values() {
+        assert_eq!(channel.schema_encoding, "ros2msg", "{}", channel.topic);
+        schemas.insert(format!("bag {}", channel.topic), String::from_utf8(channel.schema_data.clone()).unwrap().into());
+    }
+    let dir = repo_root().join("tests/foxglove_client");
+    let mut node = std::process::Command::new("node");
+    node.current_dir(&dir).arg("parse_schemas.mjs").stdin(std::process::Stdio::piped()).stdout(std::process::Stdio::piped());
+    let mut child = node.spawn().expect("node (run ./scripts/setup.sh)");
+    use std::io::Write;
+    child.stdin.take().unwrap().write_all(serde_json::Value::Object(schemas.clone()).to_string().as_bytes()).unwrap();
+    let output = child.wait_with_output().unwrap();
+    let result: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&output.stdout)));
+    assert_eq!(result["errors"], serde_json::json!({}), "schemas Foxglove cannot read");
+    assert_eq!(result["parsed"].as_array().unwrap().len(), schemas.len());
+    assert!(schemas.len() > 20, "{} schemas", schemas.len());
+}
