@@ -14,7 +14,7 @@ use acro_msgs::trajectory_msgs::JointTrajectory;
 use acro_node::rt::LoopCounters;
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_node::{RealtimeReport, RtLoop, SubscriptionStats};
-use acro_robot::JOINT_NAMES;
+use acro_robot_io::targets_by_name;
 use acro_safety::{PolicyCommand, SafetyLayer, Transition};
 use anyhow::Result;
 use std::sync::Arc;
@@ -36,17 +36,6 @@ impl CommandPub {
             _ => unreachable!("the command shape follows config.output"),
         }
     }
-}
-
-/// Targets by our joint names; non-finite values pass (the safety layer
-/// faults on them), a missing joint refuses the message.
-fn targets_by_name(message: &JointState) -> Result<[f64; 12], String> {
-    let mut t = [0.0; 12];
-    for (i, joint) in JOINT_NAMES.iter().enumerate() {
-        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
-        t[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
-    }
-    Ok(t)
 }
 
 fn report(transition: &Transition) {

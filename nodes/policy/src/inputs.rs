@@ -2,13 +2,10 @@
 //! into what the observation builder takes. Everything is matched by name;
 //! a message that cannot be used is refused with the reason.
 
-use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
-use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
-use acro_msgs::sensor_msgs::{Imu, JointState};
+use acro_msgs::sensor_msgs::Imu;
 use acro_obs::RobotInput;
-use acro_robot::{FOOT_NAMES, JOINT_NAMES};
 use acro_terrain::grid_map::ElevationGrid;
 
 /// A value with its arrival time on the node's clock and its header stamp.
@@ -31,58 +28,7 @@ pub struct Inputs {
 
 pub const REQUIRED: [&str; 5] = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"];
 
-/// Joint positions and velocities in model order, from names in any order.
-pub fn joints_by_name(message: &JointState) -> Result<([f64; 12], [f64; 12]), String> {
-    let mut q = [0.0; 12];
-    let mut qd = [0.0; 12];
-    for (i, joint) in JOINT_NAMES.iter().enumerate() {
-        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
-        q[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
-        qd[i] = message.velocity.get(k).copied().unwrap_or(0.0);
-        if !q[i].is_finite() || !qd[i].is_finite() {
-            return Err(format!("has a non-finite value for {joint}"));
-        }
-    }
-    Ok((q, qd))
-}
-
-pub fn feet_by_name(message: &FootContacts) -> Result<[bool; 4], String> {
-    let mut contacts = [false; 4];
-    for (i, foot) in FOOT_NAMES.iter().enumerate() {
-        let k = message.names.iter().position(|n| n == foot).ok_or_else(|| format!("lacks foot {foot}"))?;
-        contacts[i] = *message.in_contact.get(k).ok_or_else(|| format!("has no contact flag for {foot}"))?;
-    }
-    Ok(contacts)
-}
-
-/// A GridMap's `elevation` layer as a grid, undoing grid_map's circular
-/// buffer offsets; refuses layouts it cannot read.
-pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, String> {
-    let layer = message.layers.iter().position(|l| l == "elevation").ok_or("has no 'elevation' layer")?;
-    let array = message.data.get(layer).ok_or("has fewer data arrays than layers")?;
-    let dims = &array.layout.dim;
-    if dims.len() != 2 || dims[0].label != "column_index" || dims[1].label != "row_index" {
-        return Err(format!("layout {:?} is not [column_index, row_index]", dims.iter().map(|d| &d.label).collect::<Vec<_>>()));
-    }
-    let (cols, rows) = (dims[0].size as usize, dims[1].size as usize);
-    if rows == 0 || cols == 0 || array.data.len() != rows * cols {
-        return Err(format!("has {} values for {rows} x {cols} cells", array.data.len()));
-    }
-    let resolution = message.info.resolution;
-    if !(resolution > 0.0) {
-        return Err(format!("resolution {resolution} is not positive"));
-    }
-    let (outer, inner) = (message.outer_start_index as usize % rows, message.inner_start_index as usize % cols);
-    let mut data = vec![f32::NAN; rows * cols];
-    for col in 0..cols {
-        for row in 0..rows {
-            let (stored_row, stored_col) = ((row + outer) % rows, (col + inner) % cols);
-            data[col * rows + row] = array.data[stored_col * rows + stored_row];
-        }
-    }
-    let p = &message.info.pose.position;
-    Ok(ElevationGrid { center: [p.x, p.y], resolution, rows, cols, data })
-}
+pub use acro_robot_io::{feet_by_name, grid_from_message, joints_by_name};
 
 impl Inputs {
     /// The lock-step trigger: the stamp of a complete sensor set, every

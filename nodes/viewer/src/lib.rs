@@ -199,7 +199,7 @@ fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot]) -> Result<Vec<SceneEntity>> 
         SceneRole::Goals => vec![scene::goals(&acro_msgs::decode::<PoseArray>(cdr)?)],
         SceneRole::ElevationMap => {
             let message = acro_msgs::decode::<GridMap>(cdr)?;
-            let grid = policy_node::inputs::grid_from_message(&message).map_err(anyhow::Error::msg)?;
+            let grid = acro_robot_io::grid_from_message(&message).map_err(anyhow::Error::msg)?;
             vec![scene::elevation_map(&grid, &message.header.frame_id, &message.header.stamp)]
         }
         SceneRole::FootContacts => scene::foot_contacts(&acro_msgs::decode::<FootContacts>(cdr)?, feet),

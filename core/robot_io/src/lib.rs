@@ -1,0 +1,113 @@
+//! The robot I/O layer: what a message names, in our model order. Joints
+//! and feet are matched by name, in any order; a message that cannot be used
+//! is refused with the reason. The policy node, the bridge and `acro view`
+//! read messages through these; no DDS here.
+
+use acro_msgs::acrobotics_msgs::FootContacts;
+use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::sensor_msgs::JointState;
+use acro_robot::{FOOT_NAMES, JOINT_NAMES};
+use acro_terrain::grid_map::ElevationGrid;
+
+/// Joint positions and velocities in model order, from names in any order.
+pub fn joints_by_name(message: &JointState) -> Result<([f64; 12], [f64; 12]), String> {
+    let mut q = [0.0; 12];
+    let mut qd = [0.0; 12];
+    for (i, joint) in JOINT_NAMES.iter().enumerate() {
+        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
+        q[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
+        qd[i] = message.velocity.get(k).copied().unwrap_or(0.0);
+        if !q[i].is_finite() || !qd[i].is_finite() {
+            return Err(format!("has a non-finite value for {joint}"));
+        }
+    }
+    Ok((q, qd))
+}
+
+pub fn feet_by_name(message: &FootContacts) -> Result<[bool; 4], String> {
+    let mut contacts = [false; 4];
+    for (i, foot) in FOOT_NAMES.iter().enumerate() {
+        let k = message.names.iter().position(|n| n == foot).ok_or_else(|| format!("lacks foot {foot}"))?;
+        contacts[i] = *message.in_contact.get(k).ok_or_else(|| format!("has no contact flag for {foot}"))?;
+    }
+    Ok(contacts)
+}
+
+/// A GridMap's `elevation` layer as a grid, undoing grid_map's circular
+/// buffer offsets; refuses layouts it cannot read.
+pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, String> {
+    let layer = message.layers.iter().position(|l| l == "elevation").ok_or("has no 'elevation' layer")?;
+    let array = message.data.get(layer).ok_or("has fewer data arrays than layers")?;
+    let dims = &array.layout.dim;
+    if dims.len() != 2 || dims[0].label != "column_index" || dims[1].label != "row_index" {
+        return Err(format!("layout {:?} is not [column_index, row_index]", dims.iter().map(|d| &d.label).collect::<Vec<_>>()));
+    }
+    let (cols, rows) = (dims[0].size as usize, dims[1].size as usize);
+    if rows == 0 || cols == 0 || array.data.len() != rows * cols {
+        return Err(format!("has {} values for {rows} x {cols} cells", array.data.len()));
+    }
+    let resolution = message.info.resolution;
+    if !(resolution > 0.0) {
+        return Err(format!("resolution {resolution} is not positive"));
+    }
+    let (outer, inner) = (message.outer_start_index as usize % rows, message.inner_start_index as usize % cols);
+    let mut data = vec![f32::NAN; rows * cols];
+    for col in 0..cols {
+        for row in 0..rows {
+            let (stored_row, stored_col) = ((row + outer) % rows, (col + inner) % cols);
+            data[col * rows + row] = array.data[stored_col * rows + stored_row];
+        }
+    }
+    let p = &message.info.pose.position;
+    Ok(ElevationGrid { center: [p.x, p.y], resolution, rows, cols, data })
+}
+
+/// Position targets in model order; non-finite values pass (a safety layer
+/// downstream faults on them), a missing joint refuses the message.
+pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], String> {
+    let mut t = [0.0; 12];
+    for (i, joint) in JOINT_NAMES.iter().enumerate() {
+        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
+        t[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
+    }
+    Ok(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(names: &[&str], position: Vec<f64>) -> JointState {
+        JointState { name: names.iter().map(|n| n.to_string()).collect(), position, ..Default::default() }
+    }
+
+    #[test]
+    fn joints_are_matched_by_name_in_any_order() {
+        let mut names: Vec<&str> = JOINT_NAMES.to_vec();
+        names.reverse();
+        let position: Vec<f64> = (0..12).rev().map(f64::from).collect();
+        let (q, qd) = joints_by_name(&state(&names, position.clone())).unwrap();
+        assert_eq!(q, std::array::from_fn(|i| i as f64));
+        assert_eq!(qd, [0.0; 12], "velocities default to 0 when absent");
+        assert_eq!(targets_by_name(&state(&names, position)).unwrap(), q);
+    }
+
+    #[test]
+    fn a_missing_joint_or_a_non_finite_state_is_refused_by_name() {
+        let err = joints_by_name(&state(&JOINT_NAMES[1..], vec![0.0; 11])).unwrap_err();
+        assert!(err.contains("LF_HAA"), "{err}");
+        let mut nan = vec![0.0; 12];
+        nan[4] = f64::NAN;
+        assert!(joints_by_name(&state(&JOINT_NAMES, nan.clone())).unwrap_err().contains("RF_HFE"));
+        // Targets let NaN through to the safety layer, which faults on it.
+        assert!(targets_by_name(&state(&JOINT_NAMES, nan)).unwrap()[4].is_nan());
+    }
+
+    #[test]
+    fn feet_are_matched_by_name() {
+        let message = FootContacts { names: vec!["RH_FOOT".into(), "LF_FOOT".into(), "RF_FOOT".into(), "LH_FOOT".into()], in_contact: vec![true, false, true, false], ..Default::default() };
+        assert_eq!(feet_by_name(&message).unwrap(), [false, true, false, true]);
+        let short = FootContacts { names: vec!["LF_FOOT".into()], in_contact: vec![true], ..Default::default() };
+        assert!(feet_by_name(&short).unwrap_err().contains("RF_FOOT"));
+    }
+}
