@@ -34,11 +34,7 @@ pub struct RobotState {
 impl RobotState {
     /// Roll, pitch, yaw of the base (URDF convention).
     pub fn roll_pitch_yaw(&self) -> [f64; 3] {
-        let [x, y, z, w] = self.base_orientation;
-        let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-        let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-        let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
-        [roll, pitch, yaw]
+        acro_obs::roll_pitch_yaw(self.base_orientation)
     }
 
     /// What the observation builder takes from this state (the trainer's

@@ -73,6 +73,23 @@ pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], String> {
     Ok(t)
 }
 
+/// The lock-step trigger rule: the stamps (ns) of the latest message of
+/// every required input make a complete sensor set when they are all equal,
+/// fall on a control period boundary, and differ from the last set acted on.
+/// A lock-step sim (or a bag of one) sends all of them each period; stamps
+/// restart at 0 after a sim reset, and the rule takes that as a new set.
+/// The policy node and `acro bag check-replay` both decide with this.
+pub fn completes_a_set(stamps: impl IntoIterator<Item = Option<i64>>, period_ns: i64, last: Option<i64>) -> Option<i64> {
+    let mut stamps = stamps.into_iter();
+    let first = stamps.next()??;
+    for stamp in stamps {
+        if stamp != Some(first) {
+            return None;
+        }
+    }
+    (period_ns > 0 && first % period_ns == 0 && last != Some(first)).then_some(first)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,5 +126,16 @@ mod tests {
         assert_eq!(feet_by_name(&message).unwrap(), [false, true, false, true]);
         let short = FootContacts { names: vec!["LF_FOOT".into()], in_contact: vec![true], ..Default::default() };
         assert!(feet_by_name(&short).unwrap_err().contains("RF_FOOT"));
+    }
+
+    #[test]
+    fn a_set_is_complete_once_every_stamp_meets_at_a_period_boundary() {
+        let period = 20_000_000;
+        assert_eq!(completes_a_set([Some(40_000_000); 5], period, None), Some(40_000_000));
+        assert_eq!(completes_a_set([Some(40_000_000); 5], period, Some(40_000_000)), None, "acted on already");
+        assert_eq!(completes_a_set([Some(45_000_000); 5], period, None), None, "between boundaries");
+        assert_eq!(completes_a_set([Some(40_000_000), Some(40_000_000), None], period, None), None, "an input missing");
+        assert_eq!(completes_a_set([Some(40_000_000), Some(35_000_000)], period, None), None, "stamps differ");
+        assert_eq!(completes_a_set([Some(0); 5], period, Some(40_000_000)), Some(0), "after a sim reset");
     }
 }

@@ -82,10 +82,9 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
         }
     }
     let topic_of = |m: &BagMessage| contents.channels[&m.channel].topic.as_str();
-    // The policy's own trigger rule, applied to the recording: a set is
-    // complete when the latest message of every sensor carries the same
-    // period-boundary stamp, other than the last one acted on. (Stamps
-    // restart at 0 after a sim reset; the rule handles that as the node does.)
+    // The policy's own trigger rule (acro_robot_io::completes_a_set), applied
+    // to the recording: the latest message of every sensor at the same
+    // period-boundary stamp, other than the last one acted on.
     let mut latest: BTreeMap<&str, i64> = BTreeMap::new();
     let mut last_trigger: Option<i64> = None;
     let mut sets: Vec<(usize, i64)> = Vec::new(); // (index of the completing input, stamp)
@@ -93,7 +92,10 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
         let topic = topic_of(m);
         let Some(stamp) = stamp.filter(|_| sensors.contains(topic)) else { continue };
         latest.insert(topic, stamp);
-        if latest.len() == sensors.len() && latest.values().all(|s| *s == stamp) && stamp % period_ns == 0 && last_trigger != Some(stamp) {
+        if latest.len() < sensors.len() {
+            continue;
+        }
+        if let Some(stamp) = acro_robot_io::completes_a_set(latest.values().map(|s| Some(*s)), period_ns, last_trigger) {
             sets.push((i, stamp));
             last_trigger = Some(stamp);
         }

@@ -43,10 +43,7 @@ impl Inputs {
             self.foot_contacts.as_ref().map(|s| s.stamp),
             self.elevation_map.as_ref().map(|s| s.stamp),
         ];
-        match stamps {
-            [Some(a), Some(b), Some(c), Some(d), Some(e)] if [b, c, d, e].iter().all(|s| *s == a) && a.to_nanos() % period_ns == 0 && last != Some(a.to_nanos()) => Some(a),
-            _ => None,
-        }
+        acro_robot_io::completes_a_set(stamps.map(|s| s.map(|t| t.to_nanos())), period_ns, last).map(Time::from_nanos)
     }
 
     /// Age of each required input [s] at `now` (infinite if never received).
