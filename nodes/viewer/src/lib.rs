@@ -83,8 +83,9 @@ struct Relayed {
     role: Option<SceneRole>,
     last_drawn: Option<Instant>,
     count: u64,
-    /// A message the scene could not draw was reported (once per topic).
-    warned: bool,
+    /// Messages the scene could not draw (still relayed as they came); the
+    /// first is logged with its reason, all are counted in the stop table.
+    undrawable: u64,
 }
 
 /// Sends each new subscription to the relay loop; the loop answers it
@@ -140,7 +141,7 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
                     .with_context(|| format!("Foxglove channel {}", topic.name))?;
                 tracing::info!("relaying {} [{ros_name}]", topic.name);
                 let role = SceneRole::of(&topic.name, &ros_name).filter(|role| !relayed.values().any(|r| r.role == Some(*role)));
-                relayed.insert(topic.name, Relayed { reader: topic.reader, channel, latched: topic.transient_local.then_some(None), role, last_drawn: None, count: 0, warned: false });
+                relayed.insert(topic.name, Relayed { reader: topic.reader, channel, latched: topic.transient_local.then_some(None), role, last_drawn: None, count: 0, undrawable: 0 });
             }
         }
         while let Ok((sink, subscribed_to)) = subscriptions.try_recv() {
@@ -173,12 +174,13 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
                         }
                         scene_channel.log(&scene::update(entities));
                     }
-                    // Malformed for the scene: still relayed as it came; said once per topic.
-                    Err(e) if !r.warned => {
-                        r.warned = true;
-                        tracing::warn!("{topic}: not drawn in the scene: {e}");
+                    // Malformed for the scene: still relayed as it came.
+                    Err(e) => {
+                        if r.undrawable == 0 {
+                            tracing::warn!("{topic}: not drawn in the scene: {e}");
+                        }
+                        r.undrawable += 1;
                     }
-                    Err(_) => {}
                 }
             }
         }
@@ -186,9 +188,9 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
             tokio::time::sleep(Duration::from_millis(1)).await;
         }
     }
-    println!("{:<32} {:>9}", "topic", "relayed");
+    println!("{:<32} {:>9} {:>11}", "topic", "relayed", "not_drawn");
     for (topic, r) in &relayed {
-        println!("{topic:<32} {:>9}", r.count);
+        println!("{topic:<32} {:>9} {:>11}", r.count, r.undrawable);
     }
     server.stop().wait().await;
     Ok(())

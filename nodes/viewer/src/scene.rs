@@ -92,11 +92,17 @@ pub fn goals(message: &PoseArray) -> SceneEntity {
     scene
 }
 
-/// The elevation map the policy reads: one point per known cell, at its
-/// height, coloured from low (blue) to high (red).
+/// At most this many points of an elevation map (a robot's map can have
+/// 40 000 cells; the sim's has 3 969): larger maps are drawn every k-th cell.
+pub const MAX_MAP_POINTS: usize = 4096;
+
+/// The elevation map the policy reads: one point per known cell (every
+/// k-th cell beyond [`MAX_MAP_POINTS`]), at its height, coloured from low
+/// (blue) to high (red).
 pub fn elevation_map(grid: &ElevationGrid, frame: &str, stamp: &Time) -> SceneEntity {
     let mut scene = entity(ELEVATION, frame, timestamp(stamp));
-    let known = || (0..grid.rows).flat_map(|r| (0..grid.cols).map(move |c| (r, c))).filter(|&(r, c)| grid.at(r, c).is_finite());
+    let stride = ((grid.rows * grid.cols) as f64 / MAX_MAP_POINTS as f64).sqrt().ceil().max(1.0) as usize;
+    let known = || (0..grid.rows).step_by(stride).flat_map(move |r| (0..grid.cols).step_by(stride).map(move |c| (r, c))).filter(|&(r, c)| grid.at(r, c).is_finite());
     let (low, high) = known().map(|(r, c)| f64::from(grid.at(r, c))).fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), z| (l.min(z), h.max(z)));
     let span = (high - low).max(0.05);
     let diameter = (grid.resolution * 0.5).clamp(0.01, 0.05);
@@ -191,5 +197,10 @@ mod tests {
         assert_eq!(scene.spheres.len(), grid.rows * grid.cols);
         let highest = scene.spheres.iter().map(|s| s.pose.unwrap().position.unwrap().z).fold(f64::MIN, f64::max);
         assert!((highest - 0.2).abs() < 1e-6, "{highest}");
+        // A robot-sized map is thinned to the cap.
+        let big = ElevationGrid::sample(&terrain, [0.0, 0.0], 8.0, 0.04);
+        assert_eq!(big.rows * big.cols, 40_000);
+        let points = elevation_map(&big, "odom", &Time::default()).spheres.len();
+        assert!((1000..=MAX_MAP_POINTS).contains(&points), "{points} points");
     }
 }
