@@ -178,8 +178,8 @@ fn rclpy_lists_gets_and_describes_every_nodes_parameters_and_a_set_is_refused_wi
 
 /// A lock-step sim + policy run driven from rclpy alone: rclpy commands
 /// 0.4 m/s on `/cmd_vel` (the policy's default is 0.6), restarts the run on
-/// `/sim/reset`, and sees one `/joint_targets` per 20 ms control period,
-/// each period exactly once, while the robot walks at its command.
+/// `/sim/reset`, and sees one `/joint_targets` per 20 ms control period
+/// (stamped at its start, none twice), while the robot walks at its command.
 #[test]
 fn rclpy_drives_a_lock_step_sim_and_policy_run_on_its_own() {
     let domain = 141;
@@ -192,11 +192,16 @@ fn rclpy_drives_a_lock_step_sim_and_policy_run_on_its_own() {
     assert!(odometry.first().is_some_and(|o| o.0 < 0.05), "the run restarts at sim time 0 on rclpy's /sim/reset: {:?}", odometry.first());
     let last = *odometry.last().unwrap();
     assert!(last.0 >= 8.0, "only {} s of sim time", last.0);
-    // One target per control period, none twice, none missing.
-    let periods: Vec<i64> = run["targets"].as_array().unwrap().iter().map(|t| (t.as_f64().unwrap() / 0.02).round() as i64).collect();
-    let expected: Vec<i64> = (0..=periods.last().copied().unwrap_or(0)).collect();
-    assert!(periods.len() > 350, "{} targets", periods.len());
-    assert_eq!(periods, expected, "each 20 ms period has exactly one /joint_targets");
+    // One target per control period, stamped at its start, none twice. The
+    // sim steps once per target, so it gets every one (else the run stalls);
+    // rclpy, a third reader of a keep-last-1 topic, may miss one when the run
+    // goes 6x faster than real time.
+    let stamps: Vec<f64> = run["targets"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    let periods: Vec<i64> = stamps.iter().map(|t| (t / 0.02).round() as i64).collect();
+    assert!(stamps.iter().zip(&periods).all(|(t, k)| (t - *k as f64 * 0.02).abs() < 1e-6), "targets stamped off the period boundaries");
+    assert!(periods.windows(2).all(|w| w[1] > w[0]), "a period answered twice: {periods:?}");
+    let span = periods.last().copied().unwrap_or(0) + 1;
+    assert!(periods.len() as f64 >= 0.95 * span as f64 && span >= 400, "{} targets seen over {span} periods", periods.len());
     let from = odometry.iter().find(|o| o.0 >= 2.0).unwrap();
     let speed = (last.1 - from.1) / (last.0 - from.0);
     let lowest = odometry.iter().map(|o| o.2).fold(f64::INFINITY, f64::min);
