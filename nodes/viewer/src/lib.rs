@@ -16,6 +16,7 @@ pub mod scene;
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::geometry_msgs::PoseArray;
 use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::nav_msgs::Odometry;
 use acro_node::AcroNode;
 use acro_robot::{Foot, RobotModel};
 use acro_terrain::Terrain;
@@ -50,6 +51,8 @@ enum SceneRole {
     Goals,
     ElevationMap,
     FootContacts,
+    /// The base pose, which places the height scan (not drawn itself).
+    Odometry,
 }
 
 impl SceneRole {
@@ -60,6 +63,7 @@ impl SceneRole {
             "geometry_msgs/msg/PoseArray" if topic.ends_with("/goals") => Some(SceneRole::Goals),
             "grid_map_msgs/msg/GridMap" => Some(SceneRole::ElevationMap),
             "acrobotics_msgs/msg/FootContacts" => Some(SceneRole::FootContacts),
+            "nav_msgs/msg/Odometry" => Some(SceneRole::Odometry),
             _ => None,
         }
     }
@@ -71,6 +75,7 @@ impl SceneRole {
             SceneRole::Goals => Duration::ZERO,
             SceneRole::ElevationMap => Duration::from_millis(200),
             SceneRole::FootContacts => Duration::from_millis(40),
+            SceneRole::Odometry => Duration::ZERO,
         }
     }
 }
@@ -117,6 +122,8 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
     let terrain = scene::terrain(&options.terrain);
     // The scene's latched part: the terrain and the newest goals.
     let mut goals: Option<SceneEntity> = None;
+    // The newest base pose (position, yaw), for the height scan.
+    let mut base: Option<([f64; 3], f64)> = None;
     let mut tap = Tap::new(node)?;
     let mut relayed: BTreeMap<String, Relayed> = BTreeMap::new();
     let stop_at = options.duration.map(|d| Instant::now() + d);
@@ -167,12 +174,14 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
                     continue;
                 }
                 r.last_drawn = Some(Instant::now());
-                match draw(role, &data, &feet) {
+                match draw(role, &data, &feet, &mut base) {
                     Ok(entities) => {
                         if role == SceneRole::Goals {
                             goals = entities.first().cloned();
                         }
-                        scene_channel.log(&scene::update(entities));
+                        if !entities.is_empty() {
+                            scene_channel.log(&scene::update(entities));
+                        }
                     }
                     // Malformed for the scene: still relayed as it came.
                     Err(e) => {
@@ -196,13 +205,24 @@ pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
     Ok(())
 }
 
-fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot]) -> Result<Vec<SceneEntity>> {
+/// The scene entities a message redraws; odometry only moves `base`.
+fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot], base: &mut Option<([f64; 3], f64)>) -> Result<Vec<SceneEntity>> {
     Ok(match role {
+        SceneRole::Odometry => {
+            let odometry = acro_msgs::decode::<Odometry>(cdr)?;
+            let (p, q) = (&odometry.pose.pose.position, &odometry.pose.pose.orientation);
+            *base = Some(([p.x, p.y, p.z], acro_obs::roll_pitch_yaw([q.x, q.y, q.z, q.w])[2]));
+            Vec::new()
+        }
         SceneRole::Goals => vec![scene::goals(&acro_msgs::decode::<PoseArray>(cdr)?)],
         SceneRole::ElevationMap => {
             let message = acro_msgs::decode::<GridMap>(cdr)?;
             let grid = acro_robot_io::grid_from_message(&message).map_err(anyhow::Error::msg)?;
-            vec![scene::elevation_map(&grid, &message.header.frame_id, &message.header.stamp)]
+            let mut entities = vec![scene::elevation_map(&grid, &message.header.frame_id, &message.header.stamp)];
+            if let Some((position, yaw)) = *base {
+                entities.push(scene::height_scan(&grid, position, yaw, &message.header.frame_id, &message.header.stamp));
+            }
+            entities
         }
         SceneRole::FootContacts => scene::foot_contacts(&acro_msgs::decode::<FootContacts>(cdr)?, feet),
     })
@@ -219,5 +239,6 @@ mod tests {
         assert_eq!(SceneRole::of("/acro/elevation_map", "grid_map_msgs/msg/GridMap"), Some(SceneRole::ElevationMap));
         assert_eq!(SceneRole::of("/robot/foot_contacts", "acrobotics_msgs/msg/FootContacts"), Some(SceneRole::FootContacts));
         assert_eq!(SceneRole::of("/joint_states", "sensor_msgs/msg/JointState"), None);
+        assert_eq!(SceneRole::of("/odometry", "nav_msgs/msg/Odometry"), Some(SceneRole::Odometry));
     }
 }

@@ -17,6 +17,7 @@ pub const FIXED_FRAME: &str = "odom";
 pub const TERRAIN: &str = "terrain";
 pub const GOALS: &str = "goals";
 pub const ELEVATION: &str = "elevation_map";
+pub const HEIGHT_SCAN: &str = "height_scan";
 pub const FOOT_PREFIX: &str = "contact/";
 
 fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
@@ -115,6 +116,21 @@ pub fn elevation_map(grid: &ElevationGrid, frame: &str, stamp: &Time) -> SceneEn
     scene
 }
 
+/// The policy's height scan: its 1054 points around the base (the same
+/// layout and bilinear read of the map as the observation), yellow, at the
+/// height the policy sees; a point off the map is not drawn.
+pub fn height_scan(grid: &ElevationGrid, base: [f64; 3], yaw: f64, frame: &str, stamp: &Time) -> SceneEntity {
+    let mut scene = entity(HEIGHT_SCAN, frame, timestamp(stamp));
+    let points = acro_terrain::scan::scan_points_world(base, yaw);
+    let heights = acro_terrain::scan::scan(&acro_obs::GridHeightsRef(grid), base, yaw);
+    // `scan` gives the terrain's height relative to the base, as the observation takes it.
+    for ([x, y], relative) in points.into_iter().zip(heights) {
+        let Some(z) = relative.map(|r| base[2] + r) else { continue };
+        scene.spheres.push(SpherePrimitive { pose: pose([x, y, z], [0.0; 3]), size: vector([0.025; 3]), color: color(1.0, 0.85, 0.1, 1.0) });
+    }
+    scene
+}
+
 /// One entity per foot, locked to its shank's `/tf` frame at the foot
 /// sphere: green and full size in contact, small and grey in the air.
 pub fn foot_contacts(message: &FootContacts, feet: &[Foot]) -> Vec<SceneEntity> {
@@ -202,5 +218,21 @@ mod tests {
         assert_eq!(big.rows * big.cols, 40_000);
         let points = elevation_map(&big, "odom", &Time::default()).spheres.len();
         assert!((1000..=MAX_MAP_POINTS).contains(&points), "{points} points");
+    }
+
+    #[test]
+    fn the_height_scan_has_the_policys_points_around_the_base_at_their_heights() {
+        let terrain = Terrain { shapes: vec![Shape::Box { center: [0.5, 0.0, 0.1], half_extents: [0.25, 2.0, 0.1], rpy: [0.0; 3] }] };
+        let grid = ElevationGrid::sample(&terrain, [0.0, 0.0], 3.0, 0.04);
+        let scan = height_scan(&grid, [0.0, 0.0, 0.55], 0.0, "odom", &Time::default());
+        assert_eq!(scan.spheres.len(), acro_terrain::scan::SCAN_POINTS, "every point lies on a 3 m map around the base");
+        let z = |s: &SpherePrimitive| s.pose.unwrap().position.unwrap();
+        let forward = acro_terrain::scan::SCAN_LENGTH - acro_terrain::scan::SCAN_BACK;
+        assert!(
+            scan.spheres.iter().all(|s| (-acro_terrain::scan::SCAN_BACK - 1e-9..=forward + 1e-9).contains(&z(s).x) && z(s).y.abs() <= acro_terrain::scan::SCAN_WIDTH / 2.0 + 1e-9),
+            "the scan lies around the base"
+        );
+        let on_box = scan.spheres.iter().filter(|s| (z(s).x - 0.5).abs() < 0.2).map(|s| z(s).z).fold(f64::MAX, f64::min);
+        assert!((on_box - 0.2).abs() < 1e-3, "points over the box read its top: {on_box}");
     }
 }
