@@ -30,7 +30,7 @@ const topics = new Map();
 // The Foxglove SDK's server names protocol v1 "foxglove.sdk.v1" (inline
 // schemas, the messages this client speaks); this client package still calls
 // it "foxglove.websocket.v1" (its SUPPORTED_SUBPROTOCOL), which the SDK
-// refuses. The Foxglove app offers the SDK's name.
+// refuses; the messages are the same.
 const client = new FoxgloveClient({ ws: new WebSocket(url, ["foxglove.sdk.v1"]) });
 
 let finished = false;
