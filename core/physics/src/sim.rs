@@ -542,19 +542,16 @@ impl Simulation {
 
     /// The terrain's contact on a collider, if it touches: the force
     /// magnitude [N] and the force vector [N, world frame] from the normal
-    /// impulses (a foot against a riser shows as a horizontal force).
-    fn contact_force(&self, collider: ColliderHandle) -> Option<(f64, [f64; 3])> {
-        self.terrain_contact(collider).map(|c| (c.magnitude, c.force))
-    }
-
-    /// The terrain's contact on a collider: force, and the point on the
-    /// collider's surface (impulse-weighted over the manifolds' points).
-    fn terrain_contact(&self, collider: ColliderHandle) -> Option<TerrainContact> {
+    /// impulses (a foot against a riser shows as a horizontal force), and
+    /// with `with_point` the point on the collider's surface
+    /// (impulse-weighted over the manifolds' points; feet only, as this runs
+    /// for every body collider each step).
+    fn terrain_contact(&self, collider: ColliderHandle, with_point: bool) -> Option<TerrainContact> {
         let mut touching = false;
         let mut magnitude = 0.0;
         let mut vector = [0.0; 3];
         let (mut point_sum, mut weight, mut plain_sum, mut plain_count) = ([0.0; 3], 0.0, [0.0; 3], 0usize);
-        let own_pose = self.world.colliders.get(collider).map(|c| *c.position());
+        let own_pose = if with_point { self.world.colliders.get(collider).map(|c| *c.position()) } else { None };
         for pair in self.world.narrow_phase.contact_pairs_with(collider) {
             let other = if pair.collider1 == collider { pair.collider2 } else { pair.collider1 };
             // Terrain colliders are the ones without a body (a lookup, where
@@ -614,14 +611,14 @@ impl Simulation {
         };
         state.set_base_frame_velocities();
         for (i, foot) in robot.feet.iter().enumerate() {
-            if let Some(contact) = self.terrain_contact(*foot) {
+            if let Some(contact) = self.terrain_contact(*foot, true) {
                 state.foot_contact[i] = true;
                 state.foot_normal_force[i] = contact.magnitude;
                 state.foot_force[i] = contact.force;
                 state.foot_contact_point[i] = contact.point;
             }
         }
-        state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.contact_force(*h).is_some()).map(|(_, n)| n.clone()).collect();
+        state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.terrain_contact(*h, false).is_some()).map(|(_, n)| n.clone()).collect();
         state
     }
 

@@ -28,8 +28,6 @@ pub struct Inputs {
 
 pub const REQUIRED: [&str; 5] = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"];
 
-pub use acro_robot_io::{feet_by_name, grid_from_message, joints_by_name};
-
 impl Inputs {
     /// The lock-step trigger: the stamp of a complete sensor set, every
     /// required input stamped at the same control period boundary (a

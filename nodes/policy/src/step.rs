@@ -5,7 +5,7 @@
 //! lock-step node and the bag saturation report run both on one thread
 //! ([`PolicyState`]). Every path takes inputs and acts through these.
 
-use crate::inputs::{Inputs, Stamped, feet_by_name, grid_from_message, joints_by_name};
+use crate::inputs::{Inputs, Stamped};
 use crate::runtime::{PolicyRuntime, RuntimeError};
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
@@ -14,6 +14,7 @@ use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_obs::{GoalTracker, GridHeightsRef, ObservationBuilder};
+use acro_robot_io::{feet_by_name, grid_from_message, joints_by_name};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 

@@ -220,10 +220,6 @@ impl MujocoSimulation {
 
     /// The terrain's force on geom `geom` of robot `index` [N, world frame]
     /// and its normal part, if they touch.
-    fn contact_force(&self, index: usize, geom: usize) -> Option<(f64, [f64; 3])> {
-        self.terrain_contact(index, geom).map(|(normal, force, _)| (normal, force))
-    }
-
     /// The terrain's contact on a geom: the normal force, the force vector
     /// and the point on the geom's surface, weighted by normal force.
     /// MuJoCo's contact position is midway between the two surfaces; the
@@ -537,7 +533,7 @@ impl PhysicsEngine for MujocoSimulation {
                 state.foot_contact_point[i] = Some(point);
             }
         }
-        state.body_contacts = self.layout.body_geoms.iter().filter(|(g, _)| self.contact_force(index, *g).is_some()).map(|(_, n)| n.clone()).collect();
+        state.body_contacts = self.layout.body_geoms.iter().filter(|(g, _)| self.terrain_contact(index, *g).is_some()).map(|(_, n)| n.clone()).collect();
         state
     }
 
