@@ -239,6 +239,11 @@ struct EvalArgs {
     /// Film run 0 from a chase camera: run_0.gif (and run_0.mp4 with ffmpeg) in the output folder.
     #[arg(long)]
     render: bool,
+    /// Side of the robot-centred elevation map the policy reads [m], as the
+    /// sim's `elevation_map.length` (default: the sim's 3 m). A map smaller
+    /// than the height scan's reach (2.79 m) leaves its front corners unknown.
+    #[arg(long, default_value_t = acro_terrain::grid_map::ROBOT_MAP_LENGTH)]
+    map_length: f64,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -429,7 +434,7 @@ async fn run() -> Result<()> {
         Command::Render(ref args) => args.run(),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
-            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render };
+            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length };
             match args.model.as_slice() {
                 [model] => course_node::eval::evaluate(&config, model, options).map(|_| ()),
                 models => course_node::eval::compare(&config, models, options).map(|_| ()),

@@ -231,3 +231,17 @@ fn the_format_documents_worked_example_holds() {
         assert_eq!(&block(&obs, &layout, "history")[k * PROPRIO_SIZE..(k + 1) * PROPRIO_SIZE], proprio);
     }
 }
+
+#[test]
+fn the_default_map_holds_every_scan_point_at_any_yaw_and_a_2_5_m_map_did_not() {
+    use acro_terrain::grid_map::{ROBOT_MAP_LENGTH, ROBOT_MAP_RESOLUTION};
+    use acro_terrain::scan::{SCAN_POINTS, scan};
+    let flat = Terrain { shapes: vec![] };
+    let base = [0.3, -0.2, 0.5];
+    let fewest_on_map = |length: f64| {
+        let heights = GridHeights { grid: ElevationGrid::sample(&flat, [base[0], base[1]], length, ROBOT_MAP_RESOLUTION) };
+        (0..16).map(|k| scan(&heights, base, k as f64 * std::f64::consts::TAU / 16.0).iter().filter(|h| h.is_some()).count()).min().unwrap()
+    };
+    assert_eq!(fewest_on_map(ROBOT_MAP_LENGTH), SCAN_POINTS);
+    assert!(fewest_on_map(2.5) < SCAN_POINTS, "{}", fewest_on_map(2.5));
+}

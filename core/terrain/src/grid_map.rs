@@ -6,7 +6,21 @@
 //! −y; a layer is stored column-major (index = column · rows + row), with the
 //! `column_index` dimension first in the message layout. NaN means unknown.
 
-use crate::scan::HeightSource;
+use crate::scan::{HeightSource, scan_reach};
+
+/// The robot-centred map the sim publishes by default and `acro eval`
+/// samples: 3 m at 4 cm (75 × 75 cells). It holds the height scan at any yaw
+/// (1.5 m on each side against the scan's 1.39 m reach), with 10 cm to spare
+/// for a map centre that lags the base. A 2.5 m map did not: its ±1.26 m
+/// left the scan's front corners off the map, read as flat ground.
+pub const ROBOT_MAP_LENGTH: f64 = 3.0;
+pub const ROBOT_MAP_RESOLUTION: f64 = 0.04;
+
+/// Whether a map of these side lengths, centred on the base, holds every
+/// height-scan point at any yaw.
+pub fn covers_scan(length_x: f64, length_y: f64) -> bool {
+    length_x.min(length_y) / 2.0 >= scan_reach()
+}
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ElevationGrid {
@@ -54,6 +68,13 @@ impl ElevationGrid {
 mod tests {
     use super::*;
     use crate::{Shape, Terrain};
+
+    #[test]
+    fn the_default_map_covers_the_scan_and_the_old_one_did_not() {
+        assert!(covers_scan(ROBOT_MAP_LENGTH, ROBOT_MAP_LENGTH));
+        assert!(!covers_scan(2.5, 2.5));
+        assert!((scan_reach() - 1.393).abs() < 1e-3);
+    }
 
     #[test]
     fn corner_cell_is_plus_x_plus_y_and_storage_is_column_major() {

@@ -12,6 +12,13 @@ pub const SCAN_WIDTH: f64 = 1.0;
 /// The scan spans x ∈ [-0.3, 1.3] m in the yaw frame: mostly ahead.
 pub const SCAN_BACK: f64 = 0.3;
 
+/// How far the farthest scan point (a front corner) lies from the base:
+/// 1.39 m. A robot-centred map must reach this far on every side for the
+/// whole scan to read the ground at any yaw.
+pub fn scan_reach() -> f64 {
+    (SCAN_LENGTH - SCAN_BACK).hypot(SCAN_WIDTH / 2.0)
+}
+
 /// Something that knows the ground height at a point (None: unknown).
 pub trait HeightSource {
     fn height(&self, x: f64, y: f64) -> Option<f64>;

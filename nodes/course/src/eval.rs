@@ -1,7 +1,8 @@
 //! `acro eval`: the evaluation in one process, without DDS — physics core,
 //! observation builder, ONNX policy and scoring core, as fast as the machine
 //! allows. It feeds the policy exactly what the lock-step DDS path feeds it
-//! (the sim's state, the elevation map sampled into a 2.5 m / 4 cm grid),
+//! (the sim's state, the elevation map sampled into the sim's default 3 m /
+//! 4 cm grid),
 //! and scores every physics step as the course node scores every /odometry,
 //! so for one seed both give the same metrics (tested).
 
@@ -22,16 +23,22 @@ use policy_node::PolicyRuntime;
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 
-/// The sim driver's default elevation map (SPEC: robot-centred, 2.5 m, 4 cm).
-const MAP_LENGTH: f64 = 2.5;
-const MAP_RESOLUTION: f64 = 0.04;
+use acro_terrain::grid_map::{ROBOT_MAP_LENGTH, ROBOT_MAP_RESOLUTION};
 
 /// How `acro eval` runs: on which engine, and whether it films run 0.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EvalOptions {
     pub engine: Engine,
     /// Run 0 as a GIF (and an MP4 with ffmpeg) in the output folder.
     pub render: bool,
+    /// Side of the robot-centred elevation map [m] (4 cm cells, as the sim's).
+    pub map_length: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH }
+    }
 }
 
 /// Which run: its index, seed and commanded speed.
@@ -43,10 +50,10 @@ pub struct RunSpec {
 }
 
 /// One run, in process; with `poses`, the robot's pose at every control period.
-pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, engine: Engine, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
+pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, options: EvalOptions, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
     let RunSpec { run, seed, speed } = spec;
     let start = RobotStart { base_position: [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
-    let mut sim = build_engine(engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
+    let mut sim = build_engine(options.engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
     let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
     let mut builder = ObservationBuilder::new(runtime.info.layout.clone());
@@ -59,7 +66,7 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
         }
         let robot = state.robot_input(speed);
         goals.update(robot.base_position);
-        let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], MAP_LENGTH, MAP_RESOLUTION) };
+        let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], options.map_length, ROBOT_MAP_RESOLUTION) };
         let obs = builder.build(&robot, &goals, &grid);
         let actions = runtime.act(&obs)?;
         builder.set_previous_action(actions);
@@ -87,6 +94,16 @@ pub fn evaluate(config: &CourseConfig, model: &Path, options: EvalOptions) -> Re
 /// `evaluate` with the model already loaded.
 fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     config.validate()?;
+    if !(options.map_length.is_finite() && options.map_length >= ROBOT_MAP_RESOLUTION) {
+        anyhow::bail!("map length {} m makes no map (4 cm cells)", options.map_length);
+    }
+    if !acro_terrain::grid_map::covers_scan(options.map_length, options.map_length) {
+        tracing::warn!(
+            "a {} m elevation map does not hold the policy's height scan (it reaches {:.2} m from the base): the points beyond it read as flat ground",
+            options.map_length,
+            acro_terrain::scan::scan_reach()
+        );
+    }
     let course = CourseFile::from_file(&config.course)?.build()?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
     let progress = progress_bar(config.runs, "eval");
@@ -97,7 +114,7 @@ fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: 
         let speed = if config.commanded_speed > 0.0 { config.commanded_speed } else { rng.random_range(0.4..=0.8) };
         let mut poses = Vec::new();
         let filmed = options.render && run == 0;
-        let record = run_once(&course, runtime, config, options.engine, RunSpec { run, seed, speed }, filmed.then_some(&mut poses))?;
+        let record = run_once(&course, runtime, config, options, RunSpec { run, seed, speed }, filmed.then_some(&mut poses))?;
         if filmed {
             std::fs::create_dir_all(&config.output_dir)?;
             let rate = 1.0 / acro_robot::CONTROL_PERIOD;

@@ -65,7 +65,22 @@ impl SensorSet {
                 self.inputs.odometry = Some(Stamped { value: m, arrived: now, stamp });
             }
             Arrival::FootContacts(m) => self.inputs.foot_contacts = Some(Stamped { value: feet_by_name(&m)?, arrived: now, stamp: m.header.stamp }),
-            Arrival::ElevationMap(m) => self.inputs.elevation_map = Some(Stamped { value: Arc::new(grid_from_message(&m)?), arrived: now, stamp: m.header.stamp }),
+            Arrival::ElevationMap(m) => {
+                let grid = grid_from_message(&m)?;
+                let shape = |g: &acro_terrain::grid_map::ElevationGrid| (g.rows, g.cols, g.resolution);
+                let new_shape = self.inputs.elevation_map.as_ref().is_none_or(|old| shape(&old.value) != shape(&grid));
+                if new_shape && !acro_terrain::grid_map::covers_scan(grid.length_x(), grid.length_y()) {
+                    // Training reads the terrain everywhere; here the points off the map read as flat.
+                    tracing::warn!(
+                        "the elevation map ({:.2} × {:.2} m) does not hold the height scan, which reaches {:.2} m from the base: its far points read as flat ground (publish a map of at least {:.2} m)",
+                        grid.length_x(),
+                        grid.length_y(),
+                        acro_terrain::scan::scan_reach(),
+                        2.0 * acro_terrain::scan::scan_reach()
+                    );
+                }
+                self.inputs.elevation_map = Some(Stamped { value: Arc::new(grid), arrived: now, stamp: m.header.stamp });
+            }
             Arrival::CmdVel(m) => {
                 // Outside the trained range the policy was never taught what to
                 // do: refused (counted, the previous command stays), not clamped,

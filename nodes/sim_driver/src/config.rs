@@ -151,7 +151,7 @@ impl Default for Rates {
 
 impl Default for ElevationMapConfig {
     fn default() -> Self {
-        ElevationMapConfig { length: 2.5, resolution: 0.04 }
+        ElevationMapConfig { length: acro_terrain::grid_map::ROBOT_MAP_LENGTH, resolution: acro_terrain::grid_map::ROBOT_MAP_RESOLUTION }
     }
 }
 

@@ -311,6 +311,10 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     };
     let targets = if controller.is_none() { Some(node.subscribe("joint_targets", QosPreset::Command)?) } else { None };
     let inputs = Inputs { targets, controller, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    let map = &config.elevation_map;
+    if !acro_terrain::grid_map::covers_scan(map.length, map.length) {
+        tracing::warn!("elevation_map.length {} m is smaller than a policy's height scan needs ({:.2} m): its far points will read as flat ground", map.length, 2.0 * acro_terrain::scan::scan_reach());
+    }
     if let Some(h) = &config.hardware {
         tracing::info!("hardware mode: joint states as {:?}, commands from {}", h.joint_names, h.command_topic);
     }
