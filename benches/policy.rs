@@ -41,7 +41,7 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64) {
 use rt::spawn;
 
 fn in_process(model: &std::path::Path) {
-    let mut runtime = policy_node::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap();
+    let mut runtime = acro_policy::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap();
     let terrain = acro_terrain::lanes::build_lane(acro_terrain::lanes::Category::Stairs, 10, 1).terrain;
     let grid = GridHeights { grid: ElevationGrid::sample(&terrain, [2.5, 0.0], 2.5, 0.04) };
     let mut builder = ObservationBuilder::new(Layout::standard());
@@ -169,9 +169,9 @@ fn loops_under_load(model: &std::path::Path) {
                 }
             })
         };
-        let mut core = PolicyCore::new(policy_node::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap());
+        let mut core = PolicyCore::new(acro_policy::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap());
         let mut report = StepReport { inactive_reason: String::with_capacity(256), ..Default::default() };
-        let steps_before = core.steps;
+        let steps_before = core.step.steps;
         let counted = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
         let published = counted.clone();
         let policy = rt::measure_loop("policy-rt", period, config, duration, move |_| {

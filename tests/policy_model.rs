@@ -5,7 +5,7 @@
 mod support;
 
 use acro_model::{ActorWeights, ModelInfo};
-use policy_node::PolicyRuntime;
+use acro_policy::PolicyRuntime;
 use std::process::Command;
 use std::time::Duration;
 use support::*;
@@ -154,7 +154,7 @@ fn graphs_that_do_not_fit_their_metadata_are_refused_at_load() {
     let mut runtime = PolicyRuntime::load(&dir.join("nan_on_input.onnx"), &standard).unwrap();
     let size = runtime.info.layout.size;
     let err = runtime.act(&vec![0.5; size]).unwrap_err();
-    assert!(matches!(err, policy_node::RuntimeError::NonFinite { count: 12, .. }), "{err}");
+    assert!(matches!(err, acro_policy::RuntimeError::NonFinite { count: 12, .. }), "{err}");
 }
 
 /// policy_models/FORMAT.md's worked example of the action path; and a

@@ -8,9 +8,11 @@ pub mod graph;
 pub mod node;
 pub mod params;
 pub mod qos;
+pub mod raw;
 pub mod rosout;
 pub mod rt;
 pub mod stats;
+pub mod tap;
 pub mod timer;
 
 pub use clock::Clock;

@@ -8,9 +8,7 @@ pub mod bag_file;
 pub mod check;
 pub mod info;
 pub mod play;
-pub mod raw;
 pub mod record;
-pub mod tap;
 pub mod writer;
 
 use clap::Subcommand;

@@ -86,10 +86,10 @@ fn typed_sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_cli
 
 /// A type we do not know: its bytes go out unchanged on a plain DDS writer.
 fn raw_sender(node: &mut AcroNode, type_name: &str, topic: &str, qos: ros2_client::QosProfile, first: &[u8]) -> Result<Sender> {
-    use crate::raw::{RawBigEndian, RawCdr, RawLittleEndian};
+    use acro_node::raw::{RawBigEndian, RawCdr, RawLittleEndian};
     use ros2_client::dds::rustdds::{QosPolicies, TopicKind};
-    let dds_type = crate::raw::dds_type_name(type_name).ok_or_else(|| anyhow::anyhow!("'{type_name}' is not a ROS 2 message type name"))?;
-    let little_endian = crate::raw::is_little_endian(first).ok_or_else(|| anyhow::anyhow!("the first message is not CDR (encapsulation header {:02x?})", &first[..first.len().min(4)]))?;
+    let dds_type = acro_node::raw::dds_type_name(type_name).ok_or_else(|| anyhow::anyhow!("'{type_name}' is not a ROS 2 message type name"))?;
+    let little_endian = acro_node::raw::is_little_endian(first).ok_or_else(|| anyhow::anyhow!("the first message is not CDR (encapsulation header {:02x?})", &first[..first.len().min(4)]))?;
     let name = node.resolve(topic)?;
     let qos: QosPolicies = qos.into();
     let participant = node.context().domain_participant();

@@ -2,10 +2,10 @@
 //! topic with a QoS every publisher can serve (`crate::tap`), an MCAP file in rosbag2's
 //! layout, finished properly on Ctrl-C.
 
-use crate::raw::{RawAdapter, RawCdr};
-use crate::tap::{Tap, rtps_nanos};
 use crate::writer::{BagWriter, ChannelSpec, SplitPolicy};
 use acro_node::AcroNode;
+use acro_node::raw::{RawAdapter, RawCdr};
+use acro_node::tap::{Tap, rtps_nanos};
 use anyhow::{Result, bail};
 use clap::Args;
 use ros2_client::dds::rustdds::no_key::SimpleDataReader;

@@ -10,16 +10,16 @@ use crate::config::CourseConfig;
 use crate::record::RunRecord;
 use crate::report::{progress_bar, report, run_line};
 use acro_model::ModelInfo;
-use acro_obs::{GoalTracker, GridHeights, ObservationBuilder};
+use acro_obs::GridHeights;
 use acro_physics::mujoco::render::RobotPose;
 use acro_physics::{Engine, RobotStart, SimConfig, build_engine};
+use acro_policy::{PolicyRuntime, PolicyStep};
 use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_scoring::evaluation::EvaluationSummary;
 use acro_scoring::{RunScorer, Sample, ScoringConfig};
 use acro_terrain::course::{Course, CourseFile};
 use acro_terrain::grid_map::ElevationGrid;
 use anyhow::Result;
-use policy_node::PolicyRuntime;
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 
@@ -56,8 +56,9 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
     let mut sim = build_engine(options.engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
     let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
-    let mut builder = ObservationBuilder::new(runtime.info.layout.clone());
-    let mut goals = GoalTracker::new(course.goals.clone());
+    // The act step of the DDS policy node, fed from the sim's state.
+    let mut step = PolicyStep::new(runtime);
+    step.set_goals(course.goals.clone());
     let mut steps: u64 = 0;
     while !scorer.finished() {
         let state = sim.state();
@@ -65,12 +66,8 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
             poses.push(RobotPose::from(&state));
         }
         let robot = state.robot_input(speed);
-        goals.update(robot.base_position);
         let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], options.map_length, ROBOT_MAP_RESOLUTION) };
-        let obs = builder.build(&robot, &goals, &grid);
-        let actions = runtime.act(&obs)?;
-        builder.set_previous_action(actions);
-        sim.set_targets(runtime.targets(&actions));
+        sim.set_targets(step.act(&robot, &grid)?);
         for _ in 0..DECIMATION {
             sim.step();
             steps += 1;

@@ -4,7 +4,6 @@
 
 use crate::config::PolicyConfig;
 use crate::inputs::REQUIRED;
-use crate::runtime::PolicyRuntime;
 pub use crate::step::{Arrival, PolicyCore, PolicyState, SensorSet};
 use acro_model::ModelInfo;
 use acro_msgs::acrobotics_msgs::{FootContacts, PolicyStatus};
@@ -16,6 +15,7 @@ use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
 use acro_node::rt::{LoopCounters, RealtimeReport};
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats};
+use acro_policy::PolicyRuntime;
 use acro_robot::JOINT_NAMES;
 use anyhow::Result;
 use std::sync::Arc;
@@ -143,10 +143,10 @@ pub fn periodic_step(core: &mut PolicyCore, sensors: &SensorSet, now: Time, max_
             }
         }
     }
-    report.steps = core.steps;
+    report.steps = core.step.steps;
     report.skipped_stale = core.skipped_stale;
-    report.nonfinite_actions = core.nonfinite_actions;
-    report.inference_time = core.last_inference;
+    report.nonfinite_actions = core.step.nonfinite_actions;
+    report.inference_time = core.step.last_inference;
 }
 
 /// Per subscription: (topic, malformed, refused), in topic order.
@@ -265,13 +265,13 @@ struct Publishers {
 /// sim's clock paces them, so they need no real-time thread.
 async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscriptions, publishers: Publishers, runtime: PolicyRuntime, counters: &[(String, Arc<SubscriptionStats>)]) -> Publishers {
     let mut state = PolicyState::new(runtime, config.velocity_command);
-    let period = Duration::from_secs_f64(state.core.runtime.info.control_period);
+    let period = Duration::from_secs_f64(state.core.runtime().info.control_period);
     let loop_info = LoopInfo { scheduling: "SCHED_OTHER (sim-paced)".into(), memory_locked: false, counters: Arc::default() };
     let mut rate = Rate::new(node.clock(), period);
     let mut report = StepReport { inactive_reason: "starting".into(), ..Default::default() };
     let mut last_status = Instant::now() - Duration::from_secs(10);
     let mut last_trigger: Option<i64> = None;
-    let period_ns = (state.core.runtime.info.control_period * 1e9).round() as i64;
+    let period_ns = (state.core.runtime().info.control_period * 1e9).round() as i64;
     loop {
         let was = report.inactive_reason.clone();
         if config.lockstep() {
@@ -296,9 +296,9 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
                     }
                     Err(e) => report.inactive_reason = e.to_string(),
                 }
-                report.steps = state.core.steps;
-                report.nonfinite_actions = state.core.nonfinite_actions;
-                report.inference_time = state.core.last_inference;
+                report.steps = state.core.step.steps;
+                report.nonfinite_actions = state.core.step.nonfinite_actions;
+                report.inference_time = state.core.step.last_inference;
             }
         } else {
             tokio::select! {
@@ -314,11 +314,11 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
         }
         log_change(&was, &report.inactive_reason);
         if last_status.elapsed() >= Duration::from_secs(1) || was.is_empty() != report.inactive_reason.is_empty() {
-            publishers.status.publish(status(&ModelName::of(&state.core.runtime), &report, node.now(), &loop_info, &input_counts(counters)));
+            publishers.status.publish(status(&ModelName::of(state.core.runtime()), &report, node.now(), &loop_info, &input_counts(counters)));
             last_status = Instant::now();
         }
     }
-    tracing::info!("{} steps ({} skipped on stale inputs)", state.core.steps, state.core.skipped_stale);
+    tracing::info!("{} steps ({} skipped on stale inputs)", state.core.step.steps, state.core.skipped_stale);
     publishers
 }
 

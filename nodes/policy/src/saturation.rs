@@ -6,8 +6,8 @@
 //! (`PolicyState::apply`, `PolicyState::act`), in the order they were recorded.
 
 use crate::node::{Arrival, PolicyState};
-use crate::runtime::PolicyRuntime;
 use acro_model::ModelInfo;
+use acro_policy::PolicyRuntime;
 use anyhow::{Context, Result};
 use std::path::Path;
 
@@ -75,7 +75,7 @@ pub fn from_bag(model: &Path, bag: &Path, velocity_command: f64) -> Result<Satur
         if let Some(stamp) = state.sensors.inputs.complete_set(period_ns, last) {
             last = Some(stamp.to_nanos());
             state.act()?;
-            raw.push(state.core.runtime.last_raw);
+            raw.push(state.core.runtime().last_raw);
         }
     }
     if raw.is_empty() {

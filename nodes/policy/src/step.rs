@@ -1,22 +1,21 @@
 //! One control step of the policy, without DDS: the newest inputs
 //! ([`SensorSet`], taken in by [`SensorSet::apply`]) and the step's own state
-//! ([`PolicyCore`]: observation → actions → targets). The periodic node runs
+//! ([`PolicyCore`]: acro_policy's act step, fed from the sensor set). The periodic node runs
 //! the core on its real-time thread and the sensor set on the DDS side; the
 //! lock-step node and the bag saturation report run both on one thread
 //! ([`PolicyState`]). Every path takes inputs and acts through these.
 
 use crate::inputs::{Inputs, Stamped};
-use crate::runtime::{PolicyRuntime, RuntimeError};
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::geometry_msgs::{PoseArray, Twist};
 use acro_msgs::grid_map_msgs::GridMap;
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
-use acro_obs::{GoalTracker, GridHeightsRef, ObservationBuilder};
+use acro_obs::GridHeightsRef;
+use acro_policy::{PolicyRuntime, PolicyStep, RuntimeError};
 use acro_robot_io::{feet_by_name, grid_from_message, joints_by_name};
 use std::sync::Arc;
-use std::time::{Duration, Instant};
 
 /// One message of any input.
 #[allow(clippy::large_enum_variant, reason = "one message at a time, moved straight into the state: boxing it would allocate per message")]
@@ -111,63 +110,34 @@ pub enum StepError {
     Runtime(#[from] RuntimeError),
 }
 
-/// The step's own state: the model, the observation's history and buffer,
-/// the progress along the goals, and the counters. After the first step,
-/// a step allocates nothing of its own (ONNX Runtime allocates its output).
+/// The act step fed from a sensor set, and the count of ticks the node
+/// skipped on stale inputs.
 pub struct PolicyCore {
-    pub runtime: PolicyRuntime,
-    builder: ObservationBuilder,
-    goals: GoalTracker,
+    pub step: PolicyStep<PolicyRuntime>,
     goals_generation: u64,
-    observation: Vec<f32>,
-    pub steps: u64,
     /// Ticks without targets because an input was stale.
     pub skipped_stale: u64,
-    /// Inferences whose actions were not finite (no target published).
-    pub nonfinite_actions: u64,
-    pub last_inference: Duration,
 }
 
 impl PolicyCore {
     pub fn new(runtime: PolicyRuntime) -> PolicyCore {
-        let layout = runtime.info.layout.clone();
-        let observation = vec![0.0; layout.size];
-        PolicyCore {
-            runtime,
-            builder: ObservationBuilder::new(layout),
-            goals: GoalTracker::default(),
-            goals_generation: 0,
-            observation,
-            steps: 0,
-            skipped_stale: 0,
-            nonfinite_actions: 0,
-            last_inference: Duration::ZERO,
-        }
+        PolicyCore { step: PolicyStep::new(runtime), goals_generation: 0, skipped_stale: 0 }
     }
 
-    /// One control step: observation → actions → targets.
+    /// One control step on the newest inputs: observation → actions → targets.
     pub fn act(&mut self, sensors: &SensorSet) -> Result<[f64; 12], StepError> {
         let robot = sensors.inputs.robot(sensors.velocity_command).ok_or(StepError::Incomplete)?;
         let grid = sensors.inputs.elevation_map.as_ref().ok_or(StepError::Incomplete)?;
         if sensors.goals_generation != self.goals_generation {
             // A new course (rare): the one allocation of a step.
-            self.goals = GoalTracker::new(sensors.goals.to_vec());
+            self.step.set_goals(sensors.goals.to_vec());
             self.goals_generation = sensors.goals_generation;
         }
-        self.goals.update(robot.base_position);
-        self.builder.build_into(&robot, &self.goals, &GridHeightsRef(&grid.value), &mut self.observation);
-        let started = Instant::now();
-        let actions = match self.runtime.act(&self.observation) {
-            Err(e @ RuntimeError::NonFinite { .. }) => {
-                self.nonfinite_actions += 1;
-                return Err(e.into());
-            }
-            other => other?,
-        };
-        self.last_inference = started.elapsed();
-        self.builder.set_previous_action(actions);
-        self.steps += 1;
-        Ok(self.runtime.targets(&actions))
+        Ok(self.step.act(&robot, &GridHeightsRef(&grid.value))?)
+    }
+
+    pub fn runtime(&self) -> &PolicyRuntime {
+        &self.step.actor
     }
 }
 

@@ -74,7 +74,7 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             if let Ok(info) = ModelInfo::from_props(&acro_model::writer::read_metadata(&bytes)?) {
                 println!("--- contract ---\n{}", info.describe().trim_end());
             }
-            match crate::PolicyRuntime::load(model, &ModelInfo::standard()) {
+            match acro_policy::PolicyRuntime::load(model, &ModelInfo::standard()) {
                 Ok(runtime) if !runtime.info.layout.masked.is_empty() => println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation)", runtime.info.layout.masked),
                 Ok(_) => println!("accepted by this policy node"),
                 Err(e) => println!("refused: {e}"),
@@ -86,7 +86,7 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
         }
         ModelCommand::Run { model, input } => {
             use std::io::BufRead;
-            let mut runtime = crate::PolicyRuntime::load(model, &ModelInfo::standard())?;
+            let mut runtime = acro_policy::PolicyRuntime::load(model, &ModelInfo::standard())?;
             let reader: Box<dyn BufRead> =
                 if input == "-" { Box::new(std::io::stdin().lock()) } else { Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?)) };
             for (n, line) in reader.lines().enumerate() {

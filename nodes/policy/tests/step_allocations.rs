@@ -78,7 +78,7 @@ fn beyond_onnx_runtimes_run_a_periodic_step_allocates_nothing() {
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("random.onnx");
     acro_model::writer::save(&ActorWeights::random(5), &ModelInfo::standard(), &model).unwrap();
-    let mut core = PolicyCore::new(policy_node::PolicyRuntime::load(&model, &ModelInfo::standard()).unwrap());
+    let mut core = PolicyCore::new(acro_policy::PolicyRuntime::load(&model, &ModelInfo::standard()).unwrap());
     let sensors = sensors();
     let mut report = StepReport { inactive_reason: String::with_capacity(256), ..Default::default() };
     let now = acro_node::clock::wall_now();
@@ -91,9 +91,9 @@ fn beyond_onnx_runtimes_run_a_periodic_step_allocates_nothing() {
     });
     assert!(report.targets.is_some());
     // What ort's Rust wrapper allocates per run (its input list and outputs), measured alone.
-    let observation = vec![0.0f32; core.runtime.info.layout.size];
+    let observation = vec![0.0f32; core.runtime().info.layout.size];
     let inference = allocations(|| {
-        let _ = core.runtime.infer(&observation);
+        let _ = core.step.actor.infer(&observation);
     });
     eprintln!("100 steps: {steps} allocations and frees; one inference alone: {inference}");
     assert_eq!(steps, 100 * inference, "the observation, the targets' gate and the report add none");

@@ -1,35 +1,13 @@
 //! ONNX Runtime, loaded at run time from the library the project's set-up
 //! takes from the PyPI onnxruntime wheel (no download at build time).
 
+use crate::{Actor, RuntimeError, non_finite};
 use acro_model::ModelInfo;
 use ort::session::Session;
 use ort::session::builder::GraphOptimizationLevel;
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-
-#[derive(Debug, thiserror::Error)]
-pub enum RuntimeError {
-    #[error("ONNX Runtime library not found (looked at {looked}); install it with ./scripts/setup.sh, or point ORT_DYLIB_PATH at libonnxruntime.so")]
-    LibraryMissing { looked: String },
-    #[error("cannot load ONNX Runtime from {path}: {reason}")]
-    LibraryLoad { path: String, reason: String },
-    #[error("cannot read model {path}: {reason}")]
-    Read { path: String, reason: String },
-    #[error("model {path} refused: {reason}")]
-    Refused { path: String, reason: String },
-    #[error("inference failed: {0}")]
-    Inference(String),
-    #[error("the model output non-finite actions ({count} of 12, first {first}): no targets from them")]
-    NonFinite { count: usize, first: String },
-}
-
-/// The error for actions with non-finite values, if they have any.
-fn non_finite(actions: &[f64; 12]) -> Option<RuntimeError> {
-    let bad: Vec<usize> = (0..12).filter(|&i| !actions[i].is_finite()).collect();
-    let first = *bad.first()?;
-    Some(RuntimeError::NonFinite { count: bad.len(), first: format!("{} = {}", acro_robot::JOINT_NAMES[first], actions[first]) })
-}
 
 /// A graph tensor must be float32 of shape [batch, width] (batch 1 or dynamic).
 fn check_tensor(what: &str, ty: &ort::value::ValueType, width: usize) -> Result<(), String> {
@@ -159,15 +137,18 @@ impl PolicyRuntime {
         Ok(actions.map(|a| a.clamp(-clip, clip)))
     }
 
-    /// Joint position targets for actions: q_default + scale · a, through
-    /// the safety core's gate into the model's joint limits (its metadata's,
-    /// checked equal to the robot's at load), as in training.
+    /// Joint position targets for actions ([`crate::targets`]).
     pub fn targets(&self, actions: &[f64; 12]) -> [f64; 12] {
-        let mut wanted = [0.0; 12];
-        for i in 0..12 {
-            wanted[i] = self.info.default_joint_positions[i] + self.info.action_scale * actions[i];
-        }
-        let limits: [(f64, f64); 12] = std::array::from_fn(|i| (self.info.joint_limits[i][0], self.info.joint_limits[i][1]));
-        acro_safety::gate(&wanted, &acro_robot::DEFAULT_JOINT_POSITIONS, &limits).0
+        crate::targets(&self.info, actions)
+    }
+}
+
+impl Actor for PolicyRuntime {
+    fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    fn act(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
+        PolicyRuntime::act(self, obs)
     }
 }

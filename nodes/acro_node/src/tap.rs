@@ -3,12 +3,12 @@
 //! The recorder writes what it reads to a bag; `acro view` relays it to
 //! Foxglove. Both see the same topics with the same QoS.
 
+use crate::AcroNode;
+use crate::NodeError;
+use crate::graph::EndpointKind;
 use crate::raw::{RawAdapter, RawCdr};
 use acro_msgs::definition::MsgDef;
 use acro_msgs::registry;
-use acro_node::AcroNode;
-use acro_node::graph::EndpointKind;
-use anyhow::Result;
 use ros2_client::dds::rustdds::no_key::SimpleDataReader;
 use ros2_client::dds::rustdds::policy::{Durability, History, Reliability};
 use ros2_client::dds::rustdds::{QosPolicyBuilder, Subscriber, TopicKind};
@@ -39,15 +39,15 @@ pub struct Tap {
 }
 
 impl Tap {
-    pub fn new(node: &AcroNode) -> Result<Tap> {
-        let subscriber = node.context().domain_participant().create_subscriber(&QosPolicyBuilder::new().build()).map_err(|e| anyhow::anyhow!("DDS subscriber: {e:?}"))?;
+    pub fn new(node: &AcroNode) -> Result<Tap, NodeError> {
+        let subscriber = node.context().domain_participant().create_subscriber(&QosPolicyBuilder::new().build()).map_err(|e| NodeError::Dds(format!("subscriber: {e:?}")))?;
         Ok(Tap { subscriber, tapped: BTreeSet::new(), unregistered: BTreeSet::new() })
     }
 
     /// Topics that appeared since the last call and that `wanted` accepts,
     /// each with its reader; and the unregistered ones, each reported once.
     /// A topic with no publisher yet waits for a later call.
-    pub fn discover(&mut self, node: &AcroNode, wanted: impl Fn(&str) -> bool) -> Result<(Vec<TappedTopic>, Vec<Unregistered>)> {
+    pub fn discover(&mut self, node: &AcroNode, wanted: impl Fn(&str) -> bool) -> Result<(Vec<TappedTopic>, Vec<Unregistered>), NodeError> {
         let participant = node.context().domain_participant();
         let (mut new, mut unregistered) = (Vec::new(), Vec::new());
         for topic in node.discovered_topics() {
@@ -71,8 +71,9 @@ impl Tap {
                 .durability(if transient_local { Durability::TransientLocal } else { Durability::Volatile })
                 .history(History::KeepLast { depth: 1000 })
                 .build();
-            let dds_topic = participant.create_topic(format!("rt{}", topic.name), definition.dds_type_name(), &qos, TopicKind::NoKey).map_err(|e| anyhow::anyhow!("topic {}: {e:?}", topic.name))?;
-            let reader = self.subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos)).map_err(|e| anyhow::anyhow!("reader {}: {e:?}", topic.name))?;
+            let dds_topic =
+                participant.create_topic(format!("rt{}", topic.name), definition.dds_type_name(), &qos, TopicKind::NoKey).map_err(|e| NodeError::Dds(format!("topic {}: {e:?}", topic.name)))?;
+            let reader = self.subscriber.create_simple_datareader_no_key::<RawCdr, RawAdapter>(&dds_topic, Some(qos)).map_err(|e| NodeError::Dds(format!("reader {}: {e:?}", topic.name)))?;
             self.tapped.insert(topic.name.clone());
             new.push(TappedTopic { name: topic.name, definition, reliable, transient_local, reader });
         }

@@ -1,0 +1,54 @@
+//! The policy's act step, one function for every path: the DDS policy node
+//! (periodic and lock-step), the bag saturation report and `acro eval` all
+//! call [`PolicyStep::act`] — robot input and a height source in, the
+//! observation built by `acro_obs`, the actor's clipped actions, joint
+//! targets gated into the model's limits out. As copper-rs replays through
+//! its live code, the offline evaluation runs this same step.
+//!
+//! The actor is a trait so the step is unit-tested without ONNX Runtime;
+//! [`PolicyRuntime`] (feature `onnxruntime`, on by default) is the real one.
+
+#[cfg(feature = "onnxruntime")]
+pub mod runtime;
+pub mod step;
+
+#[cfg(feature = "onnxruntime")]
+pub use runtime::PolicyRuntime;
+pub use step::{Actor, PolicyStep};
+
+use acro_model::ModelInfo;
+
+#[derive(Debug, thiserror::Error)]
+pub enum RuntimeError {
+    #[error("ONNX Runtime library not found (looked at {looked}); install it with ./scripts/setup.sh, or point ORT_DYLIB_PATH at libonnxruntime.so")]
+    LibraryMissing { looked: String },
+    #[error("cannot load ONNX Runtime from {path}: {reason}")]
+    LibraryLoad { path: String, reason: String },
+    #[error("cannot read model {path}: {reason}")]
+    Read { path: String, reason: String },
+    #[error("model {path} refused: {reason}")]
+    Refused { path: String, reason: String },
+    #[error("inference failed: {0}")]
+    Inference(String),
+    #[error("the model output non-finite actions ({count} of 12, first {first}): no targets from them")]
+    NonFinite { count: usize, first: String },
+}
+
+/// The error for actions with non-finite values, if they have any.
+pub(crate) fn non_finite(actions: &[f64; 12]) -> Option<RuntimeError> {
+    let bad: Vec<usize> = (0..12).filter(|&i| !actions[i].is_finite()).collect();
+    let first = *bad.first()?;
+    Some(RuntimeError::NonFinite { count: bad.len(), first: format!("{} = {}", acro_robot::JOINT_NAMES[first], actions[first]) })
+}
+
+/// Joint position targets for actions: q_default + scale · a, through the
+/// safety core's gate into the model's joint limits (its metadata's, checked
+/// equal to the robot's at load), as in training.
+pub fn targets(info: &ModelInfo, actions: &[f64; 12]) -> [f64; 12] {
+    let mut wanted = [0.0; 12];
+    for i in 0..12 {
+        wanted[i] = info.default_joint_positions[i] + info.action_scale * actions[i];
+    }
+    let limits: [(f64, f64); 12] = std::array::from_fn(|i| (info.joint_limits[i][0], info.joint_limits[i][1]));
+    acro_safety::gate(&wanted, &acro_robot::DEFAULT_JOINT_POSITIONS, &limits).0
+}
