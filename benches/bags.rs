@@ -32,7 +32,7 @@ fn joint_state(k: u32) -> JointState {
 
 fn grid_map() -> GridMap {
     let grid = acro_terrain::grid_map::ElevationGrid { center: [0.0, 0.0], resolution: 0.04, rows: 63, cols: 63, data: vec![0.1; 63 * 63] };
-    sim_driver::messages::grid_map(&grid, Time::ZERO)
+    acro_robot_io::grid_to_message(&grid, Time::ZERO, "odom")
 }
 
 fn percentile(sorted: &[f64], p: f64) -> f64 {

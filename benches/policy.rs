@@ -100,7 +100,7 @@ async fn dds_latency(domain: u16, model: &std::path::Path) {
     let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
     let grid = ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04);
     // The same message the sim driver publishes.
-    let grid_msg = sim_driver::messages::grid_map(&grid, Time::ZERO);
+    let grid_msg = acro_robot_io::grid_to_message(&grid, Time::ZERO, "odom");
     let mut latencies = Vec::new();
     let mut k = 0i64;
     let warmup_until = Instant::now() + Duration::from_secs(20);
@@ -152,7 +152,7 @@ fn loops_under_load(model: &std::path::Path) {
     let period = Duration::from_millis(20);
     let load = rt::Load::start();
     println!("under load (a busy thread on each of {} cores), {} s per loop, 50 Hz:", load.cores(), duration.as_secs());
-    let grid = sim_driver::messages::grid_map(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO);
+    let grid = acro_robot_io::grid_to_message(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO, "odom");
     for (label, config) in rt::schedulings() {
         let baseline = rt::measure_loop("baseline", period, config, duration, |_| {});
         // The DDS side's stand-in: a 200 Hz writer of fresh sensor sets into the handoff.
@@ -215,7 +215,7 @@ async fn node_under_load(domain: u16, model: &std::path::Path) {
     let map = node.publisher::<GridMap>("/elevation_map", QosPreset::SensorData).unwrap();
     let targets = node.subscribe::<JointState>("/joint_targets", QosPreset::Command).unwrap();
     let status = node.subscribe::<acro_msgs::acrobotics_msgs::PolicyStatus>("/policy/status", QosPreset::Latched).unwrap();
-    let grid_msg = sim_driver::messages::grid_map(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO);
+    let grid_msg = acro_robot_io::grid_to_message(&ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04), Time::ZERO, "odom");
     let feeding = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
     let feeder = {
         let feeding = feeding.clone();

@@ -148,7 +148,7 @@ struct PolicyArgs {
 impl PolicyArgs {
     fn config(&self) -> Result<policy_node::PolicyConfig> {
         let mut config = match &self.config {
-            Some(path) => policy_node::PolicyConfig::from_file(path)?,
+            Some(path) => acro_node::config::load::<policy_node::PolicyConfig>(path)?,
             None => policy_node::PolicyConfig::default(),
         };
         if let Some(m) = &self.model {
@@ -198,7 +198,7 @@ struct CourseArgs {
 impl CourseArgs {
     fn config(&self) -> Result<course_node::CourseConfig> {
         let mut config = match &self.config {
-            Some(path) => course_node::CourseConfig::from_file(path)?,
+            Some(path) => acro_node::config::load::<course_node::CourseConfig>(path)?,
             None => course_node::CourseConfig::default(),
         };
         if let Some(c) = &self.course {
@@ -282,7 +282,7 @@ struct SimArgs {
 impl SimArgs {
     fn config(&self) -> Result<sim_driver::SimDriverConfig> {
         let mut config = match &self.config {
-            Some(path) => sim_driver::SimDriverConfig::from_file(path)?,
+            Some(path) => acro_node::config::load::<sim_driver::SimDriverConfig>(path)?,
             None => sim_driver::SimDriverConfig::default(),
         };
         if let Some(t) = &self.terrain {
@@ -315,6 +315,19 @@ impl SimArgs {
         config.validate()?;
         Ok(config)
     }
+}
+
+/// The nodes a launch file can name, each with its section's check: the
+/// launcher gets them from here and imports no node crate.
+fn node_kinds() -> [launcher::NodeKind; 5] {
+    use launcher::NodeKind;
+    [
+        NodeKind::configured::<sim_driver::SimDriverConfig>("sim"),
+        NodeKind::configured::<policy_node::PolicyConfig>("policy"),
+        NodeKind::configured::<course_node::CourseConfig>("course"),
+        NodeKind::configured::<bridge_node::BridgeConfig>("bridge"),
+        NodeKind::checked_by("bag", |section| bag_tools::check_args(&launcher::file::bag_args(section)?)),
+    ]
 }
 
 fn node_settings(cli: &Cli, default_name: &str) -> Result<acro_node::NodeSettings> {
@@ -403,7 +416,7 @@ async fn run() -> Result<()> {
             result
         }
         Command::Launch { ref file } => {
-            let launch = launcher::LaunchFile::from_file(file)?;
+            let launch = launcher::LaunchFile::from_file(file, &node_kinds())?;
             let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
             let flag = interrupted.clone();
             tokio::spawn(async move {
@@ -425,7 +438,7 @@ async fn run() -> Result<()> {
         Command::Model(ref command) => policy_node::tools::model_command(command),
         Command::Bridge(ref args) => {
             let config = match &args.config {
-                Some(path) => bridge_node::BridgeConfig::from_file(path)?,
+                Some(path) => acro_node::config::load::<bridge_node::BridgeConfig>(path)?,
                 None => bridge_node::BridgeConfig::default(),
             };
             let (config, settings) = typed(config, node_settings(&cli, "bridge")?)?;

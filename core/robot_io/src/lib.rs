@@ -4,8 +4,11 @@
 //! read messages through these; no DDS here.
 
 use acro_msgs::acrobotics_msgs::FootContacts;
-use acro_msgs::grid_map_msgs::GridMap;
+use acro_msgs::builtin_interfaces::Time;
+use acro_msgs::geometry_msgs::{Point, Pose, Quaternion};
+use acro_msgs::grid_map_msgs::{GridMap, GridMapInfo};
 use acro_msgs::sensor_msgs::JointState;
+use acro_msgs::std_msgs::{Float32MultiArray, Header, MultiArrayDimension, MultiArrayLayout};
 use acro_robot::{FOOT_NAMES, JOINT_NAMES};
 use acro_terrain::grid_map::ElevationGrid;
 
@@ -31,6 +34,32 @@ pub fn feet_by_name(message: &FootContacts) -> Result<[bool; 4], String> {
         contacts[i] = *message.in_contact.get(k).ok_or_else(|| format!("has no contact flag for {foot}"))?;
     }
     Ok(contacts)
+}
+
+/// A grid as a GridMap in `frame` (layer `elevation`, column-major with
+/// `column_index` first, no circular offset): what `grid_from_message` reads.
+pub fn grid_to_message(grid: &ElevationGrid, stamp: Time, frame: &str) -> GridMap {
+    let (rows, cols) = (grid.rows as u32, grid.cols as u32);
+    GridMap {
+        header: Header::new(stamp, frame),
+        info: GridMapInfo {
+            resolution: grid.resolution,
+            length_x: grid.length_x(),
+            length_y: grid.length_y(),
+            pose: Pose { position: Point { x: grid.center[0], y: grid.center[1], z: 0.0 }, orientation: Quaternion::default() },
+        },
+        layers: vec!["elevation".into()],
+        basic_layers: vec!["elevation".into()],
+        data: vec![Float32MultiArray {
+            layout: MultiArrayLayout {
+                dim: vec![MultiArrayDimension { label: "column_index".into(), size: cols, stride: rows * cols }, MultiArrayDimension { label: "row_index".into(), size: rows, stride: rows }],
+                data_offset: 0,
+            },
+            data: grid.data.clone(),
+        }],
+        outer_start_index: 0,
+        inner_start_index: 0,
+    }
 }
 
 /// A GridMap's `elevation` layer as a grid, undoing grid_map's circular
@@ -137,5 +166,14 @@ mod tests {
         assert_eq!(completes_a_set([Some(40_000_000), Some(40_000_000), None], period, None), None, "an input missing");
         assert_eq!(completes_a_set([Some(40_000_000), Some(35_000_000)], period, None), None, "stamps differ");
         assert_eq!(completes_a_set([Some(0); 5], period, Some(40_000_000)), Some(0), "after a sim reset");
+    }
+
+    #[test]
+    fn a_grid_goes_out_as_a_grid_map_and_comes_back_the_same() {
+        let step = acro_terrain::Terrain { shapes: vec![acro_terrain::Shape::Box { center: [0.6, 0.0, 0.1], half_extents: [0.2, 1.0, 0.1], rpy: [0.0; 3] }] };
+        let grid = ElevationGrid::sample(&step, [0.3, -0.2], 1.0, 0.04);
+        let message = grid_to_message(&grid, Time::default(), "odom");
+        assert_eq!((message.header.frame_id.as_str(), message.layers.as_slice()), ("odom", ["elevation".to_string()].as_slice()));
+        assert_eq!(grid_from_message(&message).unwrap(), grid);
     }
 }

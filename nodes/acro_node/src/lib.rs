@@ -4,6 +4,7 @@
 //! their loop and [`shutdown_signal`] to stop.
 
 pub mod clock;
+pub mod config;
 pub mod graph;
 pub mod node;
 pub mod params;

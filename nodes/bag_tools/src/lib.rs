@@ -50,6 +50,21 @@ pub fn parse_args(args: &[String]) -> Result<BagCommand, clap::Error> {
     BagCli::try_parse_from(std::iter::once("bag".to_string()).chain(args.iter().cloned())).map(|cli| cli.command)
 }
 
+/// Checks `acro bag` arguments before a launch starts anything: they parse,
+/// and the bag a player or replay check reads exists.
+pub fn check_args(args: &[String]) -> anyhow::Result<()> {
+    let command = parse_args(args).map_err(|e| anyhow::anyhow!("{}", e.render().to_string().lines().next().unwrap_or_default()))?;
+    let file = match &command {
+        BagCommand::Play(a) => Some(&a.file),
+        BagCommand::CheckReplay(a) => Some(&a.file),
+        _ => None,
+    };
+    if let Some(file) = file.filter(|f| !f.exists()) {
+        anyhow::bail!("bag file {} does not exist", file.display());
+    }
+    Ok(())
+}
+
 /// The subcommands that need no DDS node, run here; None for the others.
 pub fn run_offline(command: &BagCommand) -> Option<anyhow::Result<()>> {
     match command {

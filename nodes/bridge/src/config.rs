@@ -102,13 +102,6 @@ impl Default for RobotInterface {
 }
 
 impl BridgeConfig {
-    pub fn from_file(path: &std::path::Path) -> anyhow::Result<BridgeConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let config: BridgeConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        config.validate()?;
-        Ok(config)
-    }
-
     /// The robot's name for each of our joints, in model order.
     pub fn robot_names(&self) -> Vec<String> {
         JOINT_NAMES.iter().map(|j| self.robot.name_map.get(*j).cloned().unwrap_or_else(|| j.to_string())).collect()
@@ -153,6 +146,13 @@ impl BridgeConfig {
         }
         self.safety.validate()?;
         Ok(())
+    }
+}
+
+impl acro_node::config::NodeConfig for BridgeConfig {
+    type Invalid = anyhow::Error;
+    fn validate(&self) -> anyhow::Result<()> {
+        BridgeConfig::validate(self)
     }
 }
 

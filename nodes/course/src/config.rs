@@ -39,13 +39,6 @@ impl Default for CourseConfig {
 }
 
 impl CourseConfig {
-    pub fn from_file(path: &std::path::Path) -> anyhow::Result<CourseConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let config: CourseConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        config.validate()?;
-        Ok(config)
-    }
-
     pub fn validate(&self) -> anyhow::Result<()> {
         acro_terrain::course::CourseFile::from_file(&self.course)?.build()?;
         if self.runs == 0 {
@@ -61,5 +54,12 @@ impl CourseConfig {
             anyhow::bail!("input_timeout: must be positive");
         }
         Ok(())
+    }
+}
+
+impl acro_node::config::NodeConfig for CourseConfig {
+    type Invalid = anyhow::Error;
+    fn validate(&self) -> anyhow::Result<()> {
+        CourseConfig::validate(self)
     }
 }

@@ -56,7 +56,32 @@ fn root_namespace() -> String {
     "/".into()
 }
 
-pub const NODES: [&str; 5] = ["sim", "policy", "course", "bridge", "bag"];
+/// A node kind a launch file can name (`node = "sim"`, started as
+/// `acro sim`) and the check of its `[node.config]` section. The `acro`
+/// binary registers its kinds, so the launcher imports no node crate.
+#[derive(Clone, Copy)]
+pub struct NodeKind {
+    pub name: &'static str,
+    check: fn(&toml::Table) -> Result<()>,
+}
+
+impl NodeKind {
+    /// A node whose section is the configuration type `C`: parsed, validated
+    /// and its files checked by the one loader (`acro_node::config`).
+    pub fn configured<C: acro_node::config::NodeConfig>(name: &'static str) -> NodeKind {
+        NodeKind { name, check: check_config::<C> }
+    }
+
+    /// A node whose section another check reads (a bag section is command-line flags).
+    pub fn checked_by(name: &'static str, check: fn(&toml::Table) -> Result<()>) -> NodeKind {
+        NodeKind { name, check }
+    }
+}
+
+fn check_config<C: acro_node::config::NodeConfig>(section: &toml::Table) -> Result<()> {
+    let config: C = acro_node::config::parse(&toml::to_string(section)?, "[node.config]").map_err(|e| anyhow::anyhow!("{e}"))?;
+    config.check_files().map_err(|e| anyhow::anyhow!("[node.config]: {e}"))
+}
 
 /// Keys of a bag section that are positional arguments of its command.
 fn positional(command: &str) -> &'static [&'static str] {
@@ -104,16 +129,16 @@ pub fn bag_args(config: &toml::Table) -> Result<Vec<String>> {
 }
 
 impl LaunchFile {
-    pub fn from_file(path: &Path) -> Result<LaunchFile> {
+    pub fn from_file(path: &Path, kinds: &[NodeKind]) -> Result<LaunchFile> {
         let text = std::fs::read_to_string(path).with_context(|| format!("cannot read launch file {}", path.display()))?;
         let file: LaunchFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        file.check().with_context(|| format!("launch file {}", path.display()))?;
+        file.check(kinds).with_context(|| format!("launch file {}", path.display()))?;
         Ok(file)
     }
 
-    /// Every node section parsed by that node's own config type, so a typo
-    /// or a missing file is reported before anything starts.
-    pub fn check(&self) -> Result<()> {
+    /// Every node section checked by its kind (parsed by that node's own
+    /// config type), so a typo or a missing file is reported before anything starts.
+    pub fn check(&self, kinds: &[NodeKind]) -> Result<()> {
         if self.nodes.is_empty() {
             bail!("no [[node]] entries");
         }
@@ -125,33 +150,11 @@ impl LaunchFile {
             if !(entry.start_after >= 0.0 && entry.start_after < 3600.0) {
                 bail!("node '{}': start_after {} must be between 0 and 3600 s", entry.name, entry.start_after);
             }
-            let text = toml::to_string(&entry.config)?;
-            let context = || format!("node '{}' ({}), [node.config]", entry.name, entry.node);
-            match entry.node.as_str() {
-                "sim" => toml::from_str::<sim_driver::SimDriverConfig>(&text).map_err(anyhow::Error::from).and_then(|c| Ok(c.validate()?)).with_context(context)?,
-                "policy" => {
-                    let config = toml::from_str::<policy_node::PolicyConfig>(&text).map_err(anyhow::Error::from).with_context(context)?;
-                    config.validate().with_context(context)?;
-                    if !config.model.exists() {
-                        bail!("{}: model file {} does not exist", context(), config.model.display());
-                    }
-                }
-                "course" => toml::from_str::<course_node::CourseConfig>(&text).map_err(anyhow::Error::from).and_then(|c| c.validate()).with_context(context)?,
-                "bridge" => toml::from_str::<bridge_node::BridgeConfig>(&text).map_err(anyhow::Error::from).and_then(|c| c.validate()).with_context(context)?,
-                "bag" => {
-                    let args = bag_args(&entry.config).with_context(context)?;
-                    let command = bag_tools::parse_args(&args).map_err(|e| anyhow::anyhow!("{}: {}", context(), e.render().to_string().lines().next().unwrap_or_default()))?;
-                    let file = match &command {
-                        bag_tools::BagCommand::Play(a) => Some(&a.file),
-                        bag_tools::BagCommand::CheckReplay(a) => Some(&a.file),
-                        _ => None,
-                    };
-                    if let Some(file) = file.filter(|f| !f.exists()) {
-                        bail!("{}: bag file {} does not exist", context(), file.display());
-                    }
-                }
-                other => bail!("node '{}': unknown node '{other}' (one of {NODES:?})", entry.name),
-            }
+            let context = || format!("node '{}' ({})", entry.name, entry.node);
+            let Some(kind) = kinds.iter().find(|k| k.name == entry.node) else {
+                bail!("node '{}': unknown node '{}' (one of {:?})", entry.name, entry.node, kinds.iter().map(|k| k.name).collect::<Vec<_>>());
+            };
+            (kind.check)(&entry.config).with_context(context)?;
         }
         if !(self.shutdown_timeout > 0.0) {
             bail!("shutdown_timeout must be positive");

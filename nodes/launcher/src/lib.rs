@@ -9,5 +9,5 @@
 pub mod file;
 pub mod run;
 
-pub use file::{LaunchFile, NodeEntry};
+pub use file::{LaunchFile, NodeEntry, NodeKind};
 pub use run::launch;

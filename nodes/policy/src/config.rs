@@ -67,13 +67,6 @@ impl Default for PolicyConfig {
 }
 
 impl PolicyConfig {
-    pub fn from_file(path: &std::path::Path) -> anyhow::Result<PolicyConfig> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let config: PolicyConfig = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        config.validate()?;
-        Ok(config)
-    }
-
     pub fn realtime(&self) -> acro_node::RealtimeConfig {
         acro_node::RealtimeConfig { thread_priority: self.thread_priority, lock_memory: self.lock_memory }
     }
@@ -90,6 +83,19 @@ impl PolicyConfig {
         let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
         if !(lo..=hi).contains(&self.velocity_command) {
             anyhow::bail!("velocity_command: {} m/s is outside the trained range [{lo}, {hi}] m/s", self.velocity_command);
+        }
+        Ok(())
+    }
+}
+
+impl acro_node::config::NodeConfig for PolicyConfig {
+    type Invalid = anyhow::Error;
+    fn validate(&self) -> anyhow::Result<()> {
+        PolicyConfig::validate(self)
+    }
+    fn check_files(&self) -> anyhow::Result<()> {
+        if !self.model.exists() {
+            anyhow::bail!("model file {} does not exist", self.model.display());
         }
         Ok(())
     }

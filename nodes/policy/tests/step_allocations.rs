@@ -56,7 +56,7 @@ fn sensors() -> SensorSet {
     let feet =
         FootContacts { header: Header::new(now, "base"), names: acro_robot::FOOT_NAMES.map(String::from).to_vec(), in_contact: vec![true; 4], normal_force: vec![120.0; 4], body_contacts: vec![] };
     let grid = acro_terrain::grid_map::ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], 2.5, 0.04);
-    let map = sim_driver::messages::grid_map(&grid, now);
+    let map = acro_robot_io::grid_to_message(&grid, now, "odom");
     for arrival in [Arrival::JointStates(joints), Arrival::Imu(imu), Arrival::Odometry(odometry), Arrival::FootContacts(feet), Arrival::ElevationMap(map)] {
         sensors.apply(now, arrival).unwrap();
     }

@@ -211,13 +211,6 @@ pub struct Divisors {
 }
 
 impl SimDriverConfig {
-    pub fn from_file(path: &std::path::Path) -> Result<SimDriverConfig, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Read { path: path.display().to_string(), reason: e.to_string() })?;
-        let config: SimDriverConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse { path: path.display().to_string(), reason: e.to_string() })?;
-        config.validate()?;
-        Ok(config)
-    }
-
     pub fn category(&self) -> Result<Category, ConfigError> {
         Category::parse(&self.terrain.category)
             .ok_or_else(|| ConfigError::Invalid { field: "terrain.category", reason: format!("'{}' is not one of {:?}", self.terrain.category, Category::ALL.map(|c| c.name())) })
@@ -277,6 +270,13 @@ impl SimDriverConfig {
             }
         }
         Ok(())
+    }
+}
+
+impl acro_node::config::NodeConfig for SimDriverConfig {
+    type Invalid = ConfigError;
+    fn validate(&self) -> Result<(), ConfigError> {
+        SimDriverConfig::validate(self)
     }
 }
 

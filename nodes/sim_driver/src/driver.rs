@@ -206,7 +206,7 @@ impl Outputs {
             self.tf.publish(messages::tf(state, &self.model, stamp));
         }
         if let Some(grid) = &frame.elevation_map {
-            self.elevation_map.publish(messages::grid_map(grid, stamp));
+            self.elevation_map.publish(acro_robot_io::grid_to_message(grid, stamp, messages::ODOM_FRAME));
         }
     }
 }

@@ -4,14 +4,12 @@
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::geometry_msgs::{Point, Pose, PoseArray, Quaternion, Transform, TransformStamped, Vector3};
-use acro_msgs::grid_map_msgs::{GridMap, GridMapInfo};
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
-use acro_msgs::std_msgs::{Float32MultiArray, Header, MultiArrayDimension, MultiArrayLayout};
+use acro_msgs::std_msgs::Header;
 use acro_msgs::tf2_msgs::TFMessage;
 use acro_physics::{ImuReading, RobotState};
 use acro_robot::{FOOT_NAMES, JOINT_NAMES};
-use acro_terrain::grid_map::ElevationGrid;
 
 pub const ODOM_FRAME: &str = "odom";
 pub const BASE_FRAME: &str = "base";
@@ -98,30 +96,6 @@ pub fn tf_static(model: &acro_robot::RobotModel, stamp: Time) -> Option<TFMessag
 
 fn link_transform(t: acro_robot::kinematics::LinkTransform, stamp: Time) -> TransformStamped {
     TransformStamped::new(stamp, &t.parent, &t.child, t.translation, t.rotation)
-}
-
-pub fn grid_map(grid: &ElevationGrid, stamp: Time) -> GridMap {
-    let (rows, cols) = (grid.rows as u32, grid.cols as u32);
-    GridMap {
-        header: Header::new(stamp, ODOM_FRAME),
-        info: GridMapInfo {
-            resolution: grid.resolution,
-            length_x: grid.length_x(),
-            length_y: grid.length_y(),
-            pose: Pose { position: Point { x: grid.center[0], y: grid.center[1], z: 0.0 }, orientation: Quaternion::default() },
-        },
-        layers: vec!["elevation".into()],
-        basic_layers: vec!["elevation".into()],
-        data: vec![Float32MultiArray {
-            layout: MultiArrayLayout {
-                dim: vec![MultiArrayDimension { label: "column_index".into(), size: cols, stride: rows * cols }, MultiArrayDimension { label: "row_index".into(), size: rows, stride: rows }],
-                data_offset: 0,
-            },
-            data: grid.data.clone(),
-        }],
-        outer_start_index: 0,
-        inner_start_index: 0,
-    }
 }
 
 #[cfg(test)]
