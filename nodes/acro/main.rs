@@ -11,7 +11,7 @@ struct Cli {
     /// DDS domain (default: ROS_DOMAIN_ID, else 0).
     #[arg(long, global = true)]
     domain_id: Option<u16>,
-    /// Node name (default: the node's own, e.g. sim_driver; acro_cli_<pid> for tools).
+    /// Node name (default: the node's own, e.g. sim_driver; `acro_cli_<pid>` for tools).
     #[arg(long, global = true)]
     node_name: Option<String>,
     /// Namespace of the node and of relative topic names.
@@ -96,7 +96,7 @@ struct RenderArgs {
     bag: std::path::PathBuf,
     #[command(flatten)]
     terrain: TerrainArgs,
-    /// Output path without extension: <output>.gif (and <output>.mp4).
+    /// Output path without extension: `<output>.gif` (and `<output>.mp4`).
     #[arg(short, long)]
     output: std::path::PathBuf,
 }
@@ -140,7 +140,7 @@ struct PolicyArgs {
     /// periodic (50 Hz) or lockstep (once per sensor set).
     #[arg(long)]
     mode: Option<policy_node::config::PolicyMode>,
-    /// Inputs older than this [s] stop the targets.
+    /// Inputs older than this (s) stop the targets.
     #[arg(long)]
     max_input_age: Option<f64>,
 }
@@ -239,7 +239,7 @@ struct EvalArgs {
     /// Film run 0 from a chase camera: run_0.gif (and run_0.mp4 with ffmpeg) in the output folder.
     #[arg(long)]
     render: bool,
-    /// Side of the robot-centred elevation map the policy reads [m], as the
+    /// Side of the robot-centred elevation map the policy reads (m), as the
     /// sim's `elevation_map.length` (default: the sim's 3 m). A map smaller
     /// than the height scan's reach (2.79 m) leaves its front corners unknown.
     #[arg(long, default_value_t = acro_terrain::grid_map::ROBOT_MAP_LENGTH)]
@@ -272,7 +272,7 @@ struct SimArgs {
     /// Physics engine: rapier (default) or mujoco (sim-to-sim).
     #[arg(long)]
     engine: Option<acro_physics::Engine>,
-    /// Stop after this much sim time [s].
+    /// Stop after this much sim time (s).
     #[arg(long)]
     duration: Option<f64>,
     #[arg(long)]

@@ -53,7 +53,7 @@ impl std::fmt::Display for Engine {
 pub trait PhysicsEngine: Send {
     fn engine(&self) -> Engine;
     fn config(&self) -> &SimConfig;
-    /// Simulated time since the world was made [s].
+    /// Simulated time since the world was made \[s\].
     fn time(&self) -> f64;
     fn robot_count(&self) -> usize;
     /// Joint position targets q* of robot `index` in `JOINT_NAMES` order
@@ -65,9 +65,9 @@ pub trait PhysicsEngine: Send {
     /// Puts robot `index` back at rest in a new pose, targets at that pose.
     fn reset_robot(&mut self, index: usize, start: RobotStart);
     fn robot_state(&self, index: usize) -> RobotState;
-    /// Domain randomisation: mass added to robot `index`'s base [kg].
+    /// Domain randomisation: mass added to robot `index`'s base \[kg\].
     fn set_robot_added_mass(&mut self, index: usize, mass: f64);
-    /// Robot `index`'s base mass [kg] as the physics sees it.
+    /// Robot `index`'s base mass \[kg\] as the physics sees it.
     fn robot_base_mass(&self, index: usize) -> f64;
     /// Domain randomisation: friction of robot `index`'s shapes (feet included).
     fn set_robot_friction(&mut self, index: usize, friction: f64);

@@ -51,7 +51,7 @@ pub struct SimConfig {
     /// Friction coefficient of the terrain and the feet.
     pub friction: f64,
     pub solver_iterations: usize,
-    /// Added to the base mass (domain randomisation) [kg].
+    /// Added to the base mass (domain randomisation) \[kg\].
     pub added_base_mass: f64,
     /// Contacts between one robot's own links. Off by default, as in
     /// legged_gym's ANYmal C config (`self_collisions = 1`); on, each
@@ -507,14 +507,14 @@ impl Simulation {
         }
     }
 
-    /// Domain randomisation: mass added to robot `index`'s base [kg].
+    /// Domain randomisation: mass added to robot `index`'s base \[kg\].
     pub fn set_robot_added_mass(&mut self, index: usize, mass: f64) {
         let props = with_added_mass(&self.robots[index].base_mass, mass);
         let rb = &mut self.world.bodies[self.robots[index].base];
         rb.set_additional_mass_properties(props, true);
     }
 
-    /// Robot `index`'s base mass [kg] as the physics sees it.
+    /// Robot `index`'s base mass \[kg\] as the physics sees it.
     pub fn robot_base_mass(&self, index: usize) -> f64 {
         self.world.bodies[self.robots[index].base].mass() as f64
     }

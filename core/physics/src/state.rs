@@ -3,7 +3,7 @@
 /// the base link's frame, as legged_gym's `base_lin_vel` / `base_ang_vel`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RobotState {
-    /// Simulated time since the last reset [s].
+    /// Simulated time since the last reset \[s\].
     pub time: f64,
     pub base_position: [f64; 3],
     pub base_orientation: [f64; 4],

@@ -59,9 +59,9 @@ pub struct ModelInfo {
     pub control_period: f64,
     /// Raw actions are clipped to ±this before scaling.
     pub action_clip: f64,
-    /// [lower, upper] per joint [rad]: targets are clamped into them.
+    /// [lower, upper] per joint \[rad\]: targets are clamped into them.
     pub joint_limits: Vec<[f64; 2]>,
-    /// The PD torque's bound per joint [Nm] (the runner clamps τ to ±this).
+    /// The PD torque's bound per joint \[Nm\] (the runner clamps τ to ±this).
     pub effort_limits: Vec<f64>,
     /// The order of the foot-contact inputs.
     pub foot_names: Vec<String>,

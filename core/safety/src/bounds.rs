@@ -7,11 +7,11 @@ use crate::config::SafetyConfig;
 
 #[derive(Debug, Clone)]
 pub struct Bounds {
-    /// The description's joint limits [rad].
+    /// The description's joint limits \[rad\].
     pub hard: [(f64, f64); 12],
     /// Limits less the margin: targets stay inside.
     pub soft: [(f64, f64); 12],
-    /// Largest target change per cycle, per joint [rad]: `max_step`, or
+    /// Largest target change per cycle, per joint \[rad\]: `max_step`, or
     /// less where the joint's velocity limit (times `velocity_margin`) over
     /// one cycle is less, so that the bound itself cannot drive a joint past
     /// its velocity limit.

@@ -11,22 +11,22 @@ pub struct SafetyConfig {
     pub kd: f64,
     /// Damping gain in Disarmed and Fault (kp is 0 there).
     pub damping_kd: f64,
-    /// The bridge's cycle [s] (the per-cycle bounds refer to it).
+    /// The bridge's cycle \[s\] (the per-cycle bounds refer to it).
     pub cycle_period: f64,
-    /// The policy's period [s] and how many of them a command may be old.
+    /// The policy's period \[s\] and how many of them a command may be old.
     pub policy_period: f64,
     pub command_timeout_periods: f64,
-    /// A robot state older than this [s] is a fault.
+    /// A robot state older than this \[s\] is a fault.
     pub state_timeout: f64,
-    /// Soft start: ramp time [s], tolerance to the default pose [rad] (a
+    /// Soft start: ramp time \[s\], tolerance to the default pose \[rad\] (a
     /// standing ANYmal at kp 80 sags about 0.2 rad at the knees), and
-    /// how long after the ramp it may take to get there [s].
+    /// how long after the ramp it may take to get there \[s\].
     pub soft_start_duration: f64,
     pub soft_start_tolerance: f64,
     pub soft_start_settle: f64,
-    /// Targets stay this far inside the joint limits [rad].
+    /// Targets stay this far inside the joint limits \[rad\].
     pub limit_margin: f64,
-    /// Largest target change per cycle [rad]; per joint it is also at most
+    /// Largest target change per cycle \[rad\]; per joint it is also at most
     /// `velocity_margin` × the joint's velocity limit × `cycle_period`.
     pub max_step: f64,
     /// The share of a joint's velocity limit the per-cycle step may ask for
@@ -35,10 +35,10 @@ pub struct SafetyConfig {
     /// Re-arming after a fault needs every joint slower than this [rad/s]:
     /// the robot damped and still.
     pub still_velocity: f64,
-    /// Roll and pitch beyond these [rad] are faults.
+    /// Roll and pitch beyond these \[rad\] are faults.
     pub max_roll: f64,
     pub max_pitch: f64,
-    /// Joint limits [rad], effort [Nm] and velocity [rad/s] per joint in
+    /// Joint limits \[rad\], effort \[Nm\] and velocity [rad/s] per joint in
     /// model order; empty: from the robot description (the shipped ANYmal C).
     pub position_limits: Vec<[f64; 2]>,
     pub effort_limits: Vec<f64>,

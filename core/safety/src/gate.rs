@@ -42,7 +42,7 @@ pub fn gate(wanted: &[f64; 12], fallback: &[f64; 12], limits: &[(f64, f64); 12])
     (out, report)
 }
 
-/// The shipped robot's joint limits [rad], in model order (the URDF is
+/// The shipped robot's joint limits \[rad\], in model order (the URDF is
 /// parsed once, on the first call; every caller shares the result).
 pub fn robot_joint_limits() -> [(f64, f64); 12] {
     static LIMITS: std::sync::OnceLock<[(f64, f64); 12]> = std::sync::OnceLock::new();

@@ -14,7 +14,7 @@ pub struct EvaluationSummary {
     /// Mean over successful runs of the mean Σ τ² [N² m²]; None without success.
     pub mean_torque_squared: Option<f64>,
     pub mean_trips: f64,
-    /// Mean length of the base's path [m]: how far the runs went, which
+    /// Mean length of the base's path \[m\]: how far the runs went, which
     /// tells models apart where none completes.
     pub mean_trajectory_length: f64,
 }

@@ -47,15 +47,15 @@ pub enum Event {
 pub struct ScoringConfig {
     /// Gate tolerance (Barkour: 0.02 m).
     pub gate_tolerance: f64,
-    /// Roll or pitch beyond this is a trip [rad].
+    /// Roll or pitch beyond this is a trip \[rad\].
     pub tilt_trip: f64,
-    /// Roll or pitch beyond this is a fall: the run ends [rad].
+    /// Roll or pitch beyond this is a fall: the run ends \[rad\].
     pub tilt_fall: f64,
-    /// A trip ends after this long without its cause [s].
+    /// A trip ends after this long without its cause \[s\].
     pub trip_cooldown: f64,
     /// The run times out after this multiple of E(t_command).
     pub timeout_factor: f64,
-    /// An obstacle is failed once the base is this far past its last gate [m].
+    /// An obstacle is failed once the base is this far past its last gate \[m\].
     pub fail_margin: f64,
 }
 

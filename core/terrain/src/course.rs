@@ -15,7 +15,7 @@ use serde::Deserialize;
 #[serde(deny_unknown_fields)]
 pub struct CourseFile {
     pub name: String,
-    /// Start line to finish line [m].
+    /// Start line to finish line \[m\].
     pub length: f64,
     pub width: f64,
     /// Base start position (x, y) on the ground.

@@ -16,7 +16,7 @@ pub struct CurriculumConfig {
     pub categories: Vec<String>,
     /// Agents start at a random level up to this one.
     pub max_initial_level: u32,
-    /// The window the expected distance is counted over [s].
+    /// The window the expected distance is counted over \[s\].
     pub window: f64,
     pub promote_above: f64,
     pub demote_below: f64,
@@ -90,7 +90,7 @@ impl Curriculum {
     }
 
     /// After an episode of agent `k`: `distance` covered toward the goals
-    /// [m] with commanded speed `command` [m/s].
+    /// \[m\] with commanded speed `command` [m/s].
     pub fn update(&mut self, k: usize, distance: f64, command: f64) -> LevelChange {
         if self.pretraining || self.frozen {
             return LevelChange::Stayed;

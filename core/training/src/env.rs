@@ -31,7 +31,7 @@ pub struct EnvConfig {
     pub worlds: usize,
     pub episode_length: f64,
     pub command_range: [f64; 2],
-    /// Roll or pitch beyond these ends an episode [rad].
+    /// Roll or pitch beyond these ends an episode \[rad\].
     pub max_roll: f64,
     pub max_pitch: f64,
     /// Actions are clipped to ±this before scaling.
@@ -331,7 +331,7 @@ impl VecEnv {
         }
     }
 
-    /// Evaluation: agent k on lanes[k] (cycled), fixed there, every episode
+    /// Evaluation: agent k on lanes\[k\] (cycled), fixed there, every episode
     /// restarted now.
     pub fn fix_lanes(&mut self, lanes: &[(Category, u32)]) {
         let mut index = 0;

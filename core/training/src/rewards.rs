@@ -132,10 +132,10 @@ pub struct StepData {
     pub actions: [f64; 12],
     pub previous_actions: [f64; 12],
     pub foot_contacts: [bool; 4],
-    /// Horizontal and vertical contact force per foot [N].
+    /// Horizontal and vertical contact force per foot \[N\].
     pub foot_forces_horizontal: [f64; 4],
     pub foot_forces_vertical: [f64; 4],
-    /// Air time per foot when it touched down this step [s] (0 otherwise).
+    /// Air time per foot when it touched down this step \[s\] (0 otherwise).
     pub first_contact_air_time: [f64; 4],
     /// Thigh and shank contacts with the terrain this step.
     pub collisions: usize,

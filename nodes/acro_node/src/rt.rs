@@ -6,7 +6,7 @@
 //! normal scheduling and says, once, how to grant it.
 //!
 //! The loop body talks to the DDS threads only through handoffs that never
-//! block it: [`Latest`] (a triple buffer) for the newest value either way,
+//! block it: [`latest`] (a triple buffer) for the newest value either way,
 //! and a thread wake-up (an atomic and a futex, no lock) for the thread that
 //! publishes what the loop wrote.
 //!

@@ -21,7 +21,7 @@ use std::time::Duration;
 #[derive(Debug, Clone, Args)]
 pub struct CheckReplayArgs {
     pub file: std::path::PathBuf,
-    /// Largest allowed difference between replayed and recorded targets [rad].
+    /// Largest allowed difference between replayed and recorded targets (rad).
     #[arg(long, default_value_t = 1e-6)]
     pub tolerance: f64,
     /// The policy's output topic.
@@ -30,13 +30,13 @@ pub struct CheckReplayArgs {
     /// The inputs that make a complete sensor set.
     #[arg(long, num_args = 1.., default_values_t = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"].map(String::from))]
     pub sensors: Vec<String>,
-    /// Control period [s]: sets are stamped at its multiples.
+    /// Control period (s): sets are stamped at its multiples.
     #[arg(long, default_value_t = acro_robot::CONTROL_PERIOD)]
     pub period: f64,
-    /// Give up on an answer after this long [s].
+    /// Give up on an answer after this long (s).
     #[arg(long, default_value_t = 5.0)]
     pub timeout: f64,
-    /// Wait up to this long for the policy node to appear [s].
+    /// Wait up to this long for the policy node to appear (s).
     #[arg(long, default_value_t = 20.0)]
     pub wait: f64,
 }

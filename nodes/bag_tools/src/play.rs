@@ -32,7 +32,7 @@ pub struct PlayArgs {
     /// Publish /clock from the bag's time, for nodes with use_sim_time.
     #[arg(long)]
     pub clock: bool,
-    /// Wait up to this long for a subscriber on every topic before the first message [s].
+    /// Wait up to this long for a subscriber on every topic before the first message (s).
     #[arg(long, default_value_t = 2.0)]
     pub wait: f64,
 }

@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 
 #[derive(Debug, Clone, Args)]
 pub struct RecordArgs {
-    /// Output file (default: bags/acro_<unix time>.mcap).
+    /// Output file (default: `bags/acro_<unix time>.mcap`).
     #[arg(short, long)]
     pub output: Option<std::path::PathBuf>,
     /// Record every topic of a registered type as it appears.
@@ -25,14 +25,14 @@ pub struct RecordArgs {
     /// Stop after this many seconds (default: until Ctrl-C).
     #[arg(long)]
     pub duration: Option<f64>,
-    /// zstd chunk size [bytes].
+    /// zstd chunk size (bytes).
     #[arg(long, default_value_t = 1 << 20)]
     pub chunk_size: u64,
-    /// Put the open chunk on disk at least this often [s]: after a crash
+    /// Put the open chunk on disk at least this often (s): after a crash
     /// (kill -9) at most this much is lost.
     #[arg(long, default_value_t = 1.0)]
     pub flush_interval: f64,
-    /// Split into files of at most this many bytes (as rosbag2's -b); files are <stem>_N.mcap.
+    /// Split into files of at most this many bytes (as rosbag2's -b); files are `<stem>_N.mcap`.
     #[arg(long, default_value_t = 0)]
     pub max_bag_size: u64,
     /// Split into files of at most this many seconds (as rosbag2's -d).

@@ -22,9 +22,9 @@ pub struct ChannelSpec {
 
 #[derive(Debug, Clone, Copy, Default)]
 pub struct SplitPolicy {
-    /// Start a new file before this one grows past it [bytes] (0: never).
+    /// Start a new file before this one grows past it (bytes) (0: never).
     pub max_bytes: u64,
-    /// Start a new file after this much log time [ns] (0: never).
+    /// Start a new file after this much log time (ns) (0: never).
     pub max_duration_ns: u64,
 }
 

@@ -36,7 +36,7 @@ impl std::fmt::Display for CommandOutput {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeConfig {
-    /// The safety cycle [Hz]: state checks and one command to the robot each.
+    /// The safety cycle \[Hz\]: state checks and one command to the robot each.
     pub rate_hz: f64,
     /// The command interface the robot takes.
     pub output: CommandOutput,
@@ -45,7 +45,7 @@ pub struct BridgeConfig {
     /// `<policy_namespace>/joint_states` etc., its targets read from
     /// `<policy_namespace>/joint_targets` (launch the policy in that namespace).
     pub policy_namespace: String,
-    /// Arm automatically this long after start [s] (0: never). For the sim
+    /// Arm automatically this long after start \[s\] (0: never). For the sim
     /// stand-in only; a real robot is armed by an operator on /bridge/arm.
     pub arm_after: f64,
     pub robot: RobotInterface,

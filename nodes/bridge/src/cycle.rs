@@ -11,9 +11,9 @@ use acro_safety::{Mode, Output, PolicyCommand, Request, RobotState, SafetyLayer,
 /// e-stop counts, and the newest arm/disarm wins.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct BridgeInputs {
-    /// Positions and velocities in model order, and when they came [s].
+    /// Positions and velocities in model order, and when they came \[s\].
     pub joints: Option<([f64; 12], [f64; 12], f64)>,
-    /// Roll, pitch, and when they came [s].
+    /// Roll, pitch, and when they came \[s\].
     pub attitude: Option<(f64, f64, f64)>,
     pub command: Option<PolicyCommand>,
     pub estops: u64,
@@ -92,7 +92,7 @@ impl BridgeCycle {
         BridgeCycle { safety, arm_after, auto_armed: false, estops_seen: 0, arm_requests_seen: 0, transitions: 0 }
     }
 
-    /// One cycle at `now` [s]: requests first, then the safety layer's cycle.
+    /// One cycle at `now` \[s\]: requests first, then the safety layer's cycle.
     /// An arm request that came in the same cycle as an e-stop is dropped:
     /// the handoff does not keep their order, and the e-stop wins. Transitions go to `log` (rare: the only
     /// allocation of a cycle is a transition's reason).

@@ -31,7 +31,7 @@ pub struct EvalOptions {
     pub engine: Engine,
     /// Run 0 as a GIF (and an MP4 with ffmpeg) in the output folder.
     pub render: bool,
-    /// Side of the robot-centred elevation map [m] (4 cm cells, as the sim's).
+    /// Side of the robot-centred elevation map \[m\] (4 cm cells, as the sim's).
     pub map_length: f64,
 }
 

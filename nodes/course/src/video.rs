@@ -102,7 +102,7 @@ fn write_mp4(path: &Path, frames: &[Vec<u8>]) -> Result<bool> {
 
 /// The robot's poses in a bag: each `/odometry` with the newest
 /// `/joint_states` before it (joints by name), at the odometry's rate.
-/// Returns the poses and that rate [Hz].
+/// Returns the poses and that rate \[Hz\].
 pub fn poses_from_messages<'a>(messages: impl Iterator<Item = (&'a str, &'a [u8])>) -> Result<(Vec<RobotPose>, f64)> {
     let mut joints = DEFAULT_JOINT_POSITIONS;
     let mut poses = Vec::new();

@@ -42,7 +42,7 @@ pub struct PolicyConfig {
     /// The ONNX model (policy_models/).
     pub model: PathBuf,
     pub mode: PolicyMode,
-    /// A required input older than this [s] stops the targets.
+    /// A required input older than this \[s\] stops the targets.
     pub max_input_age: f64,
     /// Commanded speed until /cmd_vel says otherwise [m/s].
     pub velocity_command: f64,

@@ -44,7 +44,7 @@ impl Inputs {
         acro_robot_io::completes_a_set(stamps.map(|s| s.map(|t| t.to_nanos())), period_ns, last).map(Time::from_nanos)
     }
 
-    /// Age of each required input [s] at `now` (infinite if never received).
+    /// Age of each required input \[s\] at `now` (infinite if never received).
     pub fn ages(&self, now: Time) -> [f64; 5] {
         let age = |arrived: Option<Time>| arrived.map(|t| (now.to_nanos() - t.to_nanos()) as f64 * 1e-9).unwrap_or(f64::INFINITY);
         [

@@ -21,13 +21,13 @@ pub struct SimDriverConfig {
     pub backend: acro_physics::JointBackend,
     pub mode: Mode,
     pub real_time_factor: f64,
-    /// Publishing rates [Hz]; each must divide the 200 Hz physics rate.
+    /// Publishing rates \[Hz\]; each must divide the 200 Hz physics rate.
     pub rates: Rates,
     pub imu_noise: ImuNoiseConfig,
     pub elevation_map: ElevationMapConfig,
     /// Targets older than this [s of sim time] are ignored: the robot holds its default pose.
     pub target_timeout: f64,
-    /// Stop after this much sim time [s] (0: run until stopped).
+    /// Stop after this much sim time \[s\] (0: run until stopped).
     pub duration: f64,
     /// Hardware mode: speak a robot's ros2_control-like interface instead
     /// of ours (a stand-in for the bridge's tests and sim_robot.toml).
@@ -109,7 +109,7 @@ pub struct ImuNoiseConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ElevationMapConfig {
-    /// Side of the robot-centred square map [m].
+    /// Side of the robot-centred square map \[m\].
     pub length: f64,
     pub resolution: f64,
 }

@@ -17,7 +17,7 @@ pub struct EchoArgs {
     /// Print one message and stop (same as --count 1).
     #[arg(long)]
     pub once: bool,
-    /// Give up if the topic is not seen within this time [s].
+    /// Give up if the topic is not seen within this time (s).
     #[arg(long, default_value_t = 10.0)]
     pub wait: f64,
 }

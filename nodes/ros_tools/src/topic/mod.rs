@@ -19,7 +19,7 @@ pub enum TopicCommand {
         /// Show each topic's type.
         #[arg(short = 't', long)]
         show_types: bool,
-        /// How long to listen for discovery [s].
+        /// How long to listen for discovery (s).
         #[arg(long, default_value_t = 2.0)]
         spin_time: f64,
     },
@@ -31,7 +31,7 @@ pub enum TopicCommand {
     /// -v each endpoint's node, GID and QoS, as `ros2 topic info -v`).
     Info {
         topic: String,
-        /// How long to listen for discovery at most [s].
+        /// How long to listen for discovery at most (s).
         #[arg(long, default_value_t = 5.0)]
         spin_time: f64,
         #[arg(short, long)]

@@ -12,7 +12,7 @@ pub struct PubArgs {
     /// The message as YAML (fields left out keep their defaults).
     #[arg(default_value = "{}")]
     pub values: String,
-    /// Publishing rate [Hz].
+    /// Publishing rate (Hz).
     #[arg(short, long, default_value_t = 1.0)]
     pub rate: f64,
     /// Publish this many messages, then stop (default: until Ctrl-C).
@@ -24,7 +24,7 @@ pub struct PubArgs {
     /// QoS: sensor, command, latched or default.
     #[arg(long, default_value = "default")]
     pub qos: String,
-    /// Wait up to this long for a subscriber before the first message [s].
+    /// Wait up to this long for a subscriber before the first message (s).
     #[arg(long, default_value_t = 0.0)]
     pub wait_for_subscriber: f64,
 }
