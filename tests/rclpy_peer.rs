@@ -168,6 +168,22 @@ fn rclpy_lists_gets_and_describes_every_nodes_parameters_and_a_set_is_refused_wi
             }
         }
     }
+    // Each node answered every name in one request (replies of several KB,
+    // fragmented with the related sample identity inline), and its DDS
+    // event loop lives on: the sim still publishes after its describe.
+    // (RustDDS wrote such a DATA_FRAG one byte long; the length check killed
+    // the event loop, so the node went silent; vendor/README.md.)
+    assert!(result["/sim_driver"]["names"].as_array().unwrap().len() > 16, "more names than fit one unfragmented reply");
+    let echo = run_ok(
+        "acro topic echo after the describe",
+        {
+            let mut c = command_in_domain(acro(), domain);
+            c.args(["topic", "echo", "/joint_states", "--once", "--wait", "5"]);
+            c
+        },
+        Duration::from_secs(30),
+    );
+    assert!(echo.contains("LF_HAA"), "{echo}");
     // A real set, with the value the node has, is refused with the fix.
     let out = run_ok("rclpy params set", rclpy(domain, &["params", "--nodes", "/sim_driver", "--set", "seed"]), Duration::from_secs(90));
     let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();

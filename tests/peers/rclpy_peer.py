@@ -114,14 +114,10 @@ def params(node, nodes, set_name):
             out[name] = {"error": "parameter services not found"}
             continue
         names = list(wait(client.list_parameters(), f"{name}/list_parameters").result.names)
-        # At most 8 names a request: a reply over about 1.3 KB (16 of our
-        # descriptors) never reaches rclpy (RustDDS's fragmented service reply
-        # to Fast DDS; README, "Talking to ROS 2").
-        values, descriptors = [], []
-        for k in range(0, len(names), 8):
-            chunk = names[k:k + 8]
-            values += wait(client.get_parameters(chunk), f"{name}/get_parameters").values
-            descriptors += wait(client.describe_parameters(chunk), f"{name}/describe_parameters").descriptors
+        # Every name in one request, as `ros2 param dump` asks: the replies
+        # are fragmented (DATA_FRAG with the related sample identity inline).
+        values = wait(client.get_parameters(names), f"{name}/get_parameters").values
+        descriptors = wait(client.describe_parameters(names), f"{name}/describe_parameters").descriptors
         got = {n: parameter_value_to_python(v) for n, v in zip(names, values)}
         types = {d.name: int(d.type) for d in descriptors}
         result = {"names": names, "values": got, "types": types}
