@@ -45,6 +45,18 @@ fn rclpy_sees_every_topic_with_its_type_and_each_endpoint_on_its_node() {
         assert_eq!(graph["topics"][topic], serde_json::json!([ty]), "{topic}: {}", graph["topics"]);
         let publishers: Vec<&str> = graph["endpoints"][topic]["publishers"].as_array().unwrap().iter().map(|p| p["node"].as_str().unwrap()).collect();
         assert_eq!(publishers, [publisher], "{topic}'s publishers as rclpy sees them");
+        // RIHS01 type hashes computed from our .msg texts (INVALID before).
+        let def = acro_msgs::registry::definition(ty).unwrap();
+        assert_eq!(graph["endpoints"][topic]["publishers"][0]["hash"], acro_msgs::type_hash::type_hash(def).as_str(), "{topic}'s type hash");
+    }
+    // ... equal to the one rclpy announces for its own endpoint of the same type.
+    let subscriptions = graph["endpoints"]["/joint_states"]["subscriptions"].as_array().unwrap();
+    let hash_of = |node: &str| subscriptions.iter().find(|s| s["node"] == node).map(|s| s["hash"].clone());
+    assert_eq!(hash_of("policy"), hash_of("rclpy_peer"), "/joint_states readers: {subscriptions:?}");
+    assert!(hash_of("rclpy_peer").is_some_and(|h| h.as_str().is_some_and(|h| h.starts_with("RIHS01_"))));
+    // Our participants announce the enclave `/`, as rcl's do.
+    for node in ["sim_driver", "policy", "rclpy_peer"] {
+        assert_eq!(graph["enclaves"][node], "/", "{node}'s enclave: {}", graph["enclaves"]);
     }
     // Sensor streams best effort (sensor-data QoS), the URDF latched (transient local).
     assert_eq!(graph["endpoints"]["/joint_states"]["publishers"][0]["reliability"], 2, "best effort");

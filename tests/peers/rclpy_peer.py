@@ -1,7 +1,9 @@
 """Real ROS 2 (rclpy on Fast DDS, Kilted wheels) as a peer of our nodes.
 
   graph  --seconds S: after S s of discovery, the graph as ROS 2 tools show
-         it (ros2 topic list -t, ros2 node list, ros2 topic info -v) as JSON.
+         it (ros2 topic list -t, ros2 node list, ros2 topic info -v: types,
+         nodes, QoS, type hashes, enclaves) as JSON; rclpy subscribes to
+         /joint_states itself, so its own type hash is in it too.
   goals  --seconds S: a /course/goals publisher with ROS 2's default QoS
          (volatile): how many readers it matched, and incompatible-QoS events.
   rosout --seconds S: the /rosout records (transient local, as rcl keeps
@@ -38,16 +40,19 @@ def spin_for(node, seconds):
 
 
 def graph(node, seconds):
+    # rclpy's own endpoint of a type we publish, to compare type hashes with.
+    node.create_subscription(JointState, "/joint_states", lambda m: None, qos_profile_sensor_data)
     spin_for(node, seconds)
     topics = {name: types for name, types in node.get_topic_names_and_types()}
     endpoints = {}
     for name in topics:
         endpoints[name] = {
-            "publishers": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability)} for i in node.get_publishers_info_by_topic(name)],
-            "subscriptions": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type} for i in node.get_subscriptions_info_by_topic(name)],
+            "publishers": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability), "hash": str(i.topic_type_hash)} for i in node.get_publishers_info_by_topic(name)],
+            "subscriptions": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "hash": str(i.topic_type_hash)} for i in node.get_subscriptions_info_by_topic(name)],
         }
     nodes = [[n, ns] for n, ns in node.get_node_names_and_namespaces()]
-    return {"topics": topics, "endpoints": endpoints, "nodes": nodes}
+    enclaves = {n: enclave for n, _, enclave in node.get_node_names_and_namespaces_with_enclaves()}
+    return {"topics": topics, "endpoints": endpoints, "nodes": nodes, "enclaves": enclaves}
 
 
 def drive(node, seconds, names, knee, bend):

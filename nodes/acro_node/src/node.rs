@@ -75,6 +75,7 @@ impl AcroNode {
             Some(id) => id,
             None => domain_id_from_env()?,
         };
+        announce_ros2_user_data();
         let context = Context::with_options(ContextOptions::new().domain_id(domain_id)).map_err(|e| NodeError::Dds(format!("cannot create DDS participant on domain {domain_id}: {e}")))?;
         let node_name =
             NodeName::new(&settings.namespace, &settings.name).map_err(|e| NodeError::BadName { namespace: settings.namespace.clone(), name: settings.name.clone(), reason: format!("{e:?}") })?;
@@ -392,4 +393,19 @@ impl<M: RosMessage> Sub<M> {
     pub fn publisher_count(&self, node: &AcroNode) -> usize {
         node.ros().publisher_count(&self.resolved)
     }
+}
+
+/// What ROS 2 reads from discovery's USER_DATA (our vendored RustDDS
+/// announces it): the enclave `/` of every participant, and each registered
+/// message type's RIHS01 hash on its endpoints, computed from our `.msg`
+/// texts. Set once per process, before the first endpoint.
+fn announce_ros2_user_data() {
+    use ros2_client::dds::rustdds::discovery::user_data;
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        user_data::set_participant_user_data(b"enclave=/;".to_vec());
+        for def in acro_msgs::registry::all() {
+            user_data::set_type_user_data(&def.dds_type_name(), format!("typehash={};", acro_msgs::type_hash::type_hash(def)).into_bytes());
+        }
+    });
 }

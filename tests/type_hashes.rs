@@ -1,0 +1,24 @@
+//! Our RIHS01 type hashes against the ones ROS 2 ships: every registered
+//! type that has a type description in the Kilted wheels the set-up
+//! installs (`.venv/share/<pkg>/msg/<Type>.json`, written by
+//! rosidl_generator_type_description) hashes to the same string.
+
+mod support;
+
+use support::repo_root;
+
+#[test]
+fn every_type_the_ros_2_wheels_describe_hashes_as_they_do() {
+    let share = repo_root().join(".venv/share");
+    let mut compared = Vec::new();
+    for def in acro_msgs::registry::all() {
+        let file = share.join(def.package).join("msg").join(format!("{}.json", def.name));
+        let Ok(text) = std::fs::read_to_string(&file) else { continue };
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let shipped = json["type_hashes"].as_array().unwrap().iter().find(|h| h["type_name"] == def.ros_name().as_str()).unwrap_or_else(|| panic!("{} lists no hash of its own type", file.display()));
+        assert_eq!(acro_msgs::type_hash::type_hash(def), shipped["hash_string"].as_str().unwrap(), "{}: our description\n{}", def.ros_name(), acro_msgs::type_hash::type_description_json(def));
+        compared.push(def.ros_name());
+    }
+    // Everything but our own packages (acrobotics_msgs, grid_map_msgs) has a wheel.
+    assert!(compared.len() >= 20, "only {} types compared: {compared:?}", compared.len());
+}
