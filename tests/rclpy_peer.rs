@@ -124,7 +124,7 @@ fn the_policys_log_reaches_rclpy_on_rosout_with_its_name_and_levels() {
 }
 
 /// `acro topic info -v` as `ros2 topic info -v`: every endpoint with its
-/// node (rclpy's publisher and the sim's subscription), GID and QoS, after
+/// node (rclpy's publisher and the sim's subscription), type hash, GID and QoS, after
 /// a discovery wait that finds endpoints which appear late.
 #[test]
 fn topic_info_verbose_ties_rclpys_publisher_and_the_sims_reader_to_their_nodes() {
@@ -140,6 +140,9 @@ fn topic_info_verbose_ties_rclpys_publisher_and_the_sims_reader_to_their_nodes()
     assert!(block("rclpy_peer", "PUBLISHER"), "rclpy's publisher on its node:\n{out}");
     assert!(block("sim_driver", "SUBSCRIPTION"), "the sim's reader on its node:\n{out}");
     assert!(!out.contains("_NODE_NAME_UNKNOWN_"), "every endpoint has its node:\n{out}");
+    // Both endpoints' type hash, rclpy's from Fast DDS and the sim's ours, is JointState's.
+    let joint_state = acro_msgs::type_hash::type_hash(acro_msgs::registry::definition("sensor_msgs/msg/JointState").unwrap());
+    assert_eq!(out.matches(&format!("Topic type hash: {joint_state}\n")).count(), 2, "{out}");
     let gid = out.lines().find_map(|l| l.strip_prefix("GID: ")).expect("a GID line");
     assert_eq!(gid.split('.').count(), 16, "16 bytes, dotted: {gid}");
 }

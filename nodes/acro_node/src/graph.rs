@@ -30,6 +30,18 @@ pub struct Endpoint {
     /// `ros_discovery_info`; None for a bare DDS endpoint (or one whose
     /// node was not announced yet).
     pub node: Option<(String, String)>,
+    /// The RIHS01 type hash its USER_DATA announces (`typehash=…;`), as
+    /// Jazzy and later write it; None where it announces none.
+    pub type_hash: Option<String>,
+}
+
+/// The `typehash=RIHS01_…;` entry of a USER_DATA value (a CDR octet
+/// sequence: its length prefix and padding hold no `typehash=`).
+pub fn type_hash_in(user_data: &[u8]) -> Option<String> {
+    let text = String::from_utf8_lossy(user_data);
+    let start = text.find("typehash=")? + "typehash=".len();
+    let hash: String = text[start..].chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+    hash.starts_with("RIHS01_").then_some(hash)
 }
 
 /// `01.0f.ba.ec…`, as `ros2 topic info -v` prints a GID.
@@ -78,6 +90,7 @@ impl AcroNode {
                 transient_local: matches!(d.durability, Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
                 gid: gid_text(&gid),
                 node: owner(&gid, true),
+                type_hash: type_hash_in(&w.user_data),
             }
         });
         let readers = participant.discovered_readers().into_iter().filter(|r| r.subscription_topic_data.topic_name() == &dds_name).map(|r| {
@@ -89,6 +102,7 @@ impl AcroNode {
                 transient_local: matches!(d.qos().durability(), Some(Durability::TransientLocal | Durability::Transient | Durability::Persistent)),
                 gid: gid_text(&gid),
                 node: owner(&gid, false),
+                type_hash: type_hash_in(&r.user_data),
             }
         });
         writers.chain(readers).collect()
@@ -139,5 +153,21 @@ impl AcroNode {
             .reliability(if reliable { R::Reliable { when_full: WhenFull::DEFAULT } } else { R::BestEffort })
             .durability(if transient { D::TransientLocal } else { D::Volatile })
             .history(History::KeepLast { depth: 10 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_type_hash_is_read_from_an_octet_sequence_of_user_data() {
+        let hash = format!("RIHS01_{}", "ab".repeat(32));
+        let mut user_data = vec![0x4f, 0, 0, 0];
+        user_data.extend_from_slice(format!("typehash={hash};").as_bytes());
+        user_data.push(0);
+        assert_eq!(type_hash_in(&user_data), Some(hash));
+        assert_eq!(type_hash_in(b"\x0a\0\0\0enclave=/;"), None);
+        assert_eq!(type_hash_in(b""), None);
     }
 }

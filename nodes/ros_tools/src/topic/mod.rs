@@ -104,6 +104,7 @@ async fn info(node: &AcroNode, topic: &str, spin_time: f64, verbose: bool) -> Re
             println!("Node name: {name}");
             println!("Node namespace: {namespace}");
             println!("Topic type: {}", e.type_name);
+            println!("Topic type hash: {}", e.type_hash.as_deref().unwrap_or("INVALID"));
             println!("Endpoint type: {word}");
             println!("GID: {}", e.gid);
             println!("QoS profile:");
