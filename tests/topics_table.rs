@@ -98,3 +98,18 @@ fn topic_table_matches(domain: u16, engine: &str) {
     let stale: Vec<_> = table.difference(&ours).collect();
     assert!(missing.is_empty() && stale.is_empty(), "announced but not in the README: {missing:?}\nin the README but not announced: {stale:?}");
 }
+
+/// The core's topic table (what the nodes subscribe and publish through) is
+/// the README's first table, name for name and type for type; the bridge's
+/// own topics are in the deployment table.
+#[test]
+fn readme_topic_table_is_the_cores_topic_table() {
+    let core: BTreeSet<(String, String)> = acro_robot_io::topics::sim_stack().iter().map(|r| (r.absolute(), r.type_name.clone())).collect();
+    let readme = readme_table();
+    assert_eq!(core, readme, "core table vs README: only in the core {:?}, only in the README {:?}", core.difference(&readme).collect::<Vec<_>>(), readme.difference(&core).collect::<Vec<_>>());
+    let deployment = readme_table_at(1);
+    for row in acro_robot_io::topics::bridge() {
+        let pair = (row.absolute(), row.type_name.clone());
+        assert!(deployment.contains(&pair), "{pair:?} missing from the deployment table");
+    }
+}

@@ -3,6 +3,8 @@
 //! is refused with the reason. The policy node, the bridge and `acro view`
 //! read messages through these; no DDS here.
 
+pub mod topics;
+
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::geometry_msgs::{Point, Pose, Quaternion};

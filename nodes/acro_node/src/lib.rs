@@ -19,7 +19,7 @@ pub mod timer;
 pub use clock::Clock;
 pub use node::{AcroNode, NodeError, NodeSettings, Pub, Sub, domain_id_from_env};
 pub use params::{ParamError, Params};
-pub use qos::{QosPreset, SENSOR_WRITER_DEPTH};
+pub use qos::{PresetProfile, QosPreset, SENSOR_WRITER_DEPTH, preset_named};
 pub use rosout::RosoutLayer;
 pub use rt::{RealtimeConfig, RealtimeReport, RtLoop, RtTick, Wake};
 pub use stats::{StatsSnapshot, SubscriptionStats};

@@ -3,6 +3,7 @@
 
 use crate::clock::Clock;
 use crate::params::Params;
+use crate::qos::PresetProfile;
 use crate::qos::QosPreset;
 use crate::stats::SubscriptionStats;
 use acro_msgs::{RosMessage, builtin_interfaces::Time, rosgraph_msgs::Clock as ClockMsg};
@@ -222,6 +223,17 @@ impl AcroNode {
         let dds_topic = self.topic::<M>(topic, &qos)?;
         let inner = self.ros_node().create_publisher(&dds_topic, Some(qos)).map_err(|e| NodeError::Dds(format!("cannot publish {topic}: {e}")))?;
         Ok(Pub { inner, topic: topic.to_string(), resolved: self.resolve(topic)?, failures: Default::default(), published: Default::default() })
+    }
+
+    /// A subscription to a topic of the table (`acro_robot_io::topics`): its
+    /// name, message type and QoS preset from the entry.
+    pub fn subscribe_to<M: RosMessage>(&mut self, topic: &acro_robot_io::topics::Topic<M>) -> Result<Sub<M>, NodeError> {
+        self.subscribe(topic.name, topic.qos)
+    }
+
+    /// A publisher on a topic of the table.
+    pub fn publisher_for<M: RosMessage>(&mut self, topic: &acro_robot_io::topics::Topic<M>) -> Result<Pub<M>, NodeError> {
+        self.publisher(topic.name, topic.qos)
     }
 
     pub fn subscribe<M: RosMessage>(&mut self, topic: &str, qos: QosPreset) -> Result<Sub<M>, NodeError> {

@@ -7,21 +7,30 @@ use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 /// A sensor writer's history: 500 ms at 200 Hz.
 pub const SENSOR_WRITER_DEPTH: usize = 100;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum QosPreset {
-    /// Sensor streams: best effort, keep last 5, volatile (rmw "sensor data").
-    SensorData,
-    /// Commands: reliable, keep last 1, volatile.
-    Command,
-    /// Results and goals: reliable, keep last 1, transient local, so a late
-    /// subscriber still gets the last value.
-    Latched,
-    /// Reliable keep-last-10 volatile: rclcpp's default profile.
-    Default,
+/// The presets are named in the core's topic table; the DDS profiles are here.
+pub use acro_robot_io::topics::QosPreset;
+
+/// The DDS QoS of a preset.
+pub trait PresetProfile {
+    /// The profile a subscription uses.
+    fn profile(self) -> QosProfile;
+    /// The profile a publisher uses.
+    fn publisher_profile(self) -> QosProfile;
 }
 
-impl QosPreset {
-    pub fn profile(self) -> QosProfile {
+/// A preset by the name the tools' `--qos` flag takes.
+pub fn preset_named(name: &str) -> Option<QosPreset> {
+    match name {
+        "sensor" | "sensor_data" => Some(QosPreset::SensorData),
+        "command" => Some(QosPreset::Command),
+        "latched" => Some(QosPreset::Latched),
+        "default" => Some(QosPreset::Default),
+        _ => None,
+    }
+}
+
+impl PresetProfile for QosPreset {
+    fn profile(self) -> QosProfile {
         let reliable = Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) };
         let base = QosProfile::subscription_default();
         match self {
@@ -39,20 +48,10 @@ impl QosPreset {
     /// training shared the 2 cores lost 7 of 5900 samples per 200 Hz topic at
     /// depth 5, none at 50 in 3 runs (tests/bag_no_loss.rs); 100 leaves room for
     /// this VM's longer stalls. Readers keep 5.
-    pub fn publisher_profile(self) -> QosProfile {
+    fn publisher_profile(self) -> QosProfile {
         match self {
             QosPreset::SensorData => self.profile().history(History::KeepLast { depth: SENSOR_WRITER_DEPTH }),
             _ => self.profile(),
-        }
-    }
-
-    pub fn parse(name: &str) -> Option<QosPreset> {
-        match name {
-            "sensor" | "sensor_data" => Some(QosPreset::SensorData),
-            "command" => Some(QosPreset::Command),
-            "latched" => Some(QosPreset::Latched),
-            "default" => Some(QosPreset::Default),
-            _ => None,
         }
     }
 }

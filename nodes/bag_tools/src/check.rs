@@ -28,7 +28,7 @@ pub struct CheckReplayArgs {
     #[arg(long, default_value = "/joint_targets")]
     pub targets: String,
     /// The inputs that make a complete sensor set.
-    #[arg(long, num_args = 1.., default_values_t = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"].map(String::from))]
+    #[arg(long, num_args = 1.., default_values_t = acro_robot_io::topics::LOCKSTEP_SENSORS.map(String::from))]
     pub sensors: Vec<String>,
     /// Control period (s): sets are stamped at its multiples.
     #[arg(long, default_value_t = acro_robot::CONTROL_PERIOD)]

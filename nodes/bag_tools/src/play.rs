@@ -56,7 +56,7 @@ pub(crate) fn recorded_qos(metadata: &BTreeMap<String, String>) -> ros2_client::
         (_, Some("1")) => QosPreset::Latched,
         _ => QosPreset::Default,
     };
-    preset.publisher_profile()
+    acro_node::PresetProfile::publisher_profile(preset)
 }
 
 /// A typed writer for a registered type, else a raw one (`first` is a

@@ -15,6 +15,7 @@ use acro_node::rt::LoopCounters;
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_node::{RealtimeReport, RtLoop, SubscriptionStats};
 use acro_robot_io::targets_by_name;
+use acro_robot_io::topics;
 use acro_safety::{PolicyCommand, SafetyLayer, Transition};
 use anyhow::Result;
 use std::sync::Arc;
@@ -115,28 +116,28 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let ns = config.policy_namespace.trim_end_matches('/').to_string();
     let policy_topic = |t: &str| format!("{ns}/{t}");
     let r = &config.robot;
-    let robot_joints: Sub<JointState> = node.subscribe(&r.joint_states, QosPreset::SensorData)?;
-    let robot_imu: Sub<Imu> = node.subscribe(&r.imu, QosPreset::SensorData)?;
-    let robot_odometry: Sub<Odometry> = node.subscribe(&r.odometry, QosPreset::SensorData)?;
-    let robot_map: Sub<GridMap> = node.subscribe(&r.elevation_map, QosPreset::SensorData)?;
-    let robot_feet: Sub<FootContacts> = node.subscribe(&r.foot_contacts, QosPreset::SensorData)?;
-    let to_policy_joints: Pub<JointState> = node.publisher(&policy_topic("joint_states"), QosPreset::SensorData)?;
-    let to_policy_imu: Pub<Imu> = node.publisher(&policy_topic("imu"), QosPreset::SensorData)?;
-    let to_policy_odometry: Pub<Odometry> = node.publisher(&policy_topic("odometry"), QosPreset::SensorData)?;
-    let to_policy_map: Pub<GridMap> = node.publisher(&policy_topic("elevation_map"), QosPreset::SensorData)?;
-    let to_policy_feet: Pub<FootContacts> = node.publisher(&policy_topic("foot_contacts"), QosPreset::SensorData)?;
-    let policy_targets: Sub<JointState> = node.subscribe(&policy_topic("joint_targets"), QosPreset::Command)?;
-    let arm: Sub<Bool> = node.subscribe("/bridge/arm", QosPreset::Command)?;
-    let estop: Sub<Bool> = node.subscribe("/bridge/estop", QosPreset::Command)?;
-    let status_pub: Pub<BridgeStatus> = node.publisher("/bridge/status", QosPreset::Latched)?;
+    let robot_joints: Sub<JointState> = node.subscribe(&r.joint_states, topics::JOINT_STATES.qos)?;
+    let robot_imu: Sub<Imu> = node.subscribe(&r.imu, topics::IMU.qos)?;
+    let robot_odometry: Sub<Odometry> = node.subscribe(&r.odometry, topics::ODOMETRY.qos)?;
+    let robot_map: Sub<GridMap> = node.subscribe(&r.elevation_map, topics::ELEVATION_MAP.qos)?;
+    let robot_feet: Sub<FootContacts> = node.subscribe(&r.foot_contacts, topics::FOOT_CONTACTS.qos)?;
+    let to_policy_joints: Pub<JointState> = node.publisher(&policy_topic(topics::JOINT_STATES.name), topics::JOINT_STATES.qos)?;
+    let to_policy_imu: Pub<Imu> = node.publisher(&policy_topic(topics::IMU.name), topics::IMU.qos)?;
+    let to_policy_odometry: Pub<Odometry> = node.publisher(&policy_topic(topics::ODOMETRY.name), topics::ODOMETRY.qos)?;
+    let to_policy_map: Pub<GridMap> = node.publisher(&policy_topic(topics::ELEVATION_MAP.name), topics::ELEVATION_MAP.qos)?;
+    let to_policy_feet: Pub<FootContacts> = node.publisher(&policy_topic(topics::FOOT_CONTACTS.name), topics::FOOT_CONTACTS.qos)?;
+    let policy_targets: Sub<JointState> = node.subscribe(&policy_topic(topics::JOINT_TARGETS.name), topics::JOINT_TARGETS.qos)?;
+    let arm: Sub<Bool> = node.subscribe_to(&topics::BRIDGE_ARM)?;
+    let estop: Sub<Bool> = node.subscribe_to(&topics::BRIDGE_ESTOP)?;
+    let status_pub: Pub<BridgeStatus> = node.publisher_for(&topics::BRIDGE_STATUS)?;
     // The model the policy drives, latched for RViz and Foxglove (a real
     // robot's own description, if it publishes one, is the robot's business).
-    let description: Pub<acro_msgs::std_msgs::StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
+    let description: Pub<acro_msgs::std_msgs::StringMsg> = node.publisher_for(&topics::ROBOT_DESCRIPTION)?;
     description.publish(acro_msgs::std_msgs::StringMsg { data: acro_robot::ANYMAL_C_URDF.to_string() });
     // Every leg link on /tf from the robot's joint states, as robot_state_publisher
     // would; odom -> base is the robot's state estimator's.
     let model = acro_robot::RobotModel::anymal_c();
-    let tf_pub: Pub<acro_msgs::tf2_msgs::TFMessage> = node.publisher("/tf", QosPreset::Default)?;
+    let tf_pub: Pub<acro_msgs::tf2_msgs::TFMessage> = node.publisher_for(&topics::TF)?;
     let command_pub = match config.output {
         CommandOutput::JointTrajectory => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
         CommandOutput::PdCommand => CommandPub::Pd(node.publisher(&config.command_topic, QosPreset::Command)?),

@@ -11,7 +11,8 @@ use acro_msgs::geometry_msgs::{Point, Pose, PoseArray, Quaternion, Twist, Vector
 use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::JointState;
 use acro_msgs::std_msgs::{Header, StringMsg};
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
+use acro_node::{AcroNode, NodeSettings, Pub, Sub};
+use acro_robot_io::topics;
 use acro_scoring::evaluation::{self, EvaluationSummary};
 use acro_scoring::{Event, RunMetrics, RunScorer, Sample, ScoringConfig};
 use acro_terrain::course::{Course, CourseFile};
@@ -167,14 +168,14 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
     let course = CourseFile::from_file(&config.course)?.build()?;
     let mut node = AcroNode::new(settings)?;
     let io = Io {
-        goals: node.publisher("/course/goals", QosPreset::Latched)?,
-        cmd_vel: node.publisher("cmd_vel", QosPreset::Command)?,
-        events: node.publisher("/course/events", QosPreset::Default)?,
-        score: node.publisher("/course/score", QosPreset::Latched)?,
-        reset: node.publisher("/sim/reset", QosPreset::Command)?,
-        odometry: node.subscribe("odometry", QosPreset::SensorData)?,
-        feet: node.subscribe("foot_contacts", QosPreset::SensorData)?,
-        joints: node.subscribe("joint_states", QosPreset::SensorData)?,
+        goals: node.publisher_for(&topics::COURSE_GOALS)?,
+        cmd_vel: node.publisher_for(&topics::CMD_VEL)?,
+        events: node.publisher_for(&topics::COURSE_EVENTS)?,
+        score: node.publisher_for(&topics::COURSE_SCORE)?,
+        reset: node.publisher_for(&topics::SIM_RESET)?,
+        odometry: node.subscribe_to(&topics::ODOMETRY)?,
+        feet: node.subscribe_to(&topics::FOOT_CONTACTS)?,
+        joints: node.subscribe_to(&topics::JOINT_STATES)?,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
     let progress = progress_bar(config.runs, &course.name);

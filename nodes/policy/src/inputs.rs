@@ -26,7 +26,8 @@ pub struct Inputs {
     pub elevation_map: Option<Stamped<std::sync::Arc<ElevationGrid>>>,
 }
 
-pub const REQUIRED: [&str; 5] = ["/joint_states", "/imu", "/odometry", "/foot_contacts", "/elevation_map"];
+/// The inputs every step needs: the lock-step sensor set.
+pub const REQUIRED: [&str; 5] = acro_robot_io::topics::LOCKSTEP_SENSORS;
 
 impl Inputs {
     /// The lock-step trigger: the stamp of a complete sensor set, every

@@ -17,6 +17,7 @@ use acro_node::rt::{LoopCounters, RealtimeReport};
 use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats};
 use acro_policy::PolicyRuntime;
 use acro_robot::JOINT_NAMES;
+use acro_robot_io::topics;
 use anyhow::Result;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -228,17 +229,17 @@ pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     let dds_priority = if realtime_loop { acro_node::rt::dds_priority(config.thread_priority) } else { 0 };
     let mut node = acro_node::rt::spawning_threads_at(dds_priority, || AcroNode::new(settings))?;
     let subs = Subscriptions {
-        joint_states: node.subscribe("joint_states", QosPreset::SensorData)?,
-        imu: node.subscribe("imu", QosPreset::SensorData)?,
-        odometry: node.subscribe("odometry", QosPreset::SensorData)?,
-        foot_contacts: node.subscribe("foot_contacts", QosPreset::SensorData)?,
-        elevation_map: node.subscribe("elevation_map", QosPreset::SensorData)?,
-        cmd_vel: node.subscribe("cmd_vel", QosPreset::Command)?,
-        goals: node.subscribe("/course/goals", QosPreset::Latched)?,
-        goals_volatile: node.subscribe("/course/goals", QosPreset::Default)?,
+        joint_states: node.subscribe_to(&topics::JOINT_STATES)?,
+        imu: node.subscribe_to(&topics::IMU)?,
+        odometry: node.subscribe_to(&topics::ODOMETRY)?,
+        foot_contacts: node.subscribe_to(&topics::FOOT_CONTACTS)?,
+        elevation_map: node.subscribe_to(&topics::ELEVATION_MAP)?,
+        cmd_vel: node.subscribe_to(&topics::CMD_VEL)?,
+        goals: node.subscribe_to(&topics::COURSE_GOALS)?,
+        goals_volatile: node.subscribe(topics::COURSE_GOALS.name, QosPreset::Default)?,
         last_goals_sample: Default::default(),
     };
-    let publishers = Publishers { targets: node.publisher("joint_targets", QosPreset::Command)?, status: node.publisher("/policy/status", QosPreset::Latched)? };
+    let publishers = Publishers { targets: node.publisher_for(&topics::JOINT_TARGETS)?, status: node.publisher_for(&topics::POLICY_STATUS)? };
     if !runtime.info.layout.masked.is_empty() {
         // An input ablation's model: it was trained with these inputs as zeros.
         tracing::info!("policy: the model takes {:?} as zeros", runtime.info.layout.masked);

@@ -41,7 +41,7 @@ where
     Req: ros2_client::Message + Clone + 'static,
     Resp: ros2_client::Message + 'static,
 {
-    let qos = acro_node::QosPreset::Default.profile();
+    let qos = acro_node::PresetProfile::profile(acro_node::QosPreset::Default);
     let client = node
         .ros_node()
         .create_client::<Req, Resp>(ServiceMapping::Enhanced, &service_name(target, service)?, &ServiceTypeName::new("rcl_interfaces", type_name), qos.clone(), qos)

@@ -18,6 +18,7 @@ use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
 use acro_physics::imu::Imu;
 use acro_physics::{ImuNoise, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
+use acro_robot_io::topics;
 use acro_terrain::Terrain;
 use acro_terrain::course::CourseFile;
 use acro_terrain::grid_map::ElevationGrid;
@@ -142,14 +143,14 @@ impl Outputs {
         Ok(Outputs {
             model,
             hardware,
-            clock: node.publisher("/clock", QosPreset::SensorData)?,
-            joint_states: node.publisher("joint_states", QosPreset::SensorData)?,
-            imu: node.publisher("imu", QosPreset::SensorData)?,
-            odometry: node.publisher("odometry", QosPreset::SensorData)?,
-            foot_contacts: node.publisher("foot_contacts", QosPreset::SensorData)?,
-            foot_contact_points: node.publisher("foot_contacts/points", QosPreset::SensorData)?,
-            elevation_map: node.publisher("elevation_map", QosPreset::SensorData)?,
-            tf: node.publisher("/tf", QosPreset::Default)?,
+            clock: node.publisher_for(&topics::CLOCK)?,
+            joint_states: node.publisher_for(&topics::JOINT_STATES)?,
+            imu: node.publisher_for(&topics::IMU)?,
+            odometry: node.publisher_for(&topics::ODOMETRY)?,
+            foot_contacts: node.publisher_for(&topics::FOOT_CONTACTS)?,
+            foot_contact_points: node.publisher_for(&topics::FOOT_CONTACT_POINTS)?,
+            elevation_map: node.publisher_for(&topics::ELEVATION_MAP)?,
+            tf: node.publisher_for(&topics::TF)?,
             divisors,
         })
     }
@@ -296,21 +297,21 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     // Fixed joints' transforms, latched as robot_state_publisher offers them (the shipped model has none).
     let tf_static: Option<Pub<TFMessage>> = match messages::tf_static(&world.model, world.time()) {
         Some(message) => {
-            let publisher = node.publisher("/tf_static", QosPreset::Latched)?;
+            let publisher = node.publisher_for(&topics::TF_STATIC)?;
             publisher.publish(message);
             Some(publisher)
         }
         None => None,
     };
     // The URDF, latched as robot_state_publisher offers it, for RViz and Foxglove.
-    let description: Pub<StringMsg> = node.publisher("/robot_description", QosPreset::Latched)?;
+    let description: Pub<StringMsg> = node.publisher_for(&topics::ROBOT_DESCRIPTION)?;
     description.publish(StringMsg { data: World::urdf(&config)? });
     let controller = match (&config.hardware, &hardware) {
         (Some(h), Some((_, order))) => Some((node.subscribe(&h.command_topic, QosPreset::Command)?, order.clone())),
         _ => None,
     };
-    let targets = if controller.is_none() { Some(node.subscribe("joint_targets", QosPreset::Command)?) } else { None };
-    let inputs = Inputs { targets, controller, reset: node.subscribe("/sim/reset", QosPreset::Command)? };
+    let targets = if controller.is_none() { Some(node.subscribe_to(&topics::JOINT_TARGETS)?) } else { None };
+    let inputs = Inputs { targets, controller, reset: node.subscribe_to(&topics::SIM_RESET)? };
     let map = &config.elevation_map;
     if !acro_terrain::grid_map::covers_scan(map.length, map.length) {
         tracing::warn!("elevation_map.length {} m is smaller than a policy's height scan needs ({:.2} m): its far points will read as flat ground", map.length, 2.0 * acro_terrain::scan::scan_reach());

@@ -129,7 +129,7 @@ pub(crate) async fn resolve_type(node: &AcroNode, topic: &str, given: Option<Str
 }
 
 async fn relay(node: &mut AcroNode, args: RelayArgs) -> Result<()> {
-    let qos = acro_node::QosPreset::parse(&args.qos).with_context(|| format!("unknown --qos '{}'", args.qos))?;
+    let qos = acro_node::preset_named(&args.qos).with_context(|| format!("unknown --qos '{}'", args.qos))?;
     let type_name = resolve_type(node, &args.input, args.type_name.clone(), Duration::from_secs(10)).await?;
     struct Relay<'a> {
         node: &'a mut AcroNode,

@@ -31,7 +31,7 @@ pub struct PubArgs {
 
 pub async fn run(node: &mut AcroNode, args: PubArgs) -> Result<()> {
     super::check_positive("--rate", args.rate)?;
-    let qos = QosPreset::parse(&args.qos).with_context(|| format!("unknown --qos '{}'", args.qos))?;
+    let qos = acro_node::preset_named(&args.qos).with_context(|| format!("unknown --qos '{}'", args.qos))?;
     let values: serde_yaml_ng::Value = serde_yaml_ng::from_str(&args.values).context("VALUES is not YAML")?;
     struct Publish<'a> {
         node: &'a mut AcroNode,
