@@ -8,6 +8,7 @@ pub mod log;
 pub mod net;
 pub mod ppo;
 pub mod progress;
+pub mod runner;
 pub mod skills;
 pub mod skills_compare;
 pub mod speeds;

@@ -12,14 +12,15 @@
 //!   acro-train progress --run runs/paper_cpu              (the course learning curve, scripts/campaign)
 //!   acro-train bench
 
-use acro_train::{TrainState, config, ppo};
+use acro_train::runner::{CollectTimes, Runner, collect, write_atomic};
+use acro_train::{config, ppo};
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use config::TrainConfig;
-use ppo::{Ppo, Rollout};
+use ppo::Ppo;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-use tch::{Device, Kind, Tensor, nn};
+use tch::{Device, Tensor, nn};
 
 #[derive(Parser)]
 #[command(name = "acro-train", about = "PPO trainer for the Acrobotics generalist parkour policy")]
@@ -118,14 +119,6 @@ fn threads(config: &TrainConfig) {
     tch::set_num_threads(if config.run.threads == 0 { cores as i32 } else { config.run.threads as i32 });
 }
 
-/// Writes `bytes` to `path` atomically (a stop at any moment leaves the old file or the new one).
-fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("cannot replace {}", path.display()))?;
-    Ok(())
-}
-
 /// The run keeps its config: the file itself (with its comments), or,
 /// where it extends another, the merged keys, so that `--resume` needs
 /// nothing outside the run.
@@ -136,14 +129,6 @@ fn save_config(path: &Path, saved: &Path) -> Result<()> {
     }
     let resolved = toml::to_string(&acro_train::config::resolve(path)?)?;
     write_atomic(saved, format!("# {} with what it extends merged in (acro-train config {0})\n\n{resolved}", path.display()).as_bytes())
-}
-
-fn save_checkpoint(run: &Path, vs: &nn::VarStore, state: &TrainState, config: &TrainConfig) -> Result<()> {
-    let tmp = run.join("weights.ot.tmp");
-    vs.save(&tmp)?;
-    std::fs::rename(&tmp, run.join("weights.ot"))?;
-    write_atomic(&run.join("state.json"), serde_json::to_string_pretty(state)?.as_bytes())?;
-    export(vs, config, &run.join("policy.onnx"))
 }
 
 fn export(vs: &nn::VarStore, config: &TrainConfig, path: &Path) -> Result<()> {
@@ -165,92 +150,26 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     threads(&config);
     tch::manual_seed(config.run.seed as i64);
     tracing::info!("PPO update precision: {:?} (ppo.precision = {:?}; native bf16 on this CPU: {})", config.ppo.precision.resolve(), config.ppo.precision, acro_train::autocast::cpu_has_native_bf16());
-    let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
-    let device = config.run.device.resolve()?;
-    tracing::info!("networks and PPO update on {device:?} (run.device = {:?}); environments on the CPU", config.run.device);
-    let mut vs = nn::VarStore::new(device);
-    let ac = acro_train::model(&vs, &config);
-    let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Default::default() };
-    if resume {
-        vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
-        ac.project_std();
-        state = serde_json::from_str(&std::fs::read_to_string(run.join("state.json"))?)?;
-        env.set_levels(&state.levels);
-        tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
-    } else if let Some(path) = &config.run.init_actor {
-        acro_train::net::load_actor_file(&vs, path).context("run.init_actor")?;
-        tracing::info!("actor initialised from {}", path.display());
-    }
-    let mut ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate, config.env.clip_actions)?;
-    let mut log = acro_train::log::TrainLog::open(&run, resume, state.iteration)?;
-    let agents = env.agents();
-    let total = config.run.iterations;
-    let stop_at = max_iterations.map(|m| (state.iteration + m).min(total)).unwrap_or(total);
+    let mut runner = Runner::open(config, &run, resume)?;
+    let total = runner.config.run.iterations;
+    let stop_at = max_iterations.map(|m| (runner.state.iteration + m).min(total)).unwrap_or(total);
     let bar = indicatif::ProgressBar::new(total as u64);
     bar.set_style(indicatif::ProgressStyle::with_template("{bar:30} it {pos}/{len} {msg} (eta {eta})").expect("template"));
-    bar.set_position(state.iteration as u64);
-    // Host data onto the networks' device (a no-op on the CPU).
-    let on = |t: Tensor| t.to_device(device);
-    let mut obs = on(Tensor::from_slice(&env.observe()).view([agents as i64, -1]));
+    bar.set_position(runner.state.iteration as u64);
     let interrupted = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     {
         // SIGINT / SIGTERM: finish the iteration, checkpoint, stop.
         let flag = interrupted.clone();
         ctrlc::set_handler(move || flag.store(true, std::sync::atomic::Ordering::SeqCst)).context("cannot install the signal handler")?;
     }
-    while state.iteration < stop_at && !interrupted.load(std::sync::atomic::Ordering::SeqCst) {
-        let started = Instant::now();
-        env.set_pretraining(state.iteration < config.run.pretrain_iterations);
-        let mut rollout = Rollout::new();
-        for _ in 0..config.ppo.steps_per_env {
-            let (actions, log_prob, value, mean) = ac.act(&obs);
-            let flat: Vec<f32> = Vec::try_from(&actions.to_kind(Kind::Float).view([-1]).to_device(Device::Cpu))?;
-            let step = env.step(&flat);
-            let next = on(Tensor::from_slice(&step.observations).view([agents as i64, -1]));
-            let mut rewards = on(Tensor::from_slice(&step.rewards));
-            // Timeouts are not failures: bootstrap with the value (rsl_rl).
-            let timeouts = on(Tensor::from_slice(&step.timeouts.iter().map(|t| *t as u8 as f32).collect::<Vec<_>>()));
-            rewards += &value * &timeouts * config.ppo.gamma;
-            let dones = on(Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>()));
-            rollout.observations.push(obs);
-            rollout.actions.push(actions);
-            rollout.log_probs.push(log_prob);
-            rollout.values.push(value);
-            rollout.means.push(mean);
-            rollout.rewards.push(rewards);
-            rollout.dones.push(dones);
-            for e in step.episodes {
-                state.recent_episodes.push_back((e.episode_return, e.length));
-                if state.recent_episodes.len() > acro_train::EPISODE_WINDOW {
-                    state.recent_episodes.pop_front();
-                }
-            }
-            obs = next;
-        }
-        let collected = started.elapsed().as_secs_f64();
-        let last_value = tch::no_grad(|| ac.value(&obs));
-        let update_started = Instant::now();
-        let stats = ppo.update(&ac, &rollout, &last_value, state.iteration < config.run.critic_warmup_iterations);
-        let updated = update_started.elapsed().as_secs_f64();
-        state.iteration += 1;
-        let steps = (agents * config.ppo.steps_per_env) as u64;
-        state.total_steps += steps;
-        state.learning_rate = ppo.learning_rate;
-        state.elapsed_s += started.elapsed().as_secs_f64();
-        let row = acro_train::log::Row::new(&state, &env, &stats, steps as f64 / collected, steps as f64 * config.ppo.epochs as f64 / updated, ac.sigma().mean(Kind::Float).double_value(&[]));
-        bar.set_position(state.iteration as u64);
-        bar.set_message(row.summary());
-        log.append(&row)?;
-        if state.iteration.is_multiple_of(config.run.checkpoint_every) || state.iteration == stop_at {
-            state.levels = env.levels();
-            save_checkpoint(&run, &vs, &state, &config)?;
-            log.plot(&run)?;
-        }
+    while runner.state.iteration < stop_at && !interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+        let (_, summary) = runner.iteration(stop_at)?;
+        bar.set_position(runner.state.iteration as u64);
+        bar.set_message(summary);
     }
-    state.levels = env.levels();
-    save_checkpoint(&run, &vs, &state, &config)?;
-    log.plot(&run)?;
+    runner.checkpoint()?;
     bar.finish();
+    let state = &runner.state;
     println!(
         "{}: iteration {} of {total}, {} steps, {:.0} s; checkpoint, log.csv, curves.png and policy.onnx in {}",
         run.display(),
@@ -259,7 +178,7 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
         state.elapsed_s,
         run.display()
     );
-    vs.freeze();
+    runner.vs.freeze();
     Ok(())
 }
 
@@ -294,31 +213,16 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     } else {
         println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
     }
-    let (mut env_times, mut infer_times, mut rollout_times) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut times, mut rollout_times) = (CollectTimes::default(), Vec::new());
+    // Collection needs PPO only for its time-out bootstrap (γ).
+    let collector_ppo = Ppo::new(&vs, config.ppo.clone(), config.ppo.learning_rate, config.env.clip_actions)?;
     let mut update_times: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut kls: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let bar = indicatif::ProgressBar::new((rounds * (1 + variants.len())) as u64);
     for _ in 0..rounds {
         // Collection of one rollout, as `train` collects it.
         let started = Instant::now();
-        let mut rollout = Rollout::new();
-        for _ in 0..steps {
-            let t = Instant::now();
-            let (actions, log_prob, value, mean) = ac.act(&obs);
-            let flat: Vec<f32> = Vec::try_from(&actions.view([-1]))?;
-            infer_times.push(t.elapsed().as_secs_f64());
-            let t = Instant::now();
-            let step = env.step(&flat);
-            env_times.push(t.elapsed().as_secs_f64());
-            rollout.observations.push(obs);
-            rollout.actions.push(actions);
-            rollout.log_probs.push(log_prob);
-            rollout.values.push(value);
-            rollout.means.push(mean);
-            rollout.rewards.push(Tensor::from_slice(&step.rewards));
-            rollout.dones.push(Tensor::from_slice(&step.dones.iter().map(|d| *d as u8 as f32).collect::<Vec<_>>()));
-            obs = Tensor::from_slice(&step.observations).view([agents as i64, -1]);
-        }
+        let (rollout, _) = collect(&mut env, &ac, &collector_ppo, &mut obs, steps, Some(&mut times))?;
         rollout_times.push(started.elapsed().as_secs_f64());
         bar.inc(1);
         let last = tch::no_grad(|| ac.value(&obs));
@@ -345,8 +249,8 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     let collect = percentile(&rollout_times, 0.5);
     println!("acro-train bench: {agents} agents x {steps} steps = {samples} samples per iteration, {} libtorch threads, {rounds} rounds", tch::get_num_threads());
     println!("collection, per policy step of all agents:");
-    println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&env_times, 0.5) * 1e3, percentile(&env_times, 0.99) * 1e3);
-    println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&infer_times, 0.5) * 1e3, percentile(&infer_times, 0.99) * 1e3);
+    println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&times.env_step, 0.5) * 1e3, percentile(&times.env_step, 0.99) * 1e3);
+    println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&times.inference, 0.5) * 1e3, percentile(&times.inference, 0.99) * 1e3);
     println!("  one rollout                                median {:8.2} s   p99 {:8.2} s  -> {:.0} policy steps/s", collect, percentile(&rollout_times, 0.99), samples / collect);
     println!("whole iteration (collection median + update), against the first row:");
     println!("  {:<42} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");

@@ -28,6 +28,41 @@ impl Rollout {
     pub fn new() -> Rollout {
         Rollout { observations: Vec::new(), actions: Vec::new(), log_probs: Vec::new(), values: Vec::new(), means: Vec::new(), rewards: Vec::new(), dones: Vec::new() }
     }
+
+    /// One step of every agent, appended (its reward as given: time-outs are
+    /// bootstrapped by [`Ppo::process_env_step`], which calls this).
+    pub fn push(&mut self, t: Transition) {
+        self.observations.push(t.observation);
+        self.actions.push(t.action);
+        self.log_probs.push(t.log_prob);
+        self.values.push(t.value);
+        self.means.push(t.mean);
+        self.rewards.push(t.reward);
+        self.dones.push(t.done);
+    }
+
+    /// Policy steps held.
+    pub fn len(&self) -> usize {
+        self.rewards.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.rewards.is_empty()
+    }
+}
+
+/// One policy step of every agent, [agents, ...] each: what the actor saw
+/// and did, the critic's value, and what the environment answered (`done`:
+/// the episode ended; `timeout`: it ended by running out of time).
+pub struct Transition {
+    pub observation: Tensor,
+    pub action: Tensor,
+    pub log_prob: Tensor,
+    pub value: Tensor,
+    pub mean: Tensor,
+    pub reward: Tensor,
+    pub done: Tensor,
+    pub timeout: Tensor,
 }
 
 #[derive(Debug, Clone, Default)]
@@ -55,6 +90,14 @@ impl Ppo {
     pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64, action_clip: f64) -> anyhow::Result<Ppo> {
         let optimizer = nn::Adam::default().build(vs, learning_rate)?;
         Ok(Ppo { config, optimizer, learning_rate, action_clip })
+    }
+
+    /// rsl_rl's `process_env_step`: a time-out is no failure, so its reward
+    /// is bootstrapped with the value (+ γ·V(s) where the episode timed out),
+    /// then the step goes into the rollout.
+    pub fn process_env_step(&self, rollout: &mut Rollout, mut t: Transition) {
+        t.reward += &t.value * &t.timeout * self.config.gamma;
+        rollout.push(t);
     }
 
     /// Σ over actions of relu(|μ| − clip)², mean over samples.

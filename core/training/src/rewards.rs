@@ -76,28 +76,9 @@ impl Default for RewardConfig {
 }
 
 impl RewardConfig {
-    /// (name, weight) of every term, in a fixed order (the CSV log's columns).
+    /// (name, weight) of every term, in [`TERM_TABLE`] order (the CSV log's columns).
     pub fn weights(&self) -> [(&'static str, f64); TERMS] {
-        [
-            ("tracking_goal_velocity", self.tracking_goal_velocity),
-            ("tracking_command_speed", self.tracking_command_speed),
-            ("tracking_yaw", self.tracking_yaw),
-            ("linear_velocity_z", self.linear_velocity_z),
-            ("base_angular_velocity", self.base_angular_velocity),
-            ("orientation", self.orientation),
-            ("joint_velocity", self.joint_velocity),
-            ("joint_acceleration", self.joint_acceleration),
-            ("collision", self.collision),
-            ("action_rate", self.action_rate),
-            ("torque_variation", self.torque_variation),
-            ("torques", self.torques),
-            ("hip_position", self.hip_position),
-            ("dof_error", self.dof_error),
-            ("stumbling", self.stumbling),
-            ("trotting", self.trotting),
-            ("all_feet_in_air", self.all_feet_in_air),
-            ("feet_air_time", self.feet_air_time),
-        ]
+        std::array::from_fn(|k| (TERM_TABLE[k].name, (TERM_TABLE[k].weight)(self)))
     }
 
     pub fn validate(&self) -> Result<(), String> {
@@ -155,51 +136,72 @@ fn sum_sq(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum()
 }
 
-/// The unweighted value of every term, in `RewardConfig::weights` order.
-pub fn raw_terms(d: &StepData, command_speed_sigma: f64) -> [f64; TERMS] {
-    let default = acro_robot::DEFAULT_JOINT_POSITIONS;
-    let speed_toward_goal = d.base_linear_velocity_world[0] * d.goal_direction[0] + d.base_linear_velocity_world[1] * d.goal_direction[1];
-    let command = d.velocity_command.max(1e-6);
-    let joint_acceleration: Vec<f64> = (0..12).map(|i| (d.joint_velocities[i] - d.previous_joint_velocities[i]) / d.dt.max(1e-9)).collect();
-    let torque_change: Vec<f64> = (0..12).map(|i| d.torques[i] - d.previous_torques[i]).collect();
-    let action_change: Vec<f64> = (0..12).map(|i| d.actions[i] - d.previous_actions[i]).collect();
-    let dof_error: Vec<f64> = (0..12).map(|i| d.joint_positions[i] - default[i]).collect();
-    let hips: Vec<f64> = [0, 3, 6, 9].iter().map(|&i| d.joint_positions[i] - default[i]).collect();
-    let stumbles = (0..4).filter(|&f| d.foot_forces_horizontal[f] > 4.0 * d.foot_forces_vertical[f].abs()).count();
-    // Trot: diagonal pairs (LF+RH, RF+LH) in the same phase, the pairs in opposite phases.
-    let [lf, rf, lh, rh] = d.foot_contacts;
-    let trot = (lf == rh && rf == lh && lf != rf) as u8 as f64;
-    let in_air = d.foot_contacts.iter().all(|c| !c) as u8 as f64;
-    let air_time: f64 = d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum();
-    [
-        (speed_toward_goal.min(command) / command).max(-1.0),
-        (-(speed_toward_goal - d.velocity_command).powi(2) / command_speed_sigma).exp(),
-        (-d.yaw_error.abs()).exp(),
-        d.base_linear_velocity[2].powi(2),
-        d.base_angular_velocity[0].powi(2) + d.base_angular_velocity[1].powi(2),
-        d.projected_gravity[0].powi(2) + d.projected_gravity[1].powi(2),
-        sum_sq(&d.joint_velocities),
-        sum_sq(&joint_acceleration),
-        d.collisions as f64,
-        action_change.iter().map(|x| x * x).sum::<f64>().sqrt(),
-        sum_sq(&torque_change),
-        sum_sq(&d.torques),
-        sum_sq(&hips),
-        sum_sq(&dof_error),
-        stumbles as f64,
-        if d.on_flat { trot } else { 0.0 },
-        in_air,
-        air_time,
-    ]
+/// One reward term: its name (the config key and the log column), its
+/// weight in the config, and its unweighted value for a step.
+pub struct Term {
+    pub name: &'static str,
+    pub weight: fn(&RewardConfig) -> f64,
+    pub value: fn(&StepData, &RewardConfig) -> f64,
+}
+
+/// The speed toward the next goal (world xy).
+fn speed_toward_goal(d: &StepData) -> f64 {
+    d.base_linear_velocity_world[0] * d.goal_direction[0] + d.base_linear_velocity_world[1] * d.goal_direction[1]
+}
+
+/// Σ over joints of f(joint)².
+fn sum_sq_of(f: impl Fn(usize) -> f64) -> f64 {
+    (0..12).map(|i| f(i).powi(2)).sum()
+}
+
+/// Every term, in one place: name, weight, function. The order is the log's.
+pub const TERM_TABLE: [Term; TERMS] = [
+    Term {
+        name: "tracking_goal_velocity",
+        weight: |c| c.tracking_goal_velocity,
+        value: |d, _| {
+            let command = d.velocity_command.max(1e-6);
+            (speed_toward_goal(d).min(command) / command).max(-1.0)
+        },
+    },
+    Term { name: "tracking_command_speed", weight: |c| c.tracking_command_speed, value: |d, c| (-(speed_toward_goal(d) - d.velocity_command).powi(2) / c.command_speed_sigma).exp() },
+    Term { name: "tracking_yaw", weight: |c| c.tracking_yaw, value: |d, _| (-d.yaw_error.abs()).exp() },
+    Term { name: "linear_velocity_z", weight: |c| c.linear_velocity_z, value: |d, _| d.base_linear_velocity[2].powi(2) },
+    Term { name: "base_angular_velocity", weight: |c| c.base_angular_velocity, value: |d, _| d.base_angular_velocity[0].powi(2) + d.base_angular_velocity[1].powi(2) },
+    Term { name: "orientation", weight: |c| c.orientation, value: |d, _| d.projected_gravity[0].powi(2) + d.projected_gravity[1].powi(2) },
+    Term { name: "joint_velocity", weight: |c| c.joint_velocity, value: |d, _| sum_sq(&d.joint_velocities) },
+    Term { name: "joint_acceleration", weight: |c| c.joint_acceleration, value: |d, _| sum_sq_of(|i| (d.joint_velocities[i] - d.previous_joint_velocities[i]) / d.dt.max(1e-9)) },
+    Term { name: "collision", weight: |c| c.collision, value: |d, _| d.collisions as f64 },
+    Term { name: "action_rate", weight: |c| c.action_rate, value: |d, _| sum_sq_of(|i| d.actions[i] - d.previous_actions[i]).sqrt() },
+    Term { name: "torque_variation", weight: |c| c.torque_variation, value: |d, _| sum_sq_of(|i| d.torques[i] - d.previous_torques[i]) },
+    Term { name: "torques", weight: |c| c.torques, value: |d, _| sum_sq(&d.torques) },
+    Term { name: "hip_position", weight: |c| c.hip_position, value: |d, _| [0, 3, 6, 9].iter().map(|&i| (d.joint_positions[i] - acro_robot::DEFAULT_JOINT_POSITIONS[i]).powi(2)).sum() },
+    Term { name: "dof_error", weight: |c| c.dof_error, value: |d, _| sum_sq_of(|i| d.joint_positions[i] - acro_robot::DEFAULT_JOINT_POSITIONS[i]) },
+    Term { name: "stumbling", weight: |c| c.stumbling, value: |d, _| (0..4).filter(|&f| d.foot_forces_horizontal[f] > 4.0 * d.foot_forces_vertical[f].abs()).count() as f64 },
+    Term {
+        name: "trotting",
+        weight: |c| c.trotting,
+        value: |d, _| {
+            // Trot: diagonal pairs (LF+RH, RF+LH) in the same phase, the pairs in opposite phases.
+            let [lf, rf, lh, rh] = d.foot_contacts;
+            if d.on_flat { (lf == rh && rf == lh && lf != rf) as u8 as f64 } else { 0.0 }
+        },
+    },
+    Term { name: "all_feet_in_air", weight: |c| c.all_feet_in_air, value: |d, _| d.foot_contacts.iter().all(|c| !c) as u8 as f64 },
+    Term { name: "feet_air_time", weight: |c| c.feet_air_time, value: |d, _| d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum() },
+];
+
+/// The unweighted value of every term, in [`TERM_TABLE`] order.
+pub fn raw_terms(d: &StepData, config: &RewardConfig) -> [f64; TERMS] {
+    std::array::from_fn(|k| (TERM_TABLE[k].value)(d, config))
 }
 
 pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
-    let raw = raw_terms(d, config.command_speed_sigma);
-    let weights = config.weights();
-    let mut terms = [0.0; TERMS];
-    for k in 0..TERMS {
-        terms[k] = if weights[k].1 == 0.0 { 0.0 } else { weights[k].1 * raw[k] * d.dt };
-    }
+    // A weight of 0 switches a term off without computing it.
+    let terms: [f64; TERMS] = std::array::from_fn(|k| {
+        let weight = (TERM_TABLE[k].weight)(config);
+        if weight == 0.0 { 0.0 } else { weight * (TERM_TABLE[k].value)(d, config) * d.dt }
+    });
     let sum: f64 = terms.iter().sum();
     RewardTerms { terms, total: if config.only_positive { sum.max(0.0) } else { sum } }
 }
@@ -223,7 +225,17 @@ mod tests {
 
     fn term(name: &str, d: &StepData) -> f64 {
         let k = RewardConfig::default().weights().iter().position(|(n, _)| *n == name).unwrap();
-        raw_terms(d, DEFAULT_COMMAND_SPEED_SIGMA)[k]
+        raw_terms(d, &RewardConfig::default())[k]
+    }
+
+    #[test]
+    fn each_terms_name_is_the_config_key_of_its_weight() {
+        // Every term's weight set to a distinct value under its own name.
+        let toml_text: String = TERM_TABLE.iter().enumerate().map(|(k, t)| format!("{} = {}.5\n", t.name, k + 1)).collect();
+        let config: RewardConfig = toml::from_str(&toml_text).unwrap();
+        for (k, (name, weight)) in config.weights().iter().enumerate() {
+            assert_eq!(*weight, k as f64 + 1.5, "{name}");
+        }
     }
 
     #[test]
