@@ -12,6 +12,14 @@ pub struct Block {
     pub scale: f64,
 }
 
+/// A masked input that names no block of the layout.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("masked input '{name}' is none of the blocks {blocks:?}")]
+pub struct UnknownBlock {
+    pub name: String,
+    pub blocks: Vec<String>,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Layout {
     pub blocks: Vec<Block>,
@@ -65,19 +73,19 @@ impl Layout {
 
     /// This layout with `names` fed as zeros; refused, naming it, where a
     /// name is no block of the layout.
-    pub fn with_masked(mut self, names: &[String]) -> Result<Layout, String> {
+    pub fn with_masked(mut self, names: &[String]) -> Result<Layout, UnknownBlock> {
         self.masked = names.to_vec();
         self.masked_ranges()?;
         Ok(self)
     }
 
     /// Where the masked blocks sit in the observation.
-    pub fn masked_ranges(&self) -> Result<Vec<std::ops::Range<usize>>, String> {
+    pub fn masked_ranges(&self) -> Result<Vec<std::ops::Range<usize>>, UnknownBlock> {
         self.masked
             .iter()
             .map(|name| match self.block(name) {
                 Some(b) => Ok(b.range()),
-                None => Err(format!("masked input '{name}' is none of the blocks {:?}", self.blocks.iter().map(|b| b.name.as_str()).collect::<Vec<_>>())),
+                None => Err(UnknownBlock { name: name.clone(), blocks: self.blocks.iter().map(|b| b.name.clone()).collect() }),
             })
             .collect()
     }

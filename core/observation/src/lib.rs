@@ -9,7 +9,7 @@ pub mod layout;
 
 pub use goals::GoalTracker;
 pub use heights::{GridHeights, GridHeightsRef};
-pub use layout::{Block, Layout};
+pub use layout::{Block, Layout, UnknownBlock};
 
 use acro_terrain::scan::{HeightSource, scan_each};
 use std::collections::VecDeque;

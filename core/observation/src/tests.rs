@@ -210,6 +210,7 @@ fn masked_blocks_are_zero_now_and_in_the_history_and_the_rest_is_unchanged() {
     assert!(!Layout::standard().to_json().contains("masked"));
     assert_eq!(Layout::standard().first_difference(&masked), None, "a mask is not a different input layout");
     let err = Layout::standard().with_masked(&["eyes".into()]).unwrap_err();
+    let err = err.to_string();
     assert!(err.contains("'eyes'") && err.contains("joint_pos"), "{err}");
 }
 

@@ -131,7 +131,7 @@ impl ModelInfo {
         let json = |key: &'static str| -> Result<serde_json::Value, MetadataError> { serde_json::from_str(get(key)?).map_err(|e| MetadataError::Malformed { key, reason: e.to_string() }) };
         let format_version = get(keys::FORMAT_VERSION)?.parse().map_err(|e: std::num::ParseIntError| MetadataError::Malformed { key: keys::FORMAT_VERSION, reason: e.to_string() })?;
         let layout = Layout::from_json(get(keys::LAYOUT)?).map_err(|e| MetadataError::Malformed { key: keys::LAYOUT, reason: e.to_string() })?;
-        layout.masked_ranges().map_err(|reason| MetadataError::Malformed { key: keys::LAYOUT, reason })?;
+        layout.masked_ranges().map_err(|reason| MetadataError::Malformed { key: keys::LAYOUT, reason: reason.to_string() })?;
         let joint_names: Vec<String> = serde_json::from_value(json(keys::JOINT_NAMES)?).map_err(|e| MetadataError::Malformed { key: keys::JOINT_NAMES, reason: e.to_string() })?;
         let default_joint_positions: Vec<f64> =
             serde_json::from_value(json(keys::DEFAULT_JOINT_POSITIONS)?).map_err(|e| MetadataError::Malformed { key: keys::DEFAULT_JOINT_POSITIONS, reason: e.to_string() })?;

@@ -14,26 +14,42 @@ use acro_msgs::std_msgs::{Float32MultiArray, Header, MultiArrayDimension, MultiA
 use acro_robot::{FOOT_NAMES, JOINT_NAMES};
 use acro_terrain::grid_map::ElevationGrid;
 
+/// Why a message cannot be used: the node counts it where users look and
+/// drops it. Displayed after the message ("a message that lacks joint LF_HAA").
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Refused {
+    #[error("lacks {kind} {name}")]
+    Missing { kind: &'static str, name: &'static str },
+    #[error("has no {what} for {name}")]
+    NoValue { what: &'static str, name: &'static str },
+    #[error("has a non-finite value for {0}")]
+    NonFinite(&'static str),
+    /// A layout or a value the reader cannot take, described.
+    #[error("{0}")]
+    Invalid(String),
+}
+
 /// Joint positions and velocities in model order, from names in any order.
-pub fn joints_by_name(message: &JointState) -> Result<([f64; 12], [f64; 12]), String> {
+pub fn joints_by_name(message: &JointState) -> Result<([f64; 12], [f64; 12]), Refused> {
     let mut q = [0.0; 12];
     let mut qd = [0.0; 12];
     for (i, joint) in JOINT_NAMES.iter().enumerate() {
-        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
-        q[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
+        let k = message.name.iter().position(|n| n == joint).ok_or(Refused::Missing { kind: "joint", name: joint })?;
+        q[i] = *message.position.get(k).ok_or(Refused::NoValue { what: "position", name: joint })?;
         qd[i] = message.velocity.get(k).copied().unwrap_or(0.0);
         if !q[i].is_finite() || !qd[i].is_finite() {
-            return Err(format!("has a non-finite value for {joint}"));
+            return Err(Refused::NonFinite(joint));
         }
     }
     Ok((q, qd))
 }
 
-pub fn feet_by_name(message: &FootContacts) -> Result<[bool; 4], String> {
+/// Foot contact flags in model order, from names in any order.
+pub fn feet_by_name(message: &FootContacts) -> Result<[bool; 4], Refused> {
     let mut contacts = [false; 4];
     for (i, foot) in FOOT_NAMES.iter().enumerate() {
-        let k = message.names.iter().position(|n| n == foot).ok_or_else(|| format!("lacks foot {foot}"))?;
-        contacts[i] = *message.in_contact.get(k).ok_or_else(|| format!("has no contact flag for {foot}"))?;
+        let k = message.names.iter().position(|n| n == foot).ok_or(Refused::Missing { kind: "foot", name: foot })?;
+        contacts[i] = *message.in_contact.get(k).ok_or(Refused::NoValue { what: "contact flag", name: foot })?;
     }
     Ok(contacts)
 }
@@ -66,20 +82,21 @@ pub fn grid_to_message(grid: &ElevationGrid, stamp: Time, frame: &str) -> GridMa
 
 /// A GridMap's `elevation` layer as a grid, undoing grid_map's circular
 /// buffer offsets; refuses layouts it cannot read.
-pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, String> {
-    let layer = message.layers.iter().position(|l| l == "elevation").ok_or("has no 'elevation' layer")?;
-    let array = message.data.get(layer).ok_or("has fewer data arrays than layers")?;
+pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, Refused> {
+    let unreadable = Refused::Invalid;
+    let layer = message.layers.iter().position(|l| l == "elevation").ok_or_else(|| unreadable("has no 'elevation' layer".into()))?;
+    let array = message.data.get(layer).ok_or_else(|| unreadable("has fewer data arrays than layers".into()))?;
     let dims = &array.layout.dim;
     if dims.len() != 2 || dims[0].label != "column_index" || dims[1].label != "row_index" {
-        return Err(format!("layout {:?} is not [column_index, row_index]", dims.iter().map(|d| &d.label).collect::<Vec<_>>()));
+        return Err(unreadable(format!("layout {:?} is not [column_index, row_index]", dims.iter().map(|d| &d.label).collect::<Vec<_>>())));
     }
     let (cols, rows) = (dims[0].size as usize, dims[1].size as usize);
     if rows == 0 || cols == 0 || array.data.len() != rows * cols {
-        return Err(format!("has {} values for {rows} x {cols} cells", array.data.len()));
+        return Err(unreadable(format!("has {} values for {rows} x {cols} cells", array.data.len())));
     }
     let resolution = message.info.resolution;
     if !(resolution > 0.0) {
-        return Err(format!("resolution {resolution} is not positive"));
+        return Err(unreadable(format!("resolution {resolution} is not positive")));
     }
     let (outer, inner) = (message.outer_start_index as usize % rows, message.inner_start_index as usize % cols);
     let mut data = vec![f32::NAN; rows * cols];
@@ -95,11 +112,11 @@ pub fn grid_from_message(message: &GridMap) -> Result<ElevationGrid, String> {
 
 /// Position targets in model order; non-finite values pass (a safety layer
 /// downstream faults on them), a missing joint refuses the message.
-pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], String> {
+pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], Refused> {
     let mut t = [0.0; 12];
     for (i, joint) in JOINT_NAMES.iter().enumerate() {
-        let k = message.name.iter().position(|n| n == joint).ok_or_else(|| format!("lacks joint {joint}"))?;
-        t[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {joint}"))?;
+        let k = message.name.iter().position(|n| n == joint).ok_or(Refused::Missing { kind: "joint", name: joint })?;
+        t[i] = *message.position.get(k).ok_or(Refused::NoValue { what: "position", name: joint })?;
     }
     Ok(t)
 }
@@ -142,11 +159,11 @@ mod tests {
 
     #[test]
     fn a_missing_joint_or_a_non_finite_state_is_refused_by_name() {
-        let err = joints_by_name(&state(&JOINT_NAMES[1..], vec![0.0; 11])).unwrap_err();
+        let err = joints_by_name(&state(&JOINT_NAMES[1..], vec![0.0; 11])).unwrap_err().to_string();
         assert!(err.contains("LF_HAA"), "{err}");
         let mut nan = vec![0.0; 12];
         nan[4] = f64::NAN;
-        assert!(joints_by_name(&state(&JOINT_NAMES, nan.clone())).unwrap_err().contains("RF_HFE"));
+        assert_eq!(joints_by_name(&state(&JOINT_NAMES, nan.clone())).unwrap_err(), Refused::NonFinite("RF_HFE"));
         // Targets let NaN through to the safety layer, which faults on it.
         assert!(targets_by_name(&state(&JOINT_NAMES, nan)).unwrap()[4].is_nan());
     }
@@ -156,7 +173,7 @@ mod tests {
         let message = FootContacts { names: vec!["RH_FOOT".into(), "LF_FOOT".into(), "RF_FOOT".into(), "LH_FOOT".into()], in_contact: vec![true, false, true, false], ..Default::default() };
         assert_eq!(feet_by_name(&message).unwrap(), [false, true, false, true]);
         let short = FootContacts { names: vec!["LF_FOOT".into()], in_contact: vec![true], ..Default::default() };
-        assert!(feet_by_name(&short).unwrap_err().contains("RF_FOOT"));
+        assert_eq!(feet_by_name(&short).unwrap_err().to_string(), "lacks foot RF_FOOT");
     }
 
     #[test]

@@ -4,6 +4,7 @@
 //! v_cmd · 20 s moves it: above 80 % one level up, below 40 % one down; an
 //! agent that passes the last level goes to a random level of its category.
 
+use crate::ConfigError;
 use acro_terrain::lanes::{Category, LEVELS, difficulty};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -29,20 +30,20 @@ impl Default for CurriculumConfig {
 }
 
 impl CurriculumConfig {
-    pub fn parsed_categories(&self) -> Result<Vec<Category>, String> {
+    pub fn parsed_categories(&self) -> Result<Vec<Category>, ConfigError> {
         if self.categories.is_empty() {
-            return Err("curriculum.categories: name at least one".into());
+            return Err(ConfigError::new("curriculum.categories", "name at least one"));
         }
-        self.categories.iter().map(|c| Category::parse(c).ok_or_else(|| format!("curriculum.categories: '{c}' is none of {:?}", Category::ALL.map(|c| c.name())))).collect()
+        self.categories.iter().map(|c| Category::parse(c).ok_or_else(|| ConfigError::new("curriculum.categories", format!("'{c}' is none of {:?}", Category::ALL.map(|c| c.name()))))).collect()
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         self.parsed_categories()?;
         if self.max_initial_level >= LEVELS {
-            return Err(format!("curriculum.max_initial_level: {} is not below {LEVELS}", self.max_initial_level));
+            return Err(ConfigError::new("curriculum.max_initial_level", format!("{} is not below {LEVELS}", self.max_initial_level)));
         }
         if !(self.window > 0.0) || !(0.0 <= self.demote_below && self.demote_below < self.promote_above) {
-            return Err("curriculum: window must be positive and demote_below < promote_above".into());
+            return Err(ConfigError::new("curriculum", "window must be positive and demote_below < promote_above"));
         }
         Ok(())
     }
@@ -69,7 +70,7 @@ pub struct Curriculum {
 }
 
 impl Curriculum {
-    pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, String> {
+    pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, ConfigError> {
         config.validate()?;
         let categories = config.parsed_categories()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -200,7 +201,7 @@ mod tests {
     #[test]
     fn bad_configs_are_refused_naming_the_key() {
         let e = Curriculum::new(CurriculumConfig { categories: vec!["lava".into()], ..Default::default() }, 1, 1).unwrap_err();
-        assert!(e.contains("'lava'"), "{e}");
+        assert!(e.to_string().contains("'lava'"), "{e}");
         let e = toml::from_str::<CurriculumConfig>("max_initial_levle = 2").unwrap_err().to_string();
         assert!(e.contains("max_initial_levle"), "{e}");
     }

@@ -5,6 +5,7 @@
 //! episode ends. Observations come from `acro_obs::ObservationBuilder`,
 //! the builder the policy node uses.
 
+use crate::ConfigError;
 use crate::curriculum::{Curriculum, CurriculumConfig, LevelChange};
 use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
@@ -106,19 +107,28 @@ impl Default for NoiseConfig {
     }
 }
 
+/// Why the environments cannot be built.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error("physics: {0}")]
+    Physics(#[from] acro_physics::SimError),
+}
+
 impl EnvConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.agents == 0 {
-            return Err("env.agents must be at least 1".into());
+            return Err(ConfigError::new("env.agents", "must be at least 1"));
         }
         if !(self.episode_length > 0.0) || !(0.0 < self.command_range[0] && self.command_range[0] <= self.command_range[1]) {
-            return Err("env.episode_length must be positive and env.command_range an increasing pair of speeds".into());
+            return Err(ConfigError::new("env.episode_length, env.command_range", "the length must be positive and the range an increasing pair of speeds"));
         }
         let d = &self.domain;
         if d.friction[0] > d.friction[1] || d.friction[0] <= 0.0 || d.added_mass[0] > d.added_mass[1] || d.push_interval < 0.0 || d.max_push_velocity < 0.0 {
-            return Err("env.domain: ranges must be increasing, friction positive, push settings not negative".into());
+            return Err(ConfigError::new("env.domain", "ranges must be increasing, friction positive, push settings not negative"));
         }
-        Layout::standard().with_masked(&self.mask).map_err(|e| format!("env.mask: {e}"))?;
+        Layout::standard().with_masked(&self.mask).map_err(|e| ConfigError::new("env.mask", e.to_string()))?;
         self.rewards.validate()?;
         self.curriculum.validate()
     }
@@ -252,14 +262,14 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    pub fn new(config: EnvConfig) -> Result<VecEnv, String> {
+    pub fn new(config: EnvConfig) -> Result<VecEnv, EnvError> {
         config.validate()?;
         let model = RobotModel::anymal_c();
         let tiles = Arc::new(grid(config.seed));
         let terrain = grid_terrain(&tiles);
         // The masked blocks travel in the layout: the builders zero them, and
         // the exported model carries them to whoever runs it.
-        let layout = Layout::standard().with_masked(&config.mask).map_err(|e| format!("env.mask: {e}"))?;
+        let layout = Layout::standard().with_masked(&config.mask).map_err(|e| ConfigError::new("env.mask", e.to_string()))?;
         let count = config.world_count();
         let mut worlds = Vec::with_capacity(count);
         let mut first = 0;
@@ -273,7 +283,7 @@ impl VecEnv {
                     RobotStart { base_position: start_of(tile), yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }
                 })
                 .collect();
-            let sim = build_engine(config.engine, &model, &terrain, SimConfig::default(), &starts).map_err(|e| e.to_string())?;
+            let sim = build_engine(config.engine, &model, &terrain, SimConfig::default(), &starts)?;
             // Placeholders: every agent is reset onto its lane below.
             let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY)).collect();
             let builders = (0..n).map(|_| ObservationBuilder::new(layout.clone())).collect();

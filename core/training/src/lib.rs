@@ -8,5 +8,19 @@ pub mod env;
 pub mod rewards;
 
 pub use curriculum::{Curriculum, CurriculumConfig, LevelChange};
-pub use env::{EnvConfig, Episode, StepResult, VecEnv};
+pub use env::{EnvConfig, EnvError, Episode, StepResult, VecEnv};
 pub use rewards::{RewardConfig, RewardTerms, StepData};
+
+/// A training configuration value that cannot be used: its key and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{key}: {reason}")]
+pub struct ConfigError {
+    pub key: String,
+    pub reason: String,
+}
+
+impl ConfigError {
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> ConfigError {
+        ConfigError { key: key.into(), reason: reason.into() }
+    }
+}

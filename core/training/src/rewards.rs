@@ -81,12 +81,13 @@ impl RewardConfig {
         std::array::from_fn(|k| (TERM_TABLE[k].name, (TERM_TABLE[k].weight)(self)))
     }
 
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), crate::ConfigError> {
+        use crate::ConfigError;
         if let Some((name, w)) = self.weights().iter().find(|(_, w)| !w.is_finite()) {
-            return Err(format!("rewards.{name}: {w} is not a finite weight"));
+            return Err(ConfigError::new(format!("rewards.{name}"), format!("{w} is not a finite weight")));
         }
         if !(self.command_speed_sigma.is_finite() && self.command_speed_sigma > 0.0) {
-            return Err(format!("rewards.command_speed_sigma: {} must be a positive number of (m/s)^2", self.command_speed_sigma));
+            return Err(ConfigError::new("rewards.command_speed_sigma", format!("{} must be a positive number of (m/s)^2", self.command_speed_sigma)));
         }
         Ok(())
     }
@@ -364,7 +365,7 @@ mod tests {
         for bad in ["command_speed_sigma = 0.0", "command_speed_sigma = -0.1", "command_speed_sigma = nan"] {
             let config: RewardConfig = toml::from_str(bad).unwrap();
             let e = config.validate().unwrap_err();
-            assert!(e.contains("command_speed_sigma"), "{bad}: {e}");
+            assert_eq!(e.key, "rewards.command_speed_sigma", "{bad}: {e}");
         }
     }
 }

@@ -107,6 +107,7 @@ fn masked_blocks_are_zero() {
     let j = env.layout().block("joint_pos").unwrap().clone();
     assert!(obs[j.offset..j.offset + j.size].iter().any(|v| *v != 0.0));
     let err = VecEnv::new(EnvConfig { mask: vec!["eyes".into()], ..quiet(1, &["flat"]) }).err().unwrap();
+    let err = err.to_string();
     assert!(err.contains("env.mask") && err.contains("'eyes'"), "{err}");
 }
 

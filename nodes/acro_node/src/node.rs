@@ -393,7 +393,7 @@ impl<M: RosMessage> Sub<M> {
 
     /// Counts a message the node could not use and says why (at the 1st,
     /// 2nd, 4th, ... such message, so a flood does not flood the log).
-    pub fn refuse(&self, reason: &str) {
+    pub fn refuse(&self, reason: impl std::fmt::Display) {
         self.stats.note_dropped();
         let n = self.stats.snapshot().dropped;
         if n.is_power_of_two() {

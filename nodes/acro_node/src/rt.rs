@@ -35,10 +35,15 @@ impl Default for RealtimeConfig {
     }
 }
 
+/// A `thread_priority` SCHED_FIFO cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("thread_priority {0} is outside 0..=99 (SCHED_FIFO priorities are 1 to 99; 0 is normal scheduling)")]
+pub struct BadPriority(pub u8);
+
 impl RealtimeConfig {
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), BadPriority> {
         if self.thread_priority > 99 {
-            return Err(format!("thread_priority {} is outside 0..=99 (SCHED_FIFO priorities are 1 to 99; 0 is normal scheduling)", self.thread_priority));
+            return Err(BadPriority(self.thread_priority));
         }
         Ok(())
     }
@@ -409,7 +414,7 @@ mod tests {
 
     #[test]
     fn priorities_above_99_are_refused() {
-        assert!(RealtimeConfig { thread_priority: 100, lock_memory: true }.validate().unwrap_err().contains("0..=99"));
+        assert!(RealtimeConfig { thread_priority: 100, lock_memory: true }.validate().unwrap_err().to_string().contains("0..=99"));
         assert!(RealtimeConfig::default().validate().is_ok());
     }
 

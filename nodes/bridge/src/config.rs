@@ -122,7 +122,7 @@ impl BridgeConfig {
     }
 
     pub fn validate(&self) -> anyhow::Result<()> {
-        self.realtime().validate().map_err(anyhow::Error::msg)?;
+        self.realtime().validate()?;
         if !(self.rate_hz > 0.0 && self.rate_hz <= 2000.0) {
             anyhow::bail!("rate_hz: {} must be in (0, 2000]", self.rate_hz);
         }

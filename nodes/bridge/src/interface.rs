@@ -11,12 +11,13 @@ use acro_robot::JOINT_NAMES;
 use acro_safety::Output;
 
 /// Positions and velocities in model order from the robot's message.
-pub fn model_joints(message: &JointState, robot_names: &[String]) -> Result<([f64; 12], [f64; 12]), String> {
+pub fn model_joints(message: &JointState, robot_names: &[String]) -> Result<([f64; 12], [f64; 12]), acro_robot_io::Refused> {
+    use acro_robot_io::Refused;
     let mut q = [0.0; 12];
     let mut qd = [0.0; 12];
     for (i, name) in robot_names.iter().enumerate() {
-        let k = message.name.iter().position(|n| n == name).ok_or_else(|| format!("lacks joint {name} ({})", JOINT_NAMES[i]))?;
-        q[i] = *message.position.get(k).ok_or_else(|| format!("has no position for {name}"))?;
+        let k = message.name.iter().position(|n| n == name).ok_or_else(|| Refused::Invalid(format!("lacks joint {name} ({})", JOINT_NAMES[i])))?;
+        q[i] = *message.position.get(k).ok_or_else(|| Refused::Invalid(format!("has no position for {name}")))?;
         qd[i] = message.velocity.get(k).copied().unwrap_or(0.0);
     }
     Ok((q, qd))

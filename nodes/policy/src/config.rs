@@ -79,7 +79,7 @@ impl PolicyConfig {
         if !(self.max_input_age > 0.0) {
             anyhow::bail!("max_input_age: {} must be positive", self.max_input_age);
         }
-        self.realtime().validate().map_err(anyhow::Error::msg)?;
+        self.realtime().validate()?;
         let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
         if !(lo..=hi).contains(&self.velocity_command) {
             anyhow::bail!("velocity_command: {} m/s is outside the trained range [{lo}, {hi}] m/s", self.velocity_command);

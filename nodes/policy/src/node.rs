@@ -50,7 +50,7 @@ impl Subscriptions {
 
 /// One arrival from DDS: applied, or refused on its own subscription (counted, logged).
 fn apply(subs: &Subscriptions, sensors: &mut SensorSet, now: Time, arrival: Arrival) {
-    let refuse: &dyn Fn(&str) = match &arrival {
+    let refuse: &dyn Fn(&acro_robot_io::Refused) = match &arrival {
         Arrival::JointStates(_) => &|r| subs.joint_states.refuse(r),
         Arrival::Imu(_) => &|r| subs.imu.refuse(r),
         Arrival::Odometry(_) => &|r| subs.odometry.refuse(r),

@@ -14,7 +14,7 @@ use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_obs::GridHeightsRef;
 use acro_policy::{PolicyRuntime, PolicyStep, RuntimeError};
-use acro_robot_io::{feet_by_name, grid_from_message, joints_by_name};
+use acro_robot_io::{Refused, feet_by_name, grid_from_message, joints_by_name};
 use std::sync::Arc;
 
 /// One message of any input.
@@ -48,13 +48,13 @@ impl SensorSet {
     }
 
     /// One arrival taken in, or why the message is refused (the caller counts it).
-    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
+    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), Refused> {
         match arrival {
             Arrival::JointStates(m) => self.inputs.joint_states = Some(Stamped { value: joints_by_name(&m)?, arrived: now, stamp: m.header.stamp }),
             Arrival::Imu(m) => {
                 let o = m.orientation;
                 if ![o.x, o.y, o.z, o.w, m.angular_velocity.x, m.angular_velocity.y, m.angular_velocity.z].iter().all(|v| v.is_finite()) {
-                    return Err("has non-finite values".into());
+                    return Err(Refused::Invalid("has non-finite values".into()));
                 }
                 let stamp = m.header.stamp;
                 self.inputs.imu = Some(Stamped { value: m, arrived: now, stamp });
@@ -86,9 +86,9 @@ impl SensorSet {
                 // since a clamp would turn a 0 ("stop") into walking at 0.4 m/s.
                 let [lo, hi] = acro_obs::TRAINED_COMMAND_RANGE;
                 if !m.linear.x.is_finite() {
-                    return Err("has a non-finite speed".into());
+                    return Err(Refused::Invalid("has a non-finite speed".into()));
                 } else if !(lo..=hi).contains(&m.linear.x) {
-                    return Err(format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x));
+                    return Err(Refused::Invalid(format!("asks for {} m/s, outside the trained range [{lo}, {hi}] m/s (to stop the robot, disarm the bridge)", m.linear.x)));
                 }
                 self.velocity_command = m.linear.x;
             }
@@ -153,7 +153,7 @@ impl PolicyState {
         PolicyState { core: PolicyCore::new(runtime), sensors: SensorSet::new(velocity_command) }
     }
 
-    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), String> {
+    pub fn apply(&mut self, now: Time, arrival: Arrival) -> Result<(), Refused> {
         self.sensors.apply(now, arrival)
     }
 

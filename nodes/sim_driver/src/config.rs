@@ -243,7 +243,7 @@ impl SimDriverConfig {
     }
 
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.realtime().validate().map_err(|reason| ConfigError::Invalid { field: "thread_priority", reason })?;
+        self.realtime().validate().map_err(|e| ConfigError::Invalid { field: "thread_priority", reason: e.to_string() })?;
         if let Some(path) = &self.course {
             let course = acro_terrain::course::CourseFile::from_file(path).map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;
             course.build().map_err(|e| ConfigError::Invalid { field: "course", reason: e.to_string() })?;

@@ -217,7 +217,7 @@ fn draw(role: SceneRole, cdr: &[u8], feet: &[Foot], base: &mut Option<([f64; 3],
         SceneRole::Goals => vec![scene::goals(&acro_msgs::decode::<PoseArray>(cdr)?)],
         SceneRole::ElevationMap => {
             let message = acro_msgs::decode::<GridMap>(cdr)?;
-            let grid = acro_robot_io::grid_from_message(&message).map_err(anyhow::Error::msg)?;
+            let grid = acro_robot_io::grid_from_message(&message)?;
             let mut entities = vec![scene::elevation_map(&grid, &message.header.frame_id, &message.header.stamp)];
             if let Some((position, yaw)) = *base {
                 entities.push(scene::height_scan(&grid, position, yaw, &message.header.frame_id, &message.header.stamp));
