@@ -121,6 +121,32 @@ pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], Refused> {
     Ok(t)
 }
 
+/// Why a controller's joint order cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum OrderError {
+    #[error("'{0}' is none of {1:?}")]
+    Unknown(String, Vec<String>),
+    #[error("'{0}' is named twice")]
+    Repeated(String),
+}
+
+/// The joint-order map of a controller (ros2_control's forward position
+/// controller, a robot's command array): for each of its slots, named
+/// `slots`, the index of that joint in `names` (our model order, under the
+/// names the robot uses). Every slot must name a joint, none twice. The
+/// sim's hardware mode and the bridge both build theirs with this.
+pub fn slot_order(slots: &[String], names: &[String]) -> Result<Vec<usize>, OrderError> {
+    let mut order: Vec<usize> = Vec::with_capacity(slots.len());
+    for slot in slots {
+        let k = names.iter().position(|n| n == slot).ok_or_else(|| OrderError::Unknown(slot.clone(), names.to_vec()))?;
+        if order.contains(&k) {
+            return Err(OrderError::Repeated(slot.clone()));
+        }
+        order.push(k);
+    }
+    Ok(order)
+}
+
 /// The lock-step trigger rule: the stamps (ns) of the latest message of
 /// every required input make a complete sensor set when they are all equal,
 /// fall on a control period boundary, and differ from the last set acted on.
@@ -194,5 +220,14 @@ mod tests {
         let message = grid_to_message(&grid, Time::default(), "odom");
         assert_eq!((message.header.frame_id.as_str(), message.layers.as_slice()), ("odom", ["elevation".to_string()].as_slice()));
         assert_eq!(grid_from_message(&message).unwrap(), grid);
+    }
+
+    #[test]
+    fn a_controllers_slots_map_to_model_order_and_bad_names_are_refused() {
+        let names: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
+        let slots = |v: &[&str]| v.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        assert_eq!(slot_order(&slots(&["c", "a", "b"]), &names), Ok(vec![2, 0, 1]));
+        assert_eq!(slot_order(&slots(&["c", "x"]), &names), Err(OrderError::Unknown("x".into(), names.clone())));
+        assert_eq!(slot_order(&slots(&["c", "c"]), &names), Err(OrderError::Repeated("c".into())));
     }
 }

@@ -109,12 +109,7 @@ impl BridgeConfig {
 
     /// For each controller slot, the model joint it carries.
     pub fn controller_order(&self) -> anyhow::Result<Vec<usize>> {
-        let names = self.robot_names();
-        self.robot
-            .joint_names
-            .iter()
-            .map(|n| names.iter().position(|r| r == n).ok_or_else(|| anyhow::anyhow!("robot.joint_names: '{n}' is none of our joints after robot.name_map ({names:?})")))
-            .collect()
+        acro_robot_io::slot_order(&self.robot.joint_names, &self.robot_names()).map_err(|e| anyhow::anyhow!("robot.joint_names: {e} (our joints after robot.name_map)"))
     }
 
     pub fn realtime(&self) -> acro_node::RealtimeConfig {

@@ -63,17 +63,8 @@ impl HardwareConfig {
         if self.joint_names.len() != 12 || self.model_joints.len() != 12 {
             return Err(invalid(format!("joint_names and model_joints need 12 entries each (got {} and {})", self.joint_names.len(), self.model_joints.len())));
         }
-        let order: Vec<usize> = self
-            .model_joints
-            .iter()
-            .map(|j| acro_robot::JOINT_NAMES.iter().position(|n| n == j).ok_or_else(|| invalid(format!("model_joints: '{j}' is not one of our joints"))))
-            .collect::<Result<_, _>>()?;
-        let mut unique = order.clone();
-        unique.sort();
-        unique.dedup();
-        if unique.len() != 12 {
-            return Err(invalid("model_joints names a joint twice".into()));
-        }
+        let ours: Vec<String> = acro_robot::JOINT_NAMES.map(String::from).to_vec();
+        let order = acro_robot_io::slot_order(&self.model_joints, &ours).map_err(|e| invalid(format!("model_joints: {e}")))?;
         Ok(order)
     }
 }
