@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use tch::{Device, Kind, Tensor, nn};
 
-/// Where the time of one collection went, per policy step of all agents [s].
+/// Where the time of one collection went, per policy step of all agents \[s\].
 #[derive(Debug, Default)]
 pub struct CollectTimes {
     pub inference: Vec<f64>,
