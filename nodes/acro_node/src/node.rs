@@ -3,8 +3,7 @@
 
 use crate::clock::Clock;
 use crate::params::Params;
-use crate::qos::PresetProfile;
-use crate::qos::QosPreset;
+use crate::qos::{PresetProfile, QosPreset};
 use crate::stats::SubscriptionStats;
 use acro_msgs::{RosMessage, builtin_interfaces::Time, rosgraph_msgs::Clock as ClockMsg};
 use futures::StreamExt;
