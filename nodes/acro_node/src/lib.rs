@@ -5,6 +5,7 @@
 
 pub mod clock;
 pub mod config;
+pub mod events;
 pub mod graph;
 pub mod node;
 pub mod params;
@@ -17,6 +18,7 @@ pub mod tap;
 pub mod timer;
 
 pub use clock::Clock;
+pub use events::{Delivered, Events, Origin, Source};
 pub use node::{AcroNode, NodeError, NodeSettings, Pub, Sub, domain_id_from_env};
 pub use params::{ParamError, Params};
 pub use qos::{PresetProfile, QosPreset, SENSOR_WRITER_DEPTH, preset_named};

@@ -7,6 +7,7 @@
 
 pub mod config;
 pub mod cycle;
+pub mod intake;
 pub mod interface;
 pub mod node;
 

@@ -1,9 +1,11 @@
-//! The bridge node's loop: robot state in (renamed for the policy), policy
-//! targets in, one safety cycle per period, one robot command out.
+//! The bridge node's wiring: robot state in (renamed for the policy by the
+//! intake step, `crate::intake`), policy targets in, one safety cycle per
+//! period (`crate::cycle`), one robot command out.
 
 use crate::config::{BridgeConfig, CommandOutput};
 use crate::cycle::{BridgeCycle, BridgeInputs, CycleReport};
-use crate::interface::{RobotCommand, command, model_joints, policy_joint_state};
+use crate::intake::{BridgeEvent, Forward, Intake};
+use crate::interface::{RobotCommand, command};
 use acro_msgs::acrobotics_msgs::{BridgeStatus, FootContacts, JointPdCommand};
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::grid_map_msgs::GridMap;
@@ -12,11 +14,10 @@ use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::{Bool, Float64MultiArray, Header};
 use acro_msgs::trajectory_msgs::JointTrajectory;
 use acro_node::rt::LoopCounters;
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
+use acro_node::{AcroNode, Events, NodeSettings, Pub, QosPreset, Sub};
 use acro_node::{RealtimeReport, RtLoop, SubscriptionStats};
-use acro_robot_io::targets_by_name;
 use acro_robot_io::topics;
-use acro_safety::{PolicyCommand, SafetyLayer, Transition};
+use acro_safety::{SafetyLayer, Transition};
 use anyhow::Result;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -82,25 +83,6 @@ fn status(report: &CycleReport, stamp: Time, refused: (u64, u64), rt: &RealtimeR
     }
 }
 
-/// The moving joints' transforms (parent link -> child link) at `q`.
-fn link_transforms(model: &acro_robot::RobotModel, q: &[f64; 12], stamp: Time) -> acro_msgs::tf2_msgs::TFMessage {
-    let moving = acro_robot::kinematics::joint_transforms(model, q).into_iter().filter(|t| !t.fixed);
-    acro_msgs::tf2_msgs::TFMessage { transforms: moving.map(|t| acro_msgs::geometry_msgs::TransformStamped::new(stamp, &t.parent, &t.child, t.translation, t.rotation)).collect() }
-}
-
-/// One message from any of the bridge's subscriptions.
-#[allow(clippy::large_enum_variant, reason = "one message at a time, handled at once")]
-enum Arrival {
-    Joints(JointState),
-    Imu(Imu),
-    Odometry(Odometry),
-    Map(GridMap),
-    Feet(FootContacts),
-    Targets(JointState),
-    Arm(Bool),
-    EStop(Bool),
-}
-
 /// The DDS side and the real-time safety cycle. Robot state goes on to the
 /// policy as it arrives (not at the next cycle); the newest state, command
 /// and request counts go to the cycle through a triple buffer; each cycle's
@@ -136,7 +118,6 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     description.publish(acro_msgs::std_msgs::StringMsg { data: acro_robot::ANYMAL_C_URDF.to_string() });
     // Every leg link on /tf from the robot's joint states, as robot_state_publisher
     // would; odom -> base is the robot's state estimator's.
-    let model = acro_robot::RobotModel::anymal_c();
     let tf_pub: Pub<acro_msgs::tf2_msgs::TFMessage> = node.publisher_for(&topics::TF)?;
     let command_pub = match config.output {
         CommandOutput::JointTrajectory => CommandPub::Trajectory(node.publisher(&config.command_topic, QosPreset::Command)?),
@@ -209,49 +190,39 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     })?;
     rt.log("bridge safety cycle");
     let _ = loop_setup.set((rt.report.clone(), rt.counters.clone()));
+    // The DDS side: one merged event stream through the intake step.
+    let intake = Intake { robot_names, model: acro_robot::RobotModel::anymal_c() };
+    let mut events = Events::new()
+        .input(&robot_joints, |m, _| Some(BridgeEvent::Joints(m)))
+        .input(&robot_imu, |m, _| Some(BridgeEvent::Imu(m)))
+        .input(&robot_odometry, |m, _| Some(BridgeEvent::Odometry(m)))
+        .input(&robot_map, |m, _| Some(BridgeEvent::Map(m)))
+        .input(&robot_feet, |m, _| Some(BridgeEvent::Feet(m)))
+        .input(&policy_targets, |m, _| Some(BridgeEvent::Targets(m)))
+        .input(&arm, |m, _| Some(BridgeEvent::Arm(m)))
+        .input(&estop, |m, _| Some(BridgeEvent::EStop(m)))
+        .on_shutdown(BridgeEvent::Shutdown);
     loop {
-        let arrival = tokio::select! {
-            (m, _) = robot_joints.recv() => Arrival::Joints(m),
-            (m, _) = robot_imu.recv() => Arrival::Imu(m),
-            (m, _) = robot_odometry.recv() => Arrival::Odometry(m),
-            (m, _) = robot_map.recv() => Arrival::Map(m),
-            (m, _) = robot_feet.recv() => Arrival::Feet(m),
-            (m, _) = policy_targets.recv() => Arrival::Targets(m),
-            (m, _) = arm.recv() => Arrival::Arm(m),
-            (m, _) = estop.recv() => Arrival::EStop(m),
-            _ = acro_node::shutdown_signal() => break,
-        };
+        let delivered = events.next().await;
+        if matches!(delivered.event, BridgeEvent::Shutdown) {
+            break;
+        }
         let now = started.elapsed().as_secs_f64();
-        match arrival {
-            Arrival::Joints(m) => match model_joints(&m, &robot_names) {
-                Ok((q, qd)) => {
-                    to_policy_joints.publish(policy_joint_state(&m, &q, &qd));
-                    tf_pub.publish(link_transforms(&model, &q, m.header.stamp));
-                    inputs.joints = Some((q, qd, now));
-                }
-                Err(reason) => robot_joints.refuse(&reason),
-            },
-            Arrival::Imu(m) => {
-                let o = m.orientation;
-                let [roll, pitch, _] = acro_obs::roll_pitch_yaw([o.x, o.y, o.z, o.w]);
-                inputs.attitude = Some((roll, pitch, now));
-                to_policy_imu.publish(m);
+        match intake.take_in(&mut inputs, delivered.event, now) {
+            Ok(Forward::Joints(joints, tf)) => {
+                to_policy_joints.publish(joints);
+                tf_pub.publish(tf);
             }
-            Arrival::Odometry(m) => to_policy_odometry.publish(m),
-            Arrival::Map(m) => to_policy_map.publish(m),
-            Arrival::Feet(m) => to_policy_feet.publish(m),
-            Arrival::Targets(m) => match targets_by_name(&m) {
-                Ok(targets) => inputs.command = Some(PolicyCommand { targets, received: now }),
-                Err(reason) => policy_targets.refuse(&reason),
-            },
-            Arrival::Arm(m) => {
-                inputs.arm_requests += 1;
-                inputs.arm = m.data;
-            }
-            Arrival::EStop(m) => inputs.estops += u64::from(m.data),
+            Ok(Forward::Imu(m)) => to_policy_imu.publish(m),
+            Ok(Forward::Odometry(m)) => to_policy_odometry.publish(m),
+            Ok(Forward::Map(m)) => to_policy_map.publish(m),
+            Ok(Forward::Feet(m)) => to_policy_feet.publish(m),
+            Ok(Forward::Nothing) => {}
+            Err(reason) => delivered.from.refuse(&reason),
         }
         inputs_in.write(inputs);
     }
+    drop(events);
     rt.stop();
     stop.store(true, Ordering::Release);
     let (status_pub, command_pub) = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;

@@ -10,6 +10,7 @@ pub mod node;
 pub mod plot;
 pub mod record;
 pub mod report;
+pub mod step;
 pub mod video;
 
 pub use config::CourseConfig;

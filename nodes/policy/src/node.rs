@@ -14,7 +14,7 @@ use acro_msgs::nav_msgs::Odometry;
 use acro_msgs::sensor_msgs::{Imu, JointState};
 use acro_msgs::std_msgs::Header;
 use acro_node::rt::{LoopCounters, RealtimeReport};
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats};
+use acro_node::{AcroNode, Delivered, Events, NodeSettings, Pub, QosPreset, Rate, RtLoop, Sub, SubscriptionStats};
 use acro_policy::PolicyRuntime;
 use acro_robot::JOINT_NAMES;
 use acro_robot_io::topics;
@@ -48,61 +48,32 @@ impl Subscriptions {
     }
 }
 
+impl Subscriptions {
+    /// Every input as one event stream: the one list of the node's inputs.
+    fn events(&self) -> Events<'_, Arrival> {
+        Events::new()
+            .input(&self.joint_states, |m, _| Some(Arrival::JointStates(m)))
+            .input(&self.imu, |m, _| Some(Arrival::Imu(m)))
+            .input(&self.odometry, |m, _| Some(Arrival::Odometry(m)))
+            .input(&self.foot_contacts, |m, _| Some(Arrival::FootContacts(m)))
+            .input(&self.elevation_map, |m, _| Some(Arrival::ElevationMap(m)))
+            .input(&self.cmd_vel, |m, _| Some(Arrival::CmdVel(m)))
+            .input(&self.goals, |m, info| self.fresh_goals((m, info)).map(Arrival::Goals))
+            .input(&self.goals_volatile, |m, info| self.fresh_goals((m, info)).map(Arrival::Goals))
+    }
+}
+
 /// One arrival from DDS: applied, or refused on its own subscription (counted, logged).
-fn apply(subs: &Subscriptions, sensors: &mut SensorSet, now: Time, arrival: Arrival) {
-    let refuse: &dyn Fn(&acro_robot_io::Refused) = match &arrival {
-        Arrival::JointStates(_) => &|r| subs.joint_states.refuse(r),
-        Arrival::Imu(_) => &|r| subs.imu.refuse(r),
-        Arrival::Odometry(_) => &|r| subs.odometry.refuse(r),
-        Arrival::FootContacts(_) => &|r| subs.foot_contacts.refuse(r),
-        Arrival::ElevationMap(_) => &|r| subs.elevation_map.refuse(r),
-        Arrival::CmdVel(_) => &|r| subs.cmd_vel.refuse(r),
-        Arrival::Goals(_) => &|r| subs.goals.refuse(r),
-    };
-    if let Err(reason) = sensors.apply(now, arrival) {
-        refuse(&reason);
+fn apply(sensors: &mut SensorSet, now: Time, delivered: Delivered<'_, Arrival>) {
+    if let Err(reason) = sensors.apply(now, delivered.event) {
+        delivered.from.refuse(&reason);
     }
 }
 
 /// Everything waiting, without blocking.
-fn drain(subs: &Subscriptions, state: &mut SensorSet, now: Time) {
-    while let Some((m, _)) = subs.joint_states.try_recv() {
-        apply(subs, state, now, Arrival::JointStates(m));
-    }
-    while let Some((m, _)) = subs.imu.try_recv() {
-        apply(subs, state, now, Arrival::Imu(m));
-    }
-    while let Some((m, _)) = subs.odometry.try_recv() {
-        apply(subs, state, now, Arrival::Odometry(m));
-    }
-    while let Some((m, _)) = subs.foot_contacts.try_recv() {
-        apply(subs, state, now, Arrival::FootContacts(m));
-    }
-    while let Some((m, _)) = subs.elevation_map.try_recv() {
-        apply(subs, state, now, Arrival::ElevationMap(m));
-    }
-    while let Some((m, _)) = subs.cmd_vel.try_recv() {
-        apply(subs, state, now, Arrival::CmdVel(m));
-    }
-    while let Some(sample) = subs.goals.try_recv().or_else(|| subs.goals_volatile.try_recv()) {
-        if let Some(m) = subs.fresh_goals(sample) {
-            apply(subs, state, now, Arrival::Goals(m));
-        }
-    }
-}
-
-/// Waits for the next message of any input (lock-step: act on arrival, not on a poll).
-/// None for the second copy of a goals sample.
-async fn next_arrival(subs: &Subscriptions) -> Option<Arrival> {
-    tokio::select! {
-        (m, _) = subs.joint_states.recv() => Some(Arrival::JointStates(m)),
-        (m, _) = subs.imu.recv() => Some(Arrival::Imu(m)),
-        (m, _) = subs.odometry.recv() => Some(Arrival::Odometry(m)),
-        (m, _) = subs.foot_contacts.recv() => Some(Arrival::FootContacts(m)),
-        (m, _) = subs.elevation_map.recv() => Some(Arrival::ElevationMap(m)),
-        (m, _) = subs.cmd_vel.recv() => Some(Arrival::CmdVel(m)),
-        sample = subs.goals.recv() => subs.fresh_goals(sample).map(Arrival::Goals),
-        sample = subs.goals_volatile.recv() => subs.fresh_goals(sample).map(Arrival::Goals),
+fn drain(events: &mut Events<'_, Arrival>, sensors: &mut SensorSet, now: Time) {
+    while let Some(delivered) = events.try_next() {
+        apply(sensors, now, delivered);
     }
 }
 
@@ -273,19 +244,17 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
     let mut last_status = Instant::now() - Duration::from_secs(10);
     let mut last_trigger: Option<i64> = None;
     let period_ns = (state.core.runtime().info.control_period * 1e9).round() as i64;
+    let mut events = subs.events();
     loop {
         let was = report.inactive_reason.clone();
         if config.lockstep() {
             tokio::select! {
-                arrival = next_arrival(subs) => if let Some(arrival) = arrival {
-                    let now = node.now();
-                    apply(subs, &mut state.sensors, now, arrival);
-                },
+                delivered = events.next() => apply(&mut state.sensors, node.now(), delivered),
                 _ = tokio::time::sleep(Duration::from_secs(1)) => {}
                 _ = acro_node::shutdown_signal() => break,
             }
             let now = node.now();
-            drain(subs, &mut state.sensors, now);
+            drain(&mut events, &mut state.sensors, now);
             // Act as soon as a complete sensor set for a control period is in.
             if let Some(stamp) = state.sensors.inputs.complete_set(period_ns, last_trigger) {
                 report.input_ages = state.sensors.inputs.ages(now);
@@ -307,7 +276,7 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
                 _ = acro_node::shutdown_signal() => break,
             }
             let now = node.now();
-            drain(subs, &mut state.sensors, now);
+            drain(&mut events, &mut state.sensors, now);
             periodic_step(&mut state.core, &state.sensors, now, config.max_input_age, &mut report);
             if let Some((targets, stamp)) = &report.targets {
                 publishers.targets.publish(targets_message(targets, *stamp));
@@ -389,14 +358,13 @@ async fn run_realtime(
     })?;
     rt.log("policy loop");
     let _ = loop_setup.set((rt.report.clone(), rt.counters.clone()));
+    let mut events = subs.events();
     loop {
         tokio::select! {
-            arrival = next_arrival(subs) => {
+            delivered = events.next() => {
                 let now = node.now();
-                if let Some(arrival) = arrival {
-                    apply(subs, &mut sensors, now, arrival);
-                }
-                drain(subs, &mut sensors, now);
+                apply(&mut sensors, now, delivered);
+                drain(&mut events, &mut sensors, now);
                 sensors_in.write(sensors.clone());
             }
             _ = acro_node::shutdown_signal() => break,

@@ -14,7 +14,7 @@ use acro_msgs::rosgraph_msgs::Clock;
 use acro_msgs::sensor_msgs::{Imu as ImuMsg, JointState};
 use acro_msgs::std_msgs::{Float64MultiArray, StringMsg};
 use acro_msgs::tf2_msgs::TFMessage;
-use acro_node::{AcroNode, NodeSettings, Pub, QosPreset, Sub};
+use acro_node::{AcroNode, Events, NodeSettings, Pub, QosPreset, Sub};
 use acro_physics::imu::Imu;
 use acro_physics::{ImuNoise, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, PHYSICS_DT, RobotModel, SPAWN_HEIGHT};
@@ -247,6 +247,30 @@ struct Inputs {
     reset: Sub<StringMsg>,
 }
 
+/// What the sim's DDS side hears.
+enum SimEvent {
+    Targets(JointState),
+    Controller(Float64MultiArray),
+    Reset(StringMsg),
+    Tick,
+    Shutdown,
+}
+
+impl Inputs {
+    /// The inputs this mode has, merged into one stream; `tick` wakes the
+    /// loop that often to check the end.
+    fn events(&self, tick: Duration) -> Events<'_, SimEvent> {
+        let mut events = Events::new();
+        if let Some(targets) = &self.targets {
+            events = events.input(targets, |m, _| Some(SimEvent::Targets(m)));
+        }
+        if let Some((controller, _)) = &self.controller {
+            events = events.input(controller, |m, _| Some(SimEvent::Controller(m)));
+        }
+        events.input(&self.reset, |m, _| Some(SimEvent::Reset(m))).every(tick, || SimEvent::Tick).on_shutdown(SimEvent::Shutdown)
+    }
+}
+
 /// A forward controller command as targets by our names.
 fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<JointState, String> {
     if message.data.len() != order.len() {
@@ -350,30 +374,35 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
     let started = std::time::Instant::now();
     let mut last_report = std::time::Instant::now();
     let decimation = acro_robot::DECIMATION as u64;
+    // Fast mode drains one merged stream between steps. Lock-step waits on
+    // its inputs below instead: its re-publish for late joiners must fire
+    // only after 500 ms of silence, which no periodic event gives.
+    let mut events = (mode != Mode::Lockstep).then(|| inputs.events(Duration::from_secs(1)));
     loop {
         if end_steps.is_some_and(|end| world.steps >= end) || acro_node::shutdown_requested() {
             break;
         }
         match mode {
             Mode::Realtime | Mode::Fast => {
-                if let Some(targets) = &inputs.targets {
-                    while let Some((message, _)) = targets.try_recv() {
-                        handle_target(&mut world, targets.stats(), &message);
-                    }
-                }
-                if let Some((controller, order)) = &inputs.controller {
-                    while let Some((message, _)) = controller.try_recv() {
-                        match controller_targets(&message, order) {
-                            Ok(targets) => handle_target(&mut world, controller.stats(), &targets),
-                            Err(reason) => controller.refuse(&reason),
+                // Everything waiting, in the stream's order: targets before resets.
+                while let Some(delivered) = events.as_mut().and_then(|e| e.try_next()) {
+                    match delivered.event {
+                        SimEvent::Targets(message) => handle_target(&mut world, inputs.targets.as_ref().expect("targets come from it").stats(), &message),
+                        SimEvent::Controller(message) => {
+                            let (controller, order) = inputs.controller.as_ref().expect("commands come from it");
+                            match controller_targets(&message, order) {
+                                Ok(targets) => handle_target(&mut world, controller.stats(), &targets),
+                                Err(reason) => delivered.from.refuse(&reason),
+                            }
                         }
+                        SimEvent::Reset(message) => {
+                            if let Err(e) = handle_reset(&mut world, &message) {
+                                tracing::warn!("{e:#}");
+                            }
+                            outputs.publish(&mut world, true);
+                        }
+                        SimEvent::Tick | SimEvent::Shutdown => {}
                     }
-                }
-                while let Some((message, _)) = inputs.reset.try_recv() {
-                    if let Err(e) = handle_reset(&mut world, &message) {
-                        tracing::warn!("{e:#}");
-                    }
-                    outputs.publish(&mut world, true);
                 }
                 world.step();
                 outputs.publish(&mut world, false);
@@ -485,23 +514,24 @@ async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Input
             tracing::warn!("the stepping thread is behind: a command was dropped");
         }
     };
+    let mut events = inputs.events(Duration::from_millis(50));
     while !finished.load(Ordering::Acquire) {
-        tokio::select! {
-            (message, _) = async { inputs.targets.as_ref().expect("checked").recv().await }, if inputs.targets.is_some() => {
-                hand(Command::Targets(message, inputs.targets.as_ref().expect("checked").shared_stats()));
-            }
-            (message, _) = async { inputs.controller.as_ref().expect("checked").0.recv().await }, if inputs.controller.is_some() => {
-                let (controller, order) = inputs.controller.as_ref().expect("checked");
+        let delivered = events.next().await;
+        match delivered.event {
+            SimEvent::Targets(message) => hand(Command::Targets(message, inputs.targets.as_ref().expect("targets come from it").shared_stats())),
+            SimEvent::Controller(message) => {
+                let (controller, order) = inputs.controller.as_ref().expect("commands come from it");
                 match controller_targets(&message, order) {
                     Ok(targets) => hand(Command::Targets(targets, controller.shared_stats())),
-                    Err(reason) => controller.refuse(&reason),
+                    Err(reason) => delivered.from.refuse(&reason),
                 }
             }
-            (message, _) = inputs.reset.recv() => hand(Command::Reset(message)),
-            _ = tokio::time::sleep(Duration::from_millis(50)) => {}
-            _ = acro_node::shutdown_signal() => break,
+            SimEvent::Reset(message) => hand(Command::Reset(message)),
+            SimEvent::Tick => {}
+            SimEvent::Shutdown => break,
         }
     }
+    drop(events);
     rt.stop();
     stop.store(true, Ordering::Release);
     let outputs = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;
