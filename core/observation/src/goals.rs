@@ -5,6 +5,7 @@
 /// passed it along the direction from the previous goal.
 pub const REACH_DISTANCE: f64 = 0.3;
 
+/// The course's goals and which one is next.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct GoalTracker {
     goals: Vec<[f64; 3]>,
@@ -12,18 +13,22 @@ pub struct GoalTracker {
 }
 
 impl GoalTracker {
+    /// Tracks `goals` from the first.
     pub fn new(goals: Vec<[f64; 3]>) -> GoalTracker {
         GoalTracker { goals, next: 0 }
     }
 
+    /// All the goals.
     pub fn goals(&self) -> &[[f64; 3]] {
         &self.goals
     }
 
+    /// The index of the next goal to reach.
     pub fn next_index(&self) -> usize {
         self.next
     }
 
+    /// Whether every goal was reached.
     pub fn finished(&self) -> bool {
         self.next >= self.goals.len()
     }

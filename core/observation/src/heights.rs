@@ -7,8 +7,10 @@
 use acro_terrain::grid_map::ElevationGrid;
 use acro_terrain::scan::HeightSource;
 
+/// Heights from an owned grid.
 #[derive(Debug, Clone)]
 pub struct GridHeights {
+    /// The elevation map.
     pub grid: ElevationGrid,
 }
 

@@ -4,11 +4,16 @@
 
 use serde::{Deserialize, Serialize};
 
+/// One named block of the observation vector.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Block {
+    /// `base_lin_vel`, `heights`, `history`, ...
     pub name: String,
+    /// Its first index in the vector.
     pub offset: usize,
+    /// How many values.
     pub size: usize,
+    /// Each value is multiplied by this (before the clip).
     pub scale: f64,
 }
 
@@ -16,18 +21,24 @@ pub struct Block {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("masked input '{name}' is none of the blocks {blocks:?}")]
 pub struct UnknownBlock {
+    /// The name asked for.
     pub name: String,
+    /// The blocks the layout has.
     pub blocks: Vec<String>,
 }
 
+/// Where each block sits and how inputs are scaled: the model's input contract.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Layout {
+    /// In vector order.
     pub blocks: Vec<Block>,
+    /// The vector's length.
     pub size: usize,
     /// Every value is clipped to ±clip after scaling.
     pub clip: f64,
     /// Height input = clip(base_z − height_offset − ground, ±height_clip) · scale.
     pub height_offset: f64,
+    /// Relative heights are clipped to ±this \[m\] before scaling.
     pub height_clip: f64,
     /// Blocks fed as zeros: the paper's input ablations (Table 3). A
     /// proprioception block is zeroed before it enters the history, so the
@@ -90,6 +101,7 @@ impl Layout {
             .collect()
     }
 
+    /// The block called `name`.
     pub fn block(&self, name: &str) -> Option<&Block> {
         self.blocks.iter().find(|b| b.name == name)
     }
@@ -109,10 +121,12 @@ impl Layout {
         }
     }
 
+    /// As the model file's metadata carries it.
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("layout serialises")
     }
 
+    /// From a model file's metadata.
     pub fn from_json(text: &str) -> Result<Layout, serde_json::Error> {
         serde_json::from_str(text)
     }

@@ -3,6 +3,8 @@
 //! exported model carries [`Layout`] so a node can refuse a model built for
 //! another input.
 
+#![warn(missing_docs)]
+
 pub mod goals;
 pub mod heights;
 pub mod layout;
@@ -14,11 +16,14 @@ pub use layout::{Block, Layout, UnknownBlock};
 use acro_terrain::scan::{HeightSource, scan_each};
 use std::collections::VecDeque;
 
+/// Values in one proprioception block (SPEC section 5).
 pub const PROPRIO_SIZE: usize = 51;
+/// Past proprioception blocks in the observation, newest first.
 pub const HISTORY_LENGTH: usize = 10;
 /// Commanded speeds the policies are trained on [m/s] (the paper's range);
 /// the policy node refuses a `/cmd_vel` outside it.
 pub const TRAINED_COMMAND_RANGE: [f64; 2] = [0.4, 0.8];
+/// The whole observation: proprioception, the height scan, the history.
 pub const OBS_SIZE: usize = PROPRIO_SIZE + acro_terrain::scan::SCAN_POINTS + PROPRIO_SIZE * HISTORY_LENGTH;
 
 /// What the robot knows about itself at one control step.
@@ -26,12 +31,15 @@ pub const OBS_SIZE: usize = PROPRIO_SIZE + acro_terrain::scan::SCAN_POINTS + PRO
 pub struct RobotInput {
     /// (x, y, z, w), base in the world/odom frame.
     pub base_orientation: [f64; 4],
+    /// Base position in the world/odom frame \[m\].
     pub base_position: [f64; 3],
     /// In the base frame.
     pub base_linear_velocity: [f64; 3],
+    /// In the base frame \[rad/s\].
     pub base_angular_velocity: [f64; 3],
     /// In `acro_robot::JOINT_NAMES` order.
     pub joint_positions: [f64; 12],
+    /// Same order \[rad/s\].
     pub joint_velocities: [f64; 12],
     /// In `acro_robot::FOOT_NAMES` order.
     pub foot_contacts: [bool; 4],
@@ -47,6 +55,7 @@ pub fn roll_pitch_yaw([x, y, z, w]: [f64; 4]) -> [f64; 3] {
     [roll, pitch, yaw]
 }
 
+/// `a` wrapped into (−π, π].
 pub fn wrap_angle(a: f64) -> f64 {
     let two_pi = 2.0 * std::f64::consts::PI;
     let wrapped = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
@@ -66,11 +75,13 @@ pub struct ObservationBuilder {
 }
 
 impl ObservationBuilder {
+    /// A builder for `layout`, with an empty history and a zero previous action.
     pub fn new(layout: Layout) -> ObservationBuilder {
         let masked = layout.masked.iter().filter_map(|name| layout.block(name)).map(Block::range).collect();
         ObservationBuilder { layout, masked, history: VecDeque::with_capacity(HISTORY_LENGTH), previous_action: [0.0; 12] }
     }
 
+    /// The layout it builds.
     pub fn layout(&self) -> &Layout {
         &self.layout
     }

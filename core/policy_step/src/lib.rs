@@ -8,6 +8,8 @@
 //! The actor is a trait so the step is unit-tested without ONNX Runtime;
 //! [`PolicyRuntime`] (feature `onnxruntime`, on by default) is the real one.
 
+#![warn(missing_docs)]
+
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;
 pub mod step;
@@ -18,20 +20,50 @@ pub use step::{Actor, PolicyStep};
 
 use acro_model::ModelInfo;
 
+/// Why a model could not be loaded or run; each names the fix where there is one.
 #[derive(Debug, thiserror::Error)]
 pub enum RuntimeError {
+    /// No `libonnxruntime.so` where we looked.
     #[error("ONNX Runtime library not found (looked at {looked}); install it with ./scripts/setup.sh, or point ORT_DYLIB_PATH at libonnxruntime.so")]
-    LibraryMissing { looked: String },
+    LibraryMissing {
+        /// The paths tried.
+        looked: String,
+    },
+    /// The library is there but does not load (wrong version, missing symbols).
     #[error("cannot load ONNX Runtime from {path}: {reason}")]
-    LibraryLoad { path: String, reason: String },
+    LibraryLoad {
+        /// The library.
+        path: String,
+        /// ONNX Runtime's or the loader's message.
+        reason: String,
+    },
+    /// The model file cannot be read or parsed.
     #[error("cannot read model {path}: {reason}")]
-    Read { path: String, reason: String },
+    Read {
+        /// The model file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The model loads but breaks the contract of `policy_models/FORMAT.md`.
     #[error("model {path} refused: {reason}")]
-    Refused { path: String, reason: String },
+    Refused {
+        /// The model file.
+        path: String,
+        /// Which part of the contract, and what the model has instead.
+        reason: String,
+    },
+    /// ONNX Runtime failed on an observation.
     #[error("inference failed: {0}")]
     Inference(String),
+    /// The actions came out NaN or infinite.
     #[error("the model output non-finite actions ({count} of 12, first {first}): no targets from them")]
-    NonFinite { count: usize, first: String },
+    NonFinite {
+        /// How many of the 12.
+        count: usize,
+        /// The first one, `joint = value`.
+        first: String,
+    },
 }
 
 /// The error for actions with non-finite values, if they have any.

@@ -51,7 +51,9 @@ fn environment() -> Result<&'static ort::environment::Environment, RuntimeError>
 /// A loaded, checked model ready to run one observation at a time.
 pub struct PolicyRuntime {
     session: Session,
+    /// The model's metadata, checked at load.
     pub info: ModelInfo,
+    /// The file it was loaded from.
     pub path: PathBuf,
     /// The network's output of the last `act`, before the clip (for the
     /// saturation report: a raw action past the clip explores nothing).

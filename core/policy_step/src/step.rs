@@ -31,6 +31,7 @@ impl<A: Actor + ?Sized> Actor for &mut A {
 /// The act step and its state. After the first step a step allocates
 /// nothing of its own (ONNX Runtime allocates its output).
 pub struct PolicyStep<A: Actor> {
+    /// The actor it runs.
     pub actor: A,
     builder: ObservationBuilder,
     goals: GoalTracker,
@@ -44,6 +45,7 @@ pub struct PolicyStep<A: Actor> {
 }
 
 impl<A: Actor> PolicyStep<A> {
+    /// A step for `actor`, with the observation layout from its metadata.
     pub fn new(actor: A) -> PolicyStep<A> {
         let layout = actor.info().layout.clone();
         let observation = vec![0.0; layout.size];

@@ -3,6 +3,8 @@
 //! is refused with the reason. The policy node, the bridge and `acro view`
 //! read messages through these; no DDS here.
 
+#![warn(missing_docs)]
+
 pub mod topics;
 
 use acro_msgs::acrobotics_msgs::FootContacts;
@@ -18,10 +20,23 @@ use acro_terrain::grid_map::ElevationGrid;
 /// drops it. Displayed after the message ("a message that lacks joint LF_HAA").
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Refused {
+    /// A joint or foot we need is not named in the message.
     #[error("lacks {kind} {name}")]
-    Missing { kind: &'static str, name: &'static str },
+    Missing {
+        /// "joint" or "foot".
+        kind: &'static str,
+        /// Our name for it.
+        name: &'static str,
+    },
+    /// The name is there, its value is not (a position array too short).
     #[error("has no {what} for {name}")]
-    NoValue { what: &'static str, name: &'static str },
+    NoValue {
+        /// Which value: "position", ...
+        what: &'static str,
+        /// The joint.
+        name: &'static str,
+    },
+    /// A value is NaN or infinite (the joint named).
     #[error("has a non-finite value for {0}")]
     NonFinite(&'static str),
     /// A layout or a value the reader cannot take, described.
@@ -124,8 +139,10 @@ pub fn targets_by_name(message: &JointState) -> Result<[f64; 12], Refused> {
 /// Why a controller's joint order cannot be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OrderError {
+    /// A slot names no joint we know (the slot, our names).
     #[error("'{0}' is none of {1:?}")]
     Unknown(String, Vec<String>),
+    /// Two slots name the same joint.
     #[error("'{0}' is named twice")]
     Repeated(String),
 }

@@ -34,7 +34,9 @@ pub enum QosPreset {
 
 /// One topic of the table, typed by its message.
 pub struct Topic<M> {
+    /// The name; relative names resolve in the node's namespace.
     pub name: &'static str,
+    /// The preset every publisher and subscription of it uses.
     pub qos: QosPreset,
     message: PhantomData<fn() -> M>,
 }
@@ -60,8 +62,11 @@ impl<M: RosMessage> Topic<M> {
 /// A topic of the table without its type parameter.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct TopicRow {
+    /// The name as in [`Topic::name`].
     pub name: &'static str,
+    /// `pkg/msg/Type`.
     pub type_name: String,
+    /// The QoS preset.
     pub qos: QosPreset,
 }
 
@@ -73,28 +78,48 @@ impl TopicRow {
 }
 
 // The robot's sensors (sim → policy, course; robot → bridge → policy).
+/// Sim time, for nodes with `use_sim_time`.
 pub const CLOCK: Topic<Clock> = Topic::new("/clock", QosPreset::SensorData);
+/// Joint positions, velocities and torques (200 Hz).
 pub const JOINT_STATES: Topic<JointState> = Topic::new("joint_states", QosPreset::SensorData);
+/// The base IMU (200 Hz).
 pub const IMU: Topic<Imu> = Topic::new("imu", QosPreset::SensorData);
+/// The base pose and twist in `odom` (200 Hz).
 pub const ODOMETRY: Topic<Odometry> = Topic::new("odometry", QosPreset::SensorData);
+/// Which feet (and other bodies) touch the ground.
 pub const FOOT_CONTACTS: Topic<FootContacts> = Topic::new("foot_contacts", QosPreset::SensorData);
+/// Where the feet touch, for viewers.
 pub const FOOT_CONTACT_POINTS: Topic<PoseArray> = Topic::new("foot_contacts/points", QosPreset::SensorData);
+/// The robot-centric elevation map (GridMap, layer `elevation`).
 pub const ELEVATION_MAP: Topic<GridMap> = Topic::new("elevation_map", QosPreset::SensorData);
+/// Every moving link's transform.
 pub const TF: Topic<TFMessage> = Topic::new("/tf", QosPreset::Default);
+/// Fixed links' transforms, latched.
 pub const TF_STATIC: Topic<TFMessage> = Topic::new("/tf_static", QosPreset::Latched);
+/// The URDF, latched, as robot_state_publisher offers it.
 pub const ROBOT_DESCRIPTION: Topic<StringMsg> = Topic::new("/robot_description", QosPreset::Latched);
 // The policy.
+/// The policy's joint position targets (50 Hz).
 pub const JOINT_TARGETS: Topic<JointState> = Topic::new("joint_targets", QosPreset::Command);
+/// The policy's state, inputs and loop timing.
 pub const POLICY_STATUS: Topic<PolicyStatus> = Topic::new("/policy/status", QosPreset::Latched);
+/// The commanded velocity (the course sends its speed here).
 pub const CMD_VEL: Topic<Twist> = Topic::new("cmd_vel", QosPreset::Command);
 // The course.
+/// The course's goal points, latched.
 pub const COURSE_GOALS: Topic<PoseArray> = Topic::new("/course/goals", QosPreset::Latched);
+/// Gates, trips, falls and the end of each run.
 pub const COURSE_EVENTS: Topic<CourseEvent> = Topic::new("/course/events", QosPreset::Default);
+/// Each run's score, latched.
 pub const COURSE_SCORE: Topic<BarkourScore> = Topic::new("/course/score", QosPreset::Latched);
+/// Restart the sim with the seed in the text (empty: the next seed).
 pub const SIM_RESET: Topic<StringMsg> = Topic::new("/sim/reset", QosPreset::Command);
 // The bridge.
+/// Arm (true) or disarm the bridge.
 pub const BRIDGE_ARM: Topic<Bool> = Topic::new("/bridge/arm", QosPreset::Command);
+/// Emergency stop: latches the bridge in damping.
 pub const BRIDGE_ESTOP: Topic<Bool> = Topic::new("/bridge/estop", QosPreset::Command);
+/// The bridge's safety state, counters and loop timing.
 pub const BRIDGE_STATUS: Topic<BridgeStatus> = Topic::new("/bridge/status", QosPreset::Latched);
 
 /// The lock-step sensor set, by absolute name: a policy acts once all of
