@@ -46,9 +46,7 @@ impl Subscriptions {
         let id = (info.publisher_gid(), info.sequence_number());
         (self.last_goals_sample.replace(Some(id)) != Some(id)).then_some(message)
     }
-}
 
-impl Subscriptions {
     /// Every input as one event stream: the one list of the node's inputs.
     fn events(&self) -> Events<'_, Arrival> {
         Events::new()
