@@ -20,6 +20,7 @@ pub enum Engine {
 }
 
 impl Engine {
+    /// The name in configs and on the command line: `rapier` or `mujoco`.
     pub fn name(self) -> &'static str {
         match self {
             Engine::Rapier => "rapier",
@@ -51,19 +52,24 @@ impl std::fmt::Display for Engine {
 /// contacts, resets and the trainer's domain randomisation. Robots never
 /// touch each other.
 pub trait PhysicsEngine: Send {
+    /// Which engine this is.
     fn engine(&self) -> Engine;
+    /// The settings it was built with.
     fn config(&self) -> &SimConfig;
     /// Simulated time since the world was made \[s\].
     fn time(&self) -> f64;
+    /// Robots in the world.
     fn robot_count(&self) -> usize;
     /// Joint position targets q* of robot `index` in `JOINT_NAMES` order
     /// (held until changed; non-finite targets are ignored).
     fn set_robot_targets(&mut self, index: usize, targets: [f64; 12]);
+    /// Robot `index`'s current position targets.
     fn robot_targets(&self, index: usize) -> [f64; 12];
     /// One physics step for every robot.
     fn step(&mut self);
     /// Puts robot `index` back at rest in a new pose, targets at that pose.
     fn reset_robot(&mut self, index: usize, start: RobotStart);
+    /// Robot `index`'s state after the last step.
     fn robot_state(&self, index: usize) -> RobotState;
     /// Domain randomisation: mass added to robot `index`'s base \[kg\].
     fn set_robot_added_mass(&mut self, index: usize, mass: f64);
@@ -83,12 +89,15 @@ pub trait PhysicsEngine: Send {
     fn state(&self) -> RobotState {
         self.robot_state(0)
     }
+    /// Robot 0's targets (see [`PhysicsEngine::set_robot_targets`]).
     fn set_targets(&mut self, targets: [f64; 12]) {
         self.set_robot_targets(0, targets);
     }
+    /// Robot 0's current targets.
     fn targets(&self) -> [f64; 12] {
         self.robot_targets(0)
     }
+    /// Pushes robot 0's base (see [`PhysicsEngine::push_robot_base`]).
     fn push_base(&mut self, delta_v: [f64; 3]) {
         self.push_robot_base(0, delta_v);
     }

@@ -7,21 +7,30 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+/// Standard gravity \[m/s²\].
 pub const GRAVITY: f64 = 9.81;
 
+/// IMU noise and bias (zero: an ideal IMU).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ImuNoise {
+    /// Gyroscope white noise, standard deviation \[rad/s\].
     pub gyro_std: f64,
+    /// Accelerometer white noise, standard deviation \[m/s²\].
     pub accel_std: f64,
+    /// Constant gyroscope bias \[rad/s\].
     pub gyro_bias: [f64; 3],
+    /// Constant accelerometer bias \[m/s²\].
     pub accel_bias: [f64; 3],
 }
 
+/// One IMU sample, as `sensor_msgs/Imu` carries it (base frame).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ImuReading {
     /// (x, y, z, w)
     pub orientation: [f64; 4],
+    /// Angular velocity \[rad/s\].
     pub angular_velocity: [f64; 3],
+    /// Specific force (acceleration less gravity) \[m/s²\].
     pub linear_acceleration: [f64; 3],
 }
 
@@ -32,10 +41,12 @@ pub struct Imu {
 }
 
 impl Imu {
+    /// An IMU with this noise, its draws seeded.
     pub fn new(noise: ImuNoise, seed: u64) -> Imu {
         Imu { noise, rng: ChaCha8Rng::seed_from_u64(seed) }
     }
 
+    /// The IMU's reading of a state: orientation, angular velocity and specific force, with noise.
     pub fn read(&mut self, state: &RobotState) -> ImuReading {
         let a = state.base_linear_acceleration_world;
         let specific_force = state.world_to_base([a[0], a[1], a[2] + GRAVITY]);

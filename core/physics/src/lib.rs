@@ -4,11 +4,14 @@
 //! torque metric need them). No DDS, no ROS: the sim driver and the trainer
 //! both use it.
 
+#![warn(missing_docs)]
+
 pub mod engine;
 pub mod imu;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
 pub mod sim;
+/// What a step leaves of a robot: [`RobotState`].
 pub mod state;
 
 pub use engine::{Engine, PhysicsEngine, build_engine};

@@ -17,6 +17,7 @@ pub enum JointBackend {
 }
 
 impl JointBackend {
+    /// The name in configs: `impulse` or `multibody`.
     pub fn name(self) -> &'static str {
         match self {
             JointBackend::Impulse => "impulse",
@@ -42,14 +43,20 @@ impl std::fmt::Display for JointBackend {
     }
 }
 
+/// The physics settings shared by both engines.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
+    /// The physics step \[s\].
     pub dt: f64,
+    /// PD stiffness \[N·m/rad\].
     pub kp: f64,
+    /// PD damping \[N·m·s/rad\].
     pub kd: f64,
+    /// rapier's joint model.
     pub backend: JointBackend,
     /// Friction coefficient of the terrain and the feet.
     pub friction: f64,
+    /// Solver iterations per step.
     pub solver_iterations: usize,
     /// Added to the base mass (domain randomisation) \[kg\].
     pub added_base_mass: f64,
@@ -87,14 +94,19 @@ impl Default for SimConfig {
     }
 }
 
+/// Why a world could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum SimError {
+    /// A link did not become a body.
     #[error("link {0} of the description did not become a body")]
     MissingBody(String),
+    /// A start list that is empty or not finite.
     #[error("invalid start state: {0}")]
     BadStart(String),
+    /// The engine is not in this build, or its library could not be loaded.
     #[error("physics engine unavailable: {0}")]
     EngineUnavailable(String),
+    /// The engine could not take the model or the world.
     #[error("physics engine: {0}")]
     Engine(String),
 }
@@ -130,8 +142,11 @@ struct Joint {
 /// Where a robot starts: base position, heading, leg pose; at rest.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotStart {
+    /// The base's position \[m\].
     pub base_position: [f64; 3],
+    /// Heading \[rad\].
     pub yaw: f64,
+    /// Joint positions \[rad\], in `JOINT_NAMES` order.
     pub joint_positions: [f64; 12],
 }
 
@@ -404,14 +419,17 @@ impl Simulation {
         }
     }
 
+    /// The settings it was built with.
     pub fn config(&self) -> &SimConfig {
         &self.config
     }
 
+    /// Simulated time \[s\].
     pub fn time(&self) -> f64 {
         self.time
     }
 
+    /// Robots in the world.
     pub fn robot_count(&self) -> usize {
         self.robots.len()
     }
@@ -421,16 +439,19 @@ impl Simulation {
         self.set_robot_targets(0, targets);
     }
 
+    /// Joint position targets of robot `index` (a set with a non-finite value is ignored whole).
     pub fn set_robot_targets(&mut self, index: usize, targets: [f64; 12]) {
         if targets.iter().all(|t| t.is_finite()) {
             self.robots[index].targets = targets;
         }
     }
 
+    /// Robot 0's current targets.
     pub fn targets(&self) -> [f64; 12] {
         self.robots[0].targets
     }
 
+    /// Robot `index`'s current targets.
     pub fn robot_targets(&self, index: usize) -> [f64; 12] {
         self.robots[index].targets
     }
@@ -534,6 +555,7 @@ impl Simulation {
         self.push_robot_base(0, delta_v);
     }
 
+    /// Adds `delta_v` \[m/s\] to robot `index`'s base velocity.
     pub fn push_robot_base(&mut self, index: usize, delta_v: [f64; 3]) {
         let rb = &mut self.world.bodies[self.robots[index].base];
         let v = rb.linvel() + v3(delta_v);
@@ -590,6 +612,7 @@ impl Simulation {
         self.robot_state(0)
     }
 
+    /// Robot `index`'s state after the last step.
     pub fn robot_state(&self, index: usize) -> RobotState {
         let robot = &self.robots[index];
         let base = &self.world.bodies[robot.base];

@@ -5,21 +5,29 @@
 pub struct RobotState {
     /// Simulated time since the last reset \[s\].
     pub time: f64,
+    /// Base position in the world \[m\].
     pub base_position: [f64; 3],
+    /// Base orientation, quaternion (x, y, z, w).
     pub base_orientation: [f64; 4],
+    /// Base velocity in the world frame \[m/s\].
     pub base_linear_velocity_world: [f64; 3],
+    /// Base angular velocity in the world frame \[rad/s\].
     pub base_angular_velocity_world: [f64; 3],
+    /// Base velocity in the base frame \[m/s\].
     pub base_linear_velocity: [f64; 3],
+    /// Base angular velocity in the base frame \[rad/s\].
     pub base_angular_velocity: [f64; 3],
     /// Base linear acceleration in the world frame (finite difference over the step).
     pub base_linear_acceleration_world: [f64; 3],
     /// In `acro_robot::JOINT_NAMES` order.
     pub joint_positions: [f64; 12],
+    /// Joint velocities \[rad/s\].
     pub joint_velocities: [f64; 12],
     /// The PD torques applied during the last step.
     pub joint_torques: [f64; 12],
     /// In `acro_robot::FOOT_NAMES` order.
     pub foot_contact: [bool; 4],
+    /// Normal contact force per foot \[N\].
     pub foot_normal_force: [f64; 4],
     /// The terrain's force on each foot [N, world frame] (stumbling: large horizontal part).
     pub foot_force: [[f64; 3]; 4],

@@ -6,13 +6,15 @@
 //! linear 51 → 30 → 1-D CNN over time → 20; concat(51 + 32 + 20) → MLP
 //! 512-256-128 (ELU) → 12 action means.
 
+#![warn(missing_docs)]
+
 pub mod metadata;
 pub mod network;
 pub mod reader;
 pub mod writer;
 
 /// Generated from `proto/onnx.proto`.
-#[allow(clippy::all)]
+#[allow(clippy::all, missing_docs)]
 pub mod onnx {
     include!(concat!(env!("OUT_DIR"), "/onnx.rs"));
 }

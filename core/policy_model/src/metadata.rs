@@ -8,6 +8,7 @@ use std::collections::BTreeMap;
 /// path depend on (policy_models/FORMAT.md). Format 1 files lack those keys
 /// and are read with the values format 2 names (`ModelInfo::upgraded_from`).
 pub const FORMAT_VERSION: u32 = 2;
+/// The oldest format this build reads (format 1, upgraded on reading).
 pub const OLDEST_READABLE_FORMAT: u32 = 1;
 
 /// The named conventions this build implements, each with its version
@@ -27,35 +28,58 @@ pub const CONVENTIONS: [(&str, &str); 11] = [
     ("elevation_map", "grid-map-bilinear-v1"),
 ];
 
+/// The `metadata_props` keys (policy_models/FORMAT.md describes each value).
 pub mod keys {
+    /// The format number.
     pub const FORMAT_VERSION: &str = "acrobotics.format_version";
+    /// The observation layout, as JSON ([`acro_obs::Layout`]).
     pub const LAYOUT: &str = "acrobotics.observation_layout";
+    /// The joints the actions drive, in output order (JSON list).
     pub const JOINT_NAMES: &str = "acrobotics.joint_names";
+    /// The pose the actions are offsets from \[rad\] (JSON list).
     pub const DEFAULT_JOINT_POSITIONS: &str = "acrobotics.default_joint_positions";
+    /// Clipped action × this = target offset \[rad\].
     pub const ACTION_SCALE: &str = "acrobotics.action_scale";
+    /// The PD stiffness the model was trained with \[N·m/rad\].
     pub const KP: &str = "acrobotics.kp";
+    /// The PD damping \[N·m·s/rad\].
     pub const KD: &str = "acrobotics.kd";
+    /// The policy period \[s\].
     pub const CONTROL_PERIOD: &str = "acrobotics.control_period";
     /// Format 2.
     pub const ACTION_CLIP: &str = "acrobotics.action_clip";
+    /// Format 2: joint limits per joint \[rad\] (JSON list of pairs).
     pub const JOINT_LIMITS: &str = "acrobotics.joint_limits";
+    /// Format 2: the foot-contact inputs' order (JSON list).
     pub const FOOT_NAMES: &str = "acrobotics.foot_names";
+    /// Format 2: convention name → version (JSON object).
     pub const CONVENTIONS: &str = "acrobotics.conventions";
+    /// Format 2: effort limits per joint \[N·m\] (JSON list).
     pub const EFFORT_LIMITS: &str = "acrobotics.effort_limits";
+    /// Every key, in the order they are written.
     pub const ALL: [&str; 13] = [FORMAT_VERSION, LAYOUT, JOINT_NAMES, DEFAULT_JOINT_POSITIONS, ACTION_SCALE, KP, KD, CONTROL_PERIOD, ACTION_CLIP, JOINT_LIMITS, EFFORT_LIMITS, FOOT_NAMES, CONVENTIONS];
     /// The keys format 2 added (absent from format 1 files).
     pub const SINCE_2: [&str; 5] = [ACTION_CLIP, JOINT_LIMITS, EFFORT_LIMITS, FOOT_NAMES, CONVENTIONS];
 }
 
+/// What a model states about itself: the conventions a runner must share to run it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelInfo {
+    /// The file's format number.
     pub format_version: u32,
+    /// The observation the model reads.
     pub layout: Layout,
+    /// The joints its 12 actions drive, in output order.
     pub joint_names: Vec<String>,
+    /// The pose the actions are offsets from \[rad\].
     pub default_joint_positions: Vec<f64>,
+    /// Clipped action × this = target offset \[rad\].
     pub action_scale: f64,
+    /// PD stiffness it was trained with \[N·m/rad\].
     pub kp: f64,
+    /// PD damping \[N·m·s/rad\].
     pub kd: f64,
+    /// Policy period \[s\].
     pub control_period: f64,
     /// Raw actions are clipped to ±this before scaling.
     pub action_clip: f64,
@@ -69,12 +93,21 @@ pub struct ModelInfo {
     pub conventions: BTreeMap<String, String>,
 }
 
+/// Why a model's metadata was refused; the key or the first difference is named.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum MetadataError {
+    /// A key is absent.
     #[error("model metadata lacks '{0}' (not an Acrobotics model, or an older format)")]
     Missing(&'static str),
+    /// A value does not parse or is out of range.
     #[error("model metadata '{key}' is malformed: {reason}")]
-    Malformed { key: &'static str, reason: String },
+    Malformed {
+        /// The key.
+        key: &'static str,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The model is valid but differs from what this runner implements (the first difference).
     #[error("model does not fit this node: {0}")]
     Mismatch(String),
 }
@@ -106,6 +139,7 @@ impl ModelInfo {
         (self.format_version < FORMAT_VERSION).then_some(self.format_version)
     }
 
+    /// The metadata as ONNX `metadata_props` (key, value) pairs.
     pub fn to_props(&self) -> Vec<(String, String)> {
         let json = |v: &dyn Fn() -> serde_json::Value| v().to_string();
         vec![
@@ -125,6 +159,7 @@ impl ModelInfo {
         ]
     }
 
+    /// Reads `metadata_props`; a format-1 file gets format 2's values for the keys it lacks.
     pub fn from_props(props: &BTreeMap<String, String>) -> Result<ModelInfo, MetadataError> {
         let get = |key: &'static str| props.get(key).ok_or(MetadataError::Missing(key));
         let number = |key: &'static str| -> Result<f64, MetadataError> { get(key)?.trim().parse::<f64>().map_err(|e| MetadataError::Malformed { key, reason: e.to_string() }) };

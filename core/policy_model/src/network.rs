@@ -13,36 +13,56 @@ use rand_distr::{Distribution, Normal};
 
 /// The height scan as an image: 34 points forward × 31 across (SPEC section 5).
 pub const HEIGHT_ROWS: usize = 34;
+/// Points across.
 pub const HEIGHT_COLS: usize = 31;
+/// First height convolution: (channels, kernel, stride).
 pub const HEIGHT_CONV1: (usize, usize, usize) = (8, 5, 2); // (channels, kernel, stride)
+/// Second height convolution: (channels, kernel, stride).
 pub const HEIGHT_CONV2: (usize, usize, usize) = (16, 3, 2);
+/// The height encoder's output size.
 pub const HEIGHT_FEATURES: usize = 32;
+/// Each history step's linear encoding size.
 pub const HISTORY_STEP_FEATURES: usize = 30;
+/// The history's convolution over time: (channels, kernel, stride).
 pub const HISTORY_CONV: (usize, usize, usize) = (32, 4, 2);
+/// The history encoder's output size.
 pub const HISTORY_FEATURES: usize = 20;
+/// The MLP's hidden layers.
 pub const MLP_HIDDEN: [usize; 3] = [512, 256, 128];
+/// Action outputs (one per joint).
 pub const ACTIONS: usize = 12;
 
+/// Output length of a valid (unpadded) convolution.
 pub const fn conv_out(size: usize, kernel: usize, stride: usize) -> usize {
     (size - kernel) / stride + 1
 }
 
+/// The first height convolution's output (rows, cols).
 pub const H1: (usize, usize) = (conv_out(HEIGHT_ROWS, HEIGHT_CONV1.1, HEIGHT_CONV1.2), conv_out(HEIGHT_COLS, HEIGHT_CONV1.1, HEIGHT_CONV1.2));
+/// The second's output (rows, cols).
 pub const H2: (usize, usize) = (conv_out(H1.0, HEIGHT_CONV2.1, HEIGHT_CONV2.2), conv_out(H1.1, HEIGHT_CONV2.1, HEIGHT_CONV2.2));
+/// Inputs to the height encoder's linear layer.
 pub const HEIGHT_FLAT: usize = HEIGHT_CONV2.0 * H2.0 * H2.1;
+/// History steps after the convolution over time.
 pub const HISTORY_STEPS_OUT: usize = conv_out(acro_obs::HISTORY_LENGTH, HISTORY_CONV.1, HISTORY_CONV.2);
+/// Inputs to the history encoder's linear layer.
 pub const HISTORY_FLAT: usize = HISTORY_CONV.0 * HISTORY_STEPS_OUT;
+/// The MLP's input: proprioception plus both encodings.
 pub const MLP_INPUT: usize = acro_obs::PROPRIO_SIZE + HEIGHT_FEATURES + HISTORY_FEATURES;
 
 /// A named array with its shape (row-major).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tensor {
+    /// Its name (the ONNX initializer's, as PyTorch names parameters).
     pub name: String,
+    /// Its shape.
     pub shape: Vec<usize>,
+    /// Its values, row-major.
     pub data: Vec<f32>,
 }
 
 impl Tensor {
+    /// A tensor of zeros.
     pub fn zeros(name: &str, shape: &[usize]) -> Tensor {
         Tensor { name: name.into(), shape: shape.to_vec(), data: vec![0.0; shape.iter().product()] }
     }
@@ -51,6 +71,7 @@ impl Tensor {
 /// Every weight of the actor, by name, in the order the graph uses them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActorWeights {
+    /// The tensors, in [`ActorWeights::expected_shapes`] order.
     pub tensors: Vec<Tensor>,
 }
 
@@ -113,10 +134,12 @@ impl ActorWeights {
         weights
     }
 
+    /// The tensor with this name.
     pub fn get(&self, name: &str) -> Option<&Tensor> {
         self.tensors.iter().find(|t| t.name == name)
     }
 
+    /// Weights in all (about 250 k).
     pub fn parameter_count(&self) -> usize {
         self.tensors.iter().map(|t| t.data.len()).sum()
     }

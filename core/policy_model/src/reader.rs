@@ -7,18 +7,36 @@ use crate::onnx::{ModelProto, TensorProto, tensor_proto::DataType};
 use crate::writer::{HISTORY_STEP_WEIGHT, HISTORY_STEP_WEIGHT_STORED, transpose};
 use prost::Message;
 
+/// Why weights could not be read from an ONNX file.
 #[derive(Debug, thiserror::Error)]
 pub enum ReadError {
+    /// The bytes are not an ONNX protobuf.
     #[error("not an ONNX model: {0}")]
     Decode(#[from] prost::DecodeError),
+    /// The model holds no graph.
     #[error("the model has no graph")]
     NoGraph,
+    /// A weight the network needs is absent.
     #[error("the model has no initializer {0} (not an Acrobotics actor?)")]
     MissingTensor(String),
+    /// A weight has another shape than the network's.
     #[error("initializer {name} has shape {found:?}, the network needs {expected:?}")]
-    Shape { name: String, found: Vec<usize>, expected: Vec<usize> },
+    Shape {
+        /// The weight.
+        name: String,
+        /// Its shape in the file.
+        found: Vec<usize>,
+        /// The shape the network needs.
+        expected: Vec<usize>,
+    },
+    /// A weight is not stored as raw float32.
     #[error("initializer {name} is not float32 raw data ({reason})")]
-    Data { name: String, reason: String },
+    Data {
+        /// The weight.
+        name: String,
+        /// What it is instead.
+        reason: String,
+    },
 }
 
 fn float_data(t: &TensorProto, name: &str) -> Result<Vec<f32>, ReadError> {

@@ -11,7 +11,9 @@ use crate::onnx::{
 };
 use prost::Message;
 
+/// The graph's input name, \[batch, 1615\] (as IsaacLab's exporter names it).
 pub const INPUT: &str = "obs";
+/// The graph's output name, \[batch, 12\].
 pub const OUTPUT: &str = "actions";
 /// The one weight stored transposed ([in, out], for MatMul), and its name in the file.
 pub(crate) const HISTORY_STEP_WEIGHT: &str = "history.step.weight";
@@ -28,14 +30,30 @@ pub(crate) fn transpose(data: &[f32], rows: usize, cols: usize) -> Vec<f32> {
     out
 }
 
+/// Why a model could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum WriteError {
+    /// A weight the network needs is absent.
     #[error("weights lack tensor {0}")]
     MissingTensor(String),
+    /// A weight has another shape than the network's.
     #[error("tensor {name} has shape {found:?}, the network needs {expected:?}")]
-    Shape { name: String, found: Vec<usize>, expected: Vec<usize> },
+    Shape {
+        /// The weight.
+        name: String,
+        /// Its shape.
+        found: Vec<usize>,
+        /// The shape the network needs.
+        expected: Vec<usize>,
+    },
+    /// The file could not be written.
     #[error("cannot write {path}: {reason}")]
-    Io { path: String, reason: String },
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        reason: String,
+    },
 }
 
 fn float_tensor(name: &str, shape: &[usize], data: &[f32]) -> TensorProto {

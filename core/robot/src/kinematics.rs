@@ -10,8 +10,11 @@ use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
 /// One joint's transform: the pose of `child` in `parent`'s frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LinkTransform {
+    /// The link the transform is expressed in.
     pub parent: String,
+    /// The link it places.
     pub child: String,
+    /// The child's origin in the parent frame \[m\].
     pub translation: [f64; 3],
     /// x, y, z, w.
     pub rotation: [f64; 4],

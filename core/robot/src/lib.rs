@@ -1,6 +1,8 @@
 //! ANYmal C: the facts every part of the stack must agree on (SPEC section 3)
 //! and the robot description, loaded with `urdf-rs` and checked.
 
+#![warn(missing_docs)]
+
 pub mod kinematics;
 
 use std::path::Path;
@@ -15,36 +17,71 @@ pub const FOOT_NAMES: [&str; 4] = ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"];
 /// legged_gym's standing pose: HAA 0; HFE +0.4 front, -0.4 hind; KFE -0.8 front, +0.8 hind.
 pub const DEFAULT_JOINT_POSITIONS: [f64; 12] = [0.0, 0.4, -0.8, 0.0, 0.4, -0.8, 0.0, -0.4, 0.8, 0.0, -0.4, 0.8];
 
+/// Joint stiffness of the PD controller \[N·m/rad\] (legged_gym's ANYmal C).
 pub const KP: f64 = 80.0;
+/// Joint damping of the PD controller \[N·m·s/rad\].
 pub const KD: f64 = 2.0;
+/// A clipped action times this is the target offset from [`DEFAULT_JOINT_POSITIONS`] \[rad\].
 pub const ACTION_SCALE: f64 = 0.5;
 /// Actions are clipped to ±this before scaling, in training and on the
 /// robot alike (extreme-parkour's clip_actions): a policy trained with the
 /// clip may output larger means, which must not reach the joints.
 pub const ACTION_CLIP: f64 = 1.2;
+/// The physics step \[s\] (200 Hz).
 pub const PHYSICS_DT: f64 = 0.005;
+/// Physics steps per policy step.
 pub const DECIMATION: u32 = 4;
 /// 50 Hz.
 pub const CONTROL_PERIOD: f64 = PHYSICS_DT * DECIMATION as f64;
+/// Height of the base above the ground where a robot starts \[m\].
 pub const SPAWN_HEIGHT: f64 = 0.6;
 
 /// The project's ANYmal C description (see robots/anymal_c/README.md).
 pub const ANYMAL_C_URDF: &str = include_str!("../../../robots/anymal_c/anymal_c.urdf");
 
+/// Why a robot description was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
+    /// The file could not be read.
     #[error("cannot read robot description {path}: {reason}")]
-    Read { path: String, reason: String },
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        reason: String,
+    },
+    /// The text is not URDF (urdf-rs's message).
     #[error("robot description is not valid URDF: {0}")]
     Parse(String),
+    /// One of the 12 joints is absent.
     #[error("robot description lacks joint {0} (needs all of {JOINT_NAMES:?})")]
     MissingJoint(String),
+    /// A joint that must turn is of another kind.
     #[error("joint {name} is {kind}, expected revolute")]
-    NotRevolute { name: String, kind: String },
+    NotRevolute {
+        /// The joint.
+        name: String,
+        /// Its URDF type.
+        kind: String,
+    },
+    /// A joint's range, effort or speed limit is empty or missing.
     #[error("joint {name} has no usable limits (lower {lower}, upper {upper}, effort {effort}, velocity {velocity})")]
-    BadLimits { name: String, lower: f64, upper: f64, effort: f64, velocity: f64 },
+    BadLimits {
+        /// The joint.
+        name: String,
+        /// Its lower position limit \[rad\].
+        lower: f64,
+        /// Its upper position limit \[rad\].
+        upper: f64,
+        /// Its torque limit \[N·m\].
+        effort: f64,
+        /// Its speed limit \[rad/s\].
+        velocity: f64,
+    },
+    /// One of the 4 foot collisions is absent.
     #[error("robot description lacks the foot collision named {0}")]
     MissingFoot(String),
+    /// A link has no positive mass or inertia.
     #[error("link {0} has no inertia (mass and inertia must be positive for every moving body)")]
     MissingInertia(String),
 }
@@ -52,6 +89,7 @@ pub enum ModelError {
 /// A foot: the sphere collision named in [`FOOT_NAMES`], on its link.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Foot {
+    /// Its collision name, one of [`FOOT_NAMES`].
     pub name: String,
     /// The link that carries the sphere (a shank).
     pub link: String,
@@ -64,12 +102,19 @@ pub struct Foot {
 /// One revolute joint as the description gives it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointSpec {
+    /// The joint's name, one of [`JOINT_NAMES`].
     pub name: String,
+    /// The link it is attached to.
     pub parent: String,
+    /// The link it moves.
     pub child: String,
+    /// Lower position limit \[rad\].
     pub lower: f64,
+    /// Upper position limit \[rad\].
     pub upper: f64,
+    /// Torque limit \[N·m\].
     pub effort: f64,
+    /// Speed limit \[rad/s\].
     pub velocity: f64,
 }
 
@@ -77,7 +122,9 @@ pub struct JointSpec {
 /// the 4 feet, and every body with mass.
 #[derive(Debug, Clone)]
 pub struct RobotModel {
+    /// The parsed description.
     pub urdf: urdf_rs::Robot,
+    /// The 12 joints, in [`JOINT_NAMES`] order.
     pub joints: Vec<JointSpec>,
     /// The URDF text it was read from (the physics loader parses it again).
     pub source: String,
@@ -89,11 +136,13 @@ impl RobotModel {
         RobotModel::from_urdf_str(ANYMAL_C_URDF).expect("the shipped ANYmal C URDF is valid")
     }
 
+    /// Reads and checks a URDF file.
     pub fn from_file(path: &Path) -> Result<RobotModel, ModelError> {
         let text = std::fs::read_to_string(path).map_err(|e| ModelError::Read { path: path.display().to_string(), reason: e.to_string() })?;
         RobotModel::from_urdf_str(&text)
     }
 
+    /// Parses and checks URDF text: the 12 revolute joints with limits, the 4 feet, and mass on every link.
     pub fn from_urdf_str(text: &str) -> Result<RobotModel, ModelError> {
         let urdf = urdf_rs::read_from_string(text).map_err(|e| ModelError::Parse(e.to_string()))?;
         let mut joints = Vec::with_capacity(12);
@@ -124,6 +173,7 @@ impl RobotModel {
         Ok(RobotModel { urdf, joints, source: text.to_string() })
     }
 
+    /// The sum of every link's mass \[kg\].
     pub fn total_mass(&self) -> f64 {
         self.urdf.links.iter().map(|l| l.inertial.mass.value).sum()
     }

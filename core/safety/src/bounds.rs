@@ -5,6 +5,7 @@
 
 use crate::config::SafetyConfig;
 
+/// Per-joint intervals that every position target is clamped to.
 #[derive(Debug, Clone)]
 pub struct Bounds {
     /// The description's joint limits \[rad\].
@@ -16,10 +17,12 @@ pub struct Bounds {
     /// one cycle is less, so that the bound itself cannot drive a joint past
     /// its velocity limit.
     pub max_step: [f64; 12],
+    /// Effort limits \[N·m\].
     pub effort: [f64; 12],
 }
 
 impl Bounds {
+    /// The bounds of a (validated) config.
     pub fn from_config(config: &SafetyConfig) -> Bounds {
         let mut hard = [(0.0, 0.0); 12];
         let mut soft = [(0.0, 0.0); 12];

@@ -3,11 +3,13 @@
 use acro_robot::{JOINT_NAMES, RobotModel};
 use serde::Deserialize;
 
+/// The `[safety]` section: gains, timeouts, soft start, margins and limits. Every key is optional.
 #[derive(Debug, Clone, PartialEq, Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
     /// PD gains sent with position targets (SoftStart, Running).
     pub kp: f64,
+    /// Damping gain sent with position targets.
     pub kd: f64,
     /// Damping gain in Disarmed and Fault (kp is 0 there).
     pub damping_kd: f64,
@@ -15,6 +17,7 @@ pub struct SafetyConfig {
     pub cycle_period: f64,
     /// The policy's period \[s\] and how many of them a command may be old.
     pub policy_period: f64,
+    /// How many policy periods old a command may be before it is a fault.
     pub command_timeout_periods: f64,
     /// A robot state older than this \[s\] is a fault.
     pub state_timeout: f64,
@@ -22,7 +25,9 @@ pub struct SafetyConfig {
     /// standing ANYmal at kp 80 sags about 0.2 rad at the knees), and
     /// how long after the ramp it may take to get there \[s\].
     pub soft_start_duration: f64,
+    /// Largest distance from the default pose at the end of the soft start \[rad\].
     pub soft_start_tolerance: f64,
+    /// How long after the ramp the robot may take to get within the tolerance \[s\].
     pub soft_start_settle: f64,
     /// Targets stay this far inside the joint limits \[rad\].
     pub limit_margin: f64,
@@ -37,11 +42,14 @@ pub struct SafetyConfig {
     pub still_velocity: f64,
     /// Roll and pitch beyond these \[rad\] are faults.
     pub max_roll: f64,
+    /// Pitch beyond this is a fault \[rad\].
     pub max_pitch: f64,
     /// Joint limits \[rad\], effort \[Nm\] and velocity [rad/s] per joint in
     /// model order; empty: from the robot description (the shipped ANYmal C).
     pub position_limits: Vec<[f64; 2]>,
+    /// Effort limits \[N·m\] per joint in model order; empty: from the description.
     pub effort_limits: Vec<f64>,
+    /// Velocity limits \[rad/s\] per joint in model order; empty: from the description.
     pub velocity_limits: Vec<f64>,
 }
 
@@ -72,27 +80,35 @@ impl Default for SafetyConfig {
     }
 }
 
+/// A `[safety]` value that was refused, with the key and why.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("safety.{key}: {reason}")]
 pub struct SafetyConfigError {
+    /// The key, without the `safety.` prefix.
     pub key: &'static str,
+    /// What is wrong with it.
     pub reason: String,
 }
 
 impl SafetyConfig {
+    /// How old a policy command may be \[s\]: `policy_period` × `command_timeout_periods`.
     pub fn command_timeout(&self) -> f64 {
         self.policy_period * self.command_timeout_periods
     }
+    /// Joint `i`'s position limits \[rad\] (model order).
     pub fn position_limit(&self, i: usize) -> (f64, f64) {
         (self.position_limits[i][0], self.position_limits[i][1])
     }
+    /// Joint `i`'s effort limit \[N·m\].
     pub fn effort_limit(&self, i: usize) -> f64 {
         self.effort_limits[i]
     }
+    /// Joint `i`'s velocity limit \[rad/s\].
     pub fn velocity_limit(&self, i: usize) -> f64 {
         self.velocity_limits[i]
     }
 
+    /// Refuses non-positive gains, periods and timeouts, limit lists of the wrong length, and limits that leave nothing inside the margin.
     pub fn validate(&self) -> Result<(), SafetyConfigError> {
         let err = |key: &'static str, reason: String| Err(SafetyConfigError { key, reason });
         let positive = [

@@ -15,6 +15,7 @@ pub struct GateReport {
 }
 
 impl GateReport {
+    /// Whether the gate replaced or clamped any value.
     pub fn changed(&self) -> bool {
         self.non_finite + self.clipped > 0
     }

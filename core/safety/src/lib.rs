@@ -17,6 +17,8 @@
 //! the default pose, damping on exit), go2_control_interface's latched
 //! safety flag, ros2_control's `cmd_timeout`.
 
+#![warn(missing_docs)]
+
 pub mod bounds;
 pub mod config;
 pub mod gate;
@@ -30,9 +32,13 @@ use acro_robot::DEFAULT_JOINT_POSITIONS;
 /// What the robot reports, in model joint order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotState {
+    /// Joint positions \[rad\].
     pub positions: [f64; 12],
+    /// Joint velocities \[rad/s\].
     pub velocities: [f64; 12],
+    /// Base roll \[rad\].
     pub roll: f64,
+    /// Base pitch \[rad\].
     pub pitch: f64,
     /// When it was received [s, the bridge's clock].
     pub received: f64,
@@ -41,7 +47,9 @@ pub struct RobotState {
 /// A policy command, in model joint order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PolicyCommand {
+    /// Joint position targets \[rad\].
     pub targets: [f64; 12],
+    /// When it was received \[s, the bridge's clock\].
     pub received: f64,
 }
 
@@ -51,20 +59,46 @@ pub enum Output {
     /// kp 0, kd > 0: the joints are damped, not held. `hold` is the pose an
     /// interface that carries only positions sends instead (the measured
     /// pose, through the gate: finite, inside the limits less the margin).
-    Damping { kd: f64, hold: [f64; 12] },
+    Damping {
+        /// The damping gain \[N·m·s/rad\].
+        kd: f64,
+        /// The pose sent as targets where the interface carries positions only \[rad\].
+        hold: [f64; 12],
+    },
     /// Position targets for the robot's PD loop with these gains.
-    Position { targets: [f64; 12], kp: f64, kd: f64 },
+    Position {
+        /// The targets \[rad\].
+        targets: [f64; 12],
+        /// Stiffness \[N·m/rad\].
+        kp: f64,
+        /// Damping \[N·m·s/rad\].
+        kd: f64,
+    },
 }
 
+/// The safety layer's state: ros2_control's lifecycle as a legged robot needs it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Mode {
+    /// Joints damped; policy commands are not forwarded. The start state.
     Disarmed,
-    SoftStart { from: [f64; 12], started: f64 },
+    /// Armed: targets ramp from the measured pose to the policy's.
+    SoftStart {
+        /// The measured pose when arming \[rad\].
+        from: [f64; 12],
+        /// When the ramp started \[s\].
+        started: f64,
+    },
+    /// Policy targets go to the robot, through the bounds.
     Running,
-    Fault { reason: String },
+    /// Something was wrong (a stale command or state, a tilt, a request): joints damped until re-armed.
+    Fault {
+        /// What it was.
+        reason: String,
+    },
 }
 
 impl Mode {
+    /// The mode as `/bridge/status` reports it: DISARMED, SOFT_START, RUNNING or FAULT.
     pub fn name(&self) -> &'static str {
         match self {
             Mode::Disarmed => "DISARMED",
@@ -78,19 +112,28 @@ impl Mode {
 /// Operator requests, from topics or services.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Request {
+    /// Start the soft start (from Disarmed, or from Fault once the robot is still).
     Arm,
+    /// Back to damping without a fault (a fault stays until re-armed).
     Disarm,
+    /// Emergency stop: a fault that holds until the next accepted arm.
     EStop,
 }
 
+/// One change of [`Mode`], as the bridge logs and reports it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transition {
+    /// The mode left ([`Mode::name`]).
     pub from: &'static str,
+    /// The mode entered.
     pub to: &'static str,
+    /// Why.
     pub reason: String,
+    /// When \[s, the bridge's clock\].
     pub at: f64,
 }
 
+/// The safety layer between the policy and the robot: one [`Mode`] machine and the [`Bounds`] on every target, stepped once per bridge cycle.
 pub struct SafetyLayer {
     config: SafetyConfig,
     bounds: Bounds,
@@ -103,13 +146,18 @@ pub struct SafetyLayer {
     last_finite_positions: [f64; 12],
     /// Values the gate changed in damping poses (non-finite or out of limits).
     pub damping_values_gated: u64,
+    /// Policy commands sent on to the robot.
     pub commands_forwarded: u64,
+    /// Targets the bounds changed.
     pub targets_clipped: u64,
+    /// Faults entered.
     pub faults: u64,
+    /// The reason of the last transition or refusal.
     pub last_reason: String,
 }
 
 impl SafetyLayer {
+    /// A layer in Disarmed, once the config is valid.
     pub fn new(config: SafetyConfig) -> Result<SafetyLayer, SafetyConfigError> {
         config.validate()?;
         let bounds = Bounds::from_config(&config);
@@ -128,18 +176,22 @@ impl SafetyLayer {
         })
     }
 
+    /// The current mode.
     pub fn mode(&self) -> &Mode {
         &self.mode
     }
 
+    /// The settings it runs with.
     pub fn config(&self) -> &SafetyConfig {
         &self.config
     }
 
+    /// Whether an emergency stop holds (until the next accepted arm).
     pub fn estop_latched(&self) -> bool {
         self.estop_latched
     }
 
+    /// How far the soft start's ramp is at `now`, 0 to 1 (1 in Running, 0 otherwise).
     pub fn soft_start_progress(&self, now: f64) -> f64 {
         match &self.mode {
             Mode::SoftStart { started, .. } => ((now - started) / self.config.soft_start_duration).clamp(0.0, 1.0),

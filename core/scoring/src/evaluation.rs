@@ -4,15 +4,20 @@
 use crate::RunMetrics;
 use serde::Serialize;
 
+/// The paper's evaluation table over many runs.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct EvaluationSummary {
+    /// Runs summarised.
     pub runs: usize,
+    /// Share of runs that completed \[%\].
     pub completion_percent: f64,
+    /// Mean Barkour score over all runs (0 for those that do not complete).
     pub mean_score: f64,
     /// 90 % prediction interval of a run's score: mean ± t(0.95, n−1)·s·√(1 + 1/n).
     pub score_interval: (f64, f64),
     /// Mean over successful runs of the mean Σ τ² [N² m²]; None without success.
     pub mean_torque_squared: Option<f64>,
+    /// Mean trips per run.
     pub mean_trips: f64,
     /// Mean length of the base's path \[m\]: how far the runs went, which
     /// tells models apart where none completes.
@@ -29,6 +34,7 @@ fn t95(dof: usize) -> f64 {
     if dof == 0 { f64::INFINITY } else { TABLE.get(dof - 1).copied().unwrap_or(1.645) }
 }
 
+/// Summarises runs; an empty list gives zeros.
 pub fn summarize(runs: &[RunMetrics]) -> EvaluationSummary {
     let n = runs.len();
     let scores: Vec<f64> = runs.iter().map(|r| r.score).collect();

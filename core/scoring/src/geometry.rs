@@ -14,6 +14,7 @@ pub fn segments_cross(p: [f64; 3], q: [f64; 3], a: [f64; 2], b: [f64; 2]) -> boo
     (d1 * d2 <= 0.0 && (d1 != 0.0 || d2 != 0.0)) && d3 * d4 <= 0.0
 }
 
+/// Horizontal distance from `p` (its x and y) to the segment from `a` to `b` \[m\].
 pub fn distance_to_segment(p: [f64; 3], a: [f64; 2], b: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let length_sq = dx * dx + dy * dy;

@@ -11,6 +11,8 @@
 //!
 //! and R = 0 for a run that does not complete.
 
+#![warn(missing_docs)]
+
 pub mod evaluation;
 pub mod geometry;
 
@@ -20,9 +22,13 @@ use serde::Serialize;
 /// One sample of the run (at any rate; the sim's 200 Hz is typical).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Sample {
+    /// Time of the sample \[s\] (sim time).
     pub time: f64,
+    /// The base's position in the world \[m\].
     pub base_position: [f64; 3],
+    /// The base's roll \[rad\].
     pub roll: f64,
+    /// The base's pitch \[rad\].
     pub pitch: f64,
     /// Names of non-foot bodies touching the ground now.
     pub body_contacts: Vec<String>,
@@ -30,19 +36,67 @@ pub struct Sample {
     pub joint_torques: Vec<f64>,
 }
 
+/// What happened during a run, as the run report lists it. Times are seconds since the start.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Event {
-    Start { time: f64 },
-    GatePassed { time: f64, gate: usize, obstacle: String },
-    ObstacleCompleted { time: f64, obstacle: String },
-    ObstacleFailed { time: f64, obstacle: String },
-    Trip { time: f64, detail: String, position: [f64; 3] },
-    Finish { time: f64 },
-    Fall { time: f64, detail: String },
-    Timeout { time: f64 },
+    /// The run's clock started.
+    Start {
+        /// Seconds since the start.
+        time: f64,
+    },
+    /// A gate was passed, in order.
+    GatePassed {
+        /// Seconds since the start.
+        time: f64,
+        /// Its index in the course's gate list.
+        gate: usize,
+        /// The obstacle it belongs to.
+        obstacle: String,
+    },
+    /// Every gate of an obstacle was passed.
+    ObstacleCompleted {
+        /// Seconds since the start.
+        time: f64,
+        /// The obstacle.
+        obstacle: String,
+    },
+    /// The robot moved on past an obstacle without its gates.
+    ObstacleFailed {
+        /// Seconds since the start.
+        time: f64,
+        /// The obstacle.
+        obstacle: String,
+    },
+    /// A body other than a foot touched the ground, or the base tilted past the trip limit.
+    Trip {
+        /// Seconds since the start.
+        time: f64,
+        /// The bodies or the tilt that caused it.
+        detail: String,
+        /// Where the base was \[m\].
+        position: [f64; 3],
+    },
+    /// The last gate was passed: the run is complete.
+    Finish {
+        /// Seconds since the start.
+        time: f64,
+    },
+    /// The base tilted past the fall limit: the run ends.
+    Fall {
+        /// Seconds since the start.
+        time: f64,
+        /// Roll and pitch at the fall.
+        detail: String,
+    },
+    /// The run took longer than the timeout factor times E(t_command).
+    Timeout {
+        /// Seconds since the start.
+        time: f64,
+    },
 }
 
+/// The thresholds of gates, trips, falls and timeouts (Barkour's where it has one).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScoringConfig {
     /// Gate tolerance (Barkour: 0.02 m).
@@ -68,23 +122,37 @@ impl Default for ScoringConfig {
 /// What score_barkour's metrics dictionary reports, and the paper's extras.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunMetrics {
+    /// Whether the last gate was passed.
     pub completed: bool,
+    /// The Barkour score R, 0 for a run that does not complete.
     pub score: f64,
+    /// Seconds from the start to the end of the run.
     pub run_time: f64,
+    /// E(t_command): the course length over the commanded speed \[s\].
     pub expected_time: f64,
+    /// |t_run − E(t_command)| \[s\].
     pub excess_time: f64,
+    /// The commanded forward speed \[m/s\].
     pub commanded_speed: f64,
+    /// Gates passed, in order.
     pub gates_passed: usize,
+    /// Gates on the course.
     pub gates_total: usize,
+    /// Obstacles with every gate passed.
     pub obstacles_completed: usize,
+    /// Obstacles left behind without their gates.
     pub obstacles_failed: usize,
+    /// Trip events.
     pub trips: usize,
+    /// Trips plus failed obstacles: each costs 0.1 of the score.
     pub penalties: usize,
     /// Per obstacle, in course order: fraction of its gates passed.
     pub obstacle_progress: Vec<(String, f64)>,
     /// Mean over the run of Σ_joints τ² [N² m²] (the paper's torque metric).
     pub mean_torque_squared: f64,
+    /// Length of the base's path \[m\].
     pub trajectory_length: f64,
+    /// Why the run ended: "finished", "fell: …", "timeout after … s", "left the course past the last obstacle", "running", or what aborted it.
     pub end_reason: String,
 }
 
@@ -111,11 +179,14 @@ pub struct RunScorer {
     torque_samples: usize,
     trajectory_length: f64,
     end: Option<(f64, String, bool)>,
+    /// The base's path, one point per sample that moved.
     pub trajectory: Vec<[f64; 3]>,
+    /// Everything that happened, in order.
     pub events: Vec<Event>,
 }
 
 impl RunScorer {
+    /// A run whose clock starts at its first sample.
     pub fn new(course: Course, commanded_speed: f64, config: ScoringConfig) -> RunScorer {
         let gates = course.gates.len();
         let obstacles = course.obstacle_names.len();
@@ -149,14 +220,17 @@ impl RunScorer {
         scorer
     }
 
+    /// The course being scored.
     pub fn course(&self) -> &Course {
         &self.course
     }
 
+    /// E(t_command): the course length over the commanded speed \[s\].
     pub fn expected_time(&self) -> f64 {
         self.course.length / self.commanded_speed
     }
 
+    /// Whether the run has ended (finish, fall or timeout).
     pub fn finished(&self) -> bool {
         self.end.is_some()
     }
@@ -271,6 +345,7 @@ impl RunScorer {
         }
     }
 
+    /// The run's figures so far; final once [`RunScorer::finished`].
     pub fn metrics(&self) -> RunMetrics {
         let (run_time, end_reason, completed) = self.end.clone().unwrap_or((self.last.as_ref().map(|s| self.elapsed(s.time)).unwrap_or(0.0), "running".into(), false));
         let failed = self.obstacle_state.iter().filter(|s| **s == ObstacleState::Failed).count();

@@ -11,43 +11,104 @@
 use crate::{Shape, Terrain};
 use serde::Deserialize;
 
+/// A course file as written (TOML); [`CourseFile::build`] makes a [`Course`] of it.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CourseFile {
+    /// The course's name, in reports.
     pub name: String,
     /// Start line to finish line \[m\].
     pub length: f64,
+    /// Width of the course across y \[m\] (a gate reaches its edge).
     pub width: f64,
     /// Base start position (x, y) on the ground.
     pub start: [f64; 2],
+    /// The obstacles, in course order along +x.
     pub obstacles: Vec<ObstacleSpec>,
 }
 
+/// One obstacle: `kind` names the variant, the other keys are its fields. Lengths in metres, `x` where it starts along the course.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, tag = "kind", rename_all = "snake_case")]
 pub enum ObstacleSpec {
     /// A pause table to climb onto.
-    Table { name: String, x: f64, length: f64, width: f64, height: f64 },
+    Table {
+        /// The obstacle's name, in reports.
+        name: String,
+        /// Where it starts along the course \[m\].
+        x: f64,
+        /// Its length along the course \[m\].
+        length: f64,
+        /// Its width across the course \[m\].
+        width: f64,
+        /// Its top above the ground \[m\].
+        height: f64,
+    },
     /// Poles alternately `spread` left and right of the centre line, each
     /// passed on its outer side (a slalom).
-    WeavePoles { name: String, x: f64, count: u32, spacing: f64, spread: f64, radius: f64, height: f64 },
+    WeavePoles {
+        /// The obstacle's name, in reports.
+        name: String,
+        /// The first pole along the course \[m\].
+        x: f64,
+        /// Number of poles.
+        count: u32,
+        /// Distance between poles along the course \[m\].
+        spacing: f64,
+        /// Each pole's distance from the centre line \[m\].
+        spread: f64,
+        /// Pole radius \[m\].
+        radius: f64,
+        /// Pole height \[m\].
+        height: f64,
+    },
     /// Up a ramp at `angle_deg` to `height`, across a short top, down again.
-    AFrame { name: String, x: f64, angle_deg: f64, height: f64, top_length: f64, width: f64 },
+    AFrame {
+        /// The obstacle's name, in reports.
+        name: String,
+        /// Where the up ramp starts along the course \[m\].
+        x: f64,
+        /// The ramps' slope \[degrees\].
+        angle_deg: f64,
+        /// The top above the ground \[m\].
+        height: f64,
+        /// Length of the flat top \[m\].
+        top_length: f64,
+        /// Its width across the course \[m\].
+        width: f64,
+    },
     /// Two boards of `height` with a `gap` between them to jump across.
-    BroadJump { name: String, x: f64, board_length: f64, gap: f64, height: f64, width: f64 },
+    BroadJump {
+        /// The obstacle's name, in reports.
+        name: String,
+        /// Where the first board starts along the course \[m\].
+        x: f64,
+        /// Length of each board along the course \[m\].
+        board_length: f64,
+        /// The gap between the boards \[m\].
+        gap: f64,
+        /// The boards' top above the ground \[m\].
+        height: f64,
+        /// Their width across the course \[m\].
+        width: f64,
+    },
 }
 
 /// A segment the base must cross, belonging to an obstacle.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Gate {
+    /// The obstacle it belongs to.
     pub obstacle: String,
+    /// One end of the segment (x, y) \[m\].
     pub a: [f64; 2],
+    /// The other end \[m\].
     pub b: [f64; 2],
     /// The base must be at least this high when crossing (on a table).
     pub min_base_height: f64,
 }
 
 impl Gate {
+    /// The segment's midpoint (x, y), the default goal.
     pub fn center(&self) -> [f64; 2] {
         [(self.a[0] + self.b[0]) / 2.0, (self.a[1] + self.b[1]) / 2.0]
     }
@@ -56,34 +117,64 @@ impl Gate {
 /// A course ready to run: its terrain, gates in order, goals, start.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Course {
+    /// The course's name.
     pub name: String,
+    /// Start line to finish line \[m\].
     pub length: f64,
+    /// The obstacles as shapes.
     pub terrain: Terrain,
+    /// Every obstacle's gates, in the order they must be passed.
     pub gates: Vec<Gate>,
+    /// The goals the policy follows (x, y, ground z), in order.
     pub goals: Vec<[f64; 3]>,
+    /// Where the base starts (x, y, ground z).
     pub start: [f64; 3],
+    /// The obstacles' names, in course order.
     pub obstacle_names: Vec<String>,
 }
 
+/// Why a course file was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum CourseError {
+    /// The file could not be read.
     #[error("cannot read course {path}: {reason}")]
-    Read { path: String, reason: String },
+    Read {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        reason: String,
+    },
+    /// The file is not a valid course (TOML or an unknown key).
     #[error("course {path}: {reason}")]
-    Parse { path: String, reason: String },
+    Parse {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        reason: String,
+    },
+    /// An obstacle's values are out of range or overlap another's.
     #[error("course {course}, obstacle {obstacle}: {reason}")]
-    Invalid { course: String, obstacle: String, reason: String },
+    Invalid {
+        /// The course's name.
+        course: String,
+        /// The obstacle's name (`-` for the course itself).
+        obstacle: String,
+        /// What is wrong.
+        reason: String,
+    },
 }
 
 /// Where the base stands on a table (the body is ~0.5 m above the feet).
 const ON_TOP_MARGIN: f64 = 0.3;
 
 impl CourseFile {
+    /// Reads and parses a course file (not yet checked: see [`CourseFile::build`]).
     pub fn from_file(path: &std::path::Path) -> Result<CourseFile, CourseError> {
         let text = std::fs::read_to_string(path).map_err(|e| CourseError::Read { path: path.display().to_string(), reason: e.to_string() })?;
         toml::from_str(&text).map_err(|e| CourseError::Parse { path: path.display().to_string(), reason: e.to_string() })
     }
 
+    /// Checks the obstacles and builds the terrain, the gates and the goals.
     pub fn build(&self) -> Result<Course, CourseError> {
         let invalid = |obstacle: &str, reason: String| CourseError::Invalid { course: self.name.clone(), obstacle: obstacle.to_string(), reason };
         if !(self.length > 0.0 && self.width > 0.0) {

@@ -14,6 +14,7 @@ use crate::scan::{HeightSource, scan_reach};
 /// for a map centre that lags the base. A 2.5 m map did not: its ±1.26 m
 /// left the scan's front corners off the map, read as flat ground.
 pub const ROBOT_MAP_LENGTH: f64 = 3.0;
+/// Cell size of that map \[m\].
 pub const ROBOT_MAP_RESOLUTION: f64 = 0.04;
 
 /// Whether a map of these side lengths, centred on the base, holds every
@@ -22,11 +23,16 @@ pub fn covers_scan(length_x: f64, length_y: f64) -> bool {
     length_x.min(length_y) / 2.0 >= scan_reach()
 }
 
+/// A square-celled height map, as `grid_map_msgs/GridMap` carries its elevation layer.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ElevationGrid {
+    /// The map's centre in its frame (x, y) \[m\].
     pub center: [f64; 2],
+    /// Cell side \[m\].
     pub resolution: f64,
+    /// Cells along x (row 0 at +x, as grid_map orders them).
     pub rows: usize,
+    /// Cells along y (column 0 at +y).
     pub cols: usize,
     /// Column-major, NaN = unknown.
     pub data: Vec<f32>,
@@ -46,10 +52,12 @@ impl ElevationGrid {
         grid
     }
 
+    /// Side of the map along x \[m\].
     pub fn length_x(&self) -> f64 {
         self.rows as f64 * self.resolution
     }
 
+    /// Side of the map along y \[m\].
     pub fn length_y(&self) -> f64 {
         self.cols as f64 * self.resolution
     }
@@ -59,6 +67,7 @@ impl ElevationGrid {
         [self.center[0] + self.length_x() / 2.0 - self.resolution * (row as f64 + 0.5), self.center[1] + self.length_y() / 2.0 - self.resolution * (col as f64 + 0.5)]
     }
 
+    /// The height in cell (row, col) \[m\]; NaN where unknown.
     pub fn at(&self, row: usize, col: usize) -> f32 {
         self.data[col * self.rows + row]
     }

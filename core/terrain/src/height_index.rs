@@ -9,6 +9,7 @@ use crate::{Shape, Terrain};
 /// scan touches a dozen buckets and a bucket holds a few shapes.
 const CELL: f64 = 0.25;
 
+/// Answers the same heights as [`Terrain::height_at`], testing only the shapes near a point.
 #[derive(Debug, Clone)]
 pub struct HeightIndex {
     shapes: Vec<(Shape, [[f64; 3]; 3])>,
@@ -21,6 +22,7 @@ pub struct HeightIndex {
 }
 
 impl HeightIndex {
+    /// Buckets a terrain's shapes by plan position.
     pub fn new(terrain: &Terrain) -> HeightIndex {
         let shapes: Vec<(Shape, [[f64; 3]; 3])> = terrain.shapes.iter().map(|s| (s.clone(), s.rotation_matrix())).collect();
         // Each shape's plan square (outside it `top_at` is None).

@@ -6,25 +6,39 @@ use crate::{Shape, Terrain};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// Length of a training lane along +x \[m\].
 pub const LANE_LENGTH: f64 = 18.0;
+/// Width of a lane across y \[m\].
 pub const LANE_WIDTH: f64 = 4.0;
+/// Curriculum levels per category.
 pub const LEVELS: u32 = 20;
 
+/// The eight training terrains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Category {
+    /// Flat ground.
     Flat,
+    /// Single steps up and down, higher with the level.
     Steps,
+    /// Boxes to climb, higher with the level.
     Boxes,
+    /// Stairs, with taller risers and shorter treads with the level.
     Stairs,
+    /// Gaps to cross, wider with the level.
     Gaps,
+    /// Stepping stones tilted more, and shorter, with the level.
     InclinedBoxes,
+    /// Ramps, steeper with the level.
     Slopes,
+    /// Poles to weave through, spread wider with the level.
     WeavePoles,
 }
 
 impl Category {
+    /// Every category, in the trainer's order.
     pub const ALL: [Category; 8] = [Category::Flat, Category::Steps, Category::Boxes, Category::Stairs, Category::Gaps, Category::InclinedBoxes, Category::Slopes, Category::WeavePoles];
 
+    /// The name used in configs, logs and reports (snake_case).
     pub fn name(self) -> &'static str {
         match self {
             Category::Flat => "flat",
@@ -38,6 +52,7 @@ impl Category {
         }
     }
 
+    /// The category with that [`Category::name`].
     pub fn parse(name: &str) -> Option<Category> {
         Category::ALL.into_iter().find(|c| c.name() == name)
     }
@@ -71,9 +86,13 @@ fn by_level(level: u32, easy: f64, hard: f64) -> f64 {
 /// One built lane: its shapes, where the robot starts and the goals it follows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Lane {
+    /// Its category.
     pub category: Category,
+    /// Its curriculum level, 0 to 19.
     pub level: u32,
+    /// The level's difficulty D (see [`difficulty`]).
     pub difficulty: f64,
+    /// The lane's shapes.
     pub terrain: Terrain,
     /// Start position of the base's ground projection (z = terrain height there).
     pub start: [f64; 3],

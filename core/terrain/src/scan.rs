@@ -6,8 +6,11 @@
 pub const SCAN_FORWARD_POINTS: usize = 34;
 /// Points across it.
 pub const SCAN_LATERAL_POINTS: usize = 31;
+/// Points in the scan.
 pub const SCAN_POINTS: usize = SCAN_FORWARD_POINTS * SCAN_LATERAL_POINTS;
+/// The scan's extent along the heading \[m\].
 pub const SCAN_LENGTH: f64 = 1.6;
+/// Its extent across \[m\].
 pub const SCAN_WIDTH: f64 = 1.0;
 /// The scan spans x ∈ [-0.3, 1.3] m in the yaw frame: mostly ahead.
 pub const SCAN_BACK: f64 = 0.3;
@@ -21,6 +24,7 @@ pub fn scan_reach() -> f64 {
 
 /// Something that knows the ground height at a point (None: unknown).
 pub trait HeightSource {
+    /// The ground height at (x, y) \[m\], None where unknown.
     fn height(&self, x: f64, y: f64) -> Option<f64>;
 }
 

@@ -2,15 +2,22 @@
 /// yaw (URDF convention: R = Rz(yaw) Ry(pitch) Rx(roll)) about their centre.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Shape {
+    /// A box, rotated about its centre.
     Box {
+        /// Its centre \[m\].
         center: [f64; 3],
+        /// Half its size along its own axes \[m\].
         half_extents: [f64; 3],
+        /// Roll, pitch, yaw \[rad\].
         rpy: [f64; 3],
     },
     /// A vertical cylinder (a weave pole).
     Cylinder {
+        /// Its centre \[m\].
         center: [f64; 3],
+        /// Its radius \[m\].
         radius: f64,
+        /// Half its height \[m\].
         half_height: f64,
     },
 }

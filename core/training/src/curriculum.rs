@@ -10,6 +10,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
+/// The `[env.curriculum]` section: the terrain mix and the promotion rule.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CurriculumConfig {
@@ -19,7 +20,9 @@ pub struct CurriculumConfig {
     pub max_initial_level: u32,
     /// The window the expected distance is counted over \[s\].
     pub window: f64,
+    /// An episode covering more than this share of the expected distance (command × window) promotes the agent a level.
     pub promote_above: f64,
+    /// An episode covering less than this share of it demotes the agent a level.
     pub demote_below: f64,
 }
 
@@ -30,6 +33,7 @@ impl Default for CurriculumConfig {
 }
 
 impl CurriculumConfig {
+    /// The categories as [`Category`] values; an unknown name is refused.
     pub fn parsed_categories(&self) -> Result<Vec<Category>, ConfigError> {
         if self.categories.is_empty() {
             return Err(ConfigError::new("curriculum.categories", "name at least one"));
@@ -37,6 +41,7 @@ impl CurriculumConfig {
         self.categories.iter().map(|c| Category::parse(c).ok_or_else(|| ConfigError::new("curriculum.categories", format!("'{c}' is none of {:?}", Category::ALL.map(|c| c.name()))))).collect()
     }
 
+    /// Refuses an empty or unknown category, an initial level past the last, and a promotion rule that cannot work.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.parsed_categories()?;
         if self.max_initial_level >= LEVELS {
@@ -49,15 +54,20 @@ impl CurriculumConfig {
     }
 }
 
+/// What an episode did to its agent's level.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LevelChange {
+    /// Up one level.
     Promoted,
+    /// Down one level.
     Demoted,
+    /// Kept its level.
     Stayed,
     /// Passed the last level: sent to a random level of its category.
     Recycled,
 }
 
+/// The 8 × 20 curriculum: every agent's category and level, promoted and demoted by how far its episodes go.
 #[derive(Debug, Clone)]
 pub struct Curriculum {
     config: CurriculumConfig,
@@ -70,6 +80,7 @@ pub struct Curriculum {
 }
 
 impl Curriculum {
+    /// Agents spread evenly over the categories, each at a random level up to `max_initial_level`.
     pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, ConfigError> {
         config.validate()?;
         let categories = config.parsed_categories()?;
@@ -78,6 +89,7 @@ impl Curriculum {
         Ok(Curriculum { config, agents, pretraining: false, frozen: false, rng })
     }
 
+    /// Pretraining on (every agent on flat ground, levels kept) or off.
     pub fn set_pretraining(&mut self, on: bool) {
         self.pretraining = on;
     }
@@ -137,6 +149,7 @@ impl Curriculum {
         self.agents[k].1 = level.min(LEVELS - 1);
     }
 
+    /// Every agent's (category, level), in agent order.
     pub fn agents(&self) -> &[(Category, u32)] {
         &self.agents
     }

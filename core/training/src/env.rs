@@ -24,27 +24,37 @@ use std::sync::Arc;
 const TILE_X: f64 = 20.0;
 const TILE_Y: f64 = 5.0;
 
+/// The `[env]` section: agents, episodes, commands, domain randomisation, noise, rewards, curriculum.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
+    /// Robots trained side by side.
     pub agents: usize,
     /// Physics worlds, one per thread (0: one per core).
     pub worlds: usize,
+    /// Longest episode \[s\].
     pub episode_length: f64,
+    /// Commanded speeds are drawn from this range \[m/s\].
     pub command_range: [f64; 2],
-    /// Roll or pitch beyond these ends an episode \[rad\].
+    /// Roll beyond this ends an episode \[rad\].
     pub max_roll: f64,
+    /// Pitch beyond this ends an episode \[rad\].
     pub max_pitch: f64,
     /// Actions are clipped to ±this before scaling.
     pub clip_actions: f64,
+    /// Seeds the terrain, the curriculum and every random draw.
     pub seed: u64,
+    /// Friction, mass and push randomisation.
     pub domain: DomainConfig,
+    /// Observation noise.
     pub noise: NoiseConfig,
     /// Observation blocks replaced by zeros (the paper's ablations):
     /// base_lin_vel, base_ang_vel, roll_pitch, heading, velocity_command,
     /// joint_pos, joint_vel, previous_action, foot_contacts, heights, history.
     pub mask: Vec<String>,
+    /// The reward weights.
     pub rewards: RewardConfig,
+    /// The terrain curriculum.
     pub curriculum: CurriculumConfig,
     /// The physics engine: rapier trains; the evaluations may check a
     /// policy on MuJoCo as well (sim-to-sim).
@@ -55,10 +65,13 @@ pub struct EnvConfig {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DomainConfig {
+    /// Ground friction is drawn from this range.
     pub friction: [f64; 2],
+    /// Mass added to the base is drawn from this range \[kg\].
     pub added_mass: [f64; 2],
     /// Seconds between pushes (0: none) and the largest push [m/s].
     pub push_interval: f64,
+    /// The largest push \[m/s\] (a random base velocity change).
     pub max_push_velocity: f64,
 }
 
@@ -68,9 +81,13 @@ pub struct DomainConfig {
 pub struct NoiseConfig {
     /// Multiplies every entry (0: no noise).
     pub level: f64,
+    /// Noise on the base's linear velocity \[m/s\].
     pub linear_velocity: f64,
+    /// Noise on its angular velocity \[rad/s\].
     pub angular_velocity: f64,
+    /// Noise on joint positions \[rad\].
     pub joint_position: f64,
+    /// Noise on joint velocities \[rad/s\].
     pub joint_velocity: f64,
 }
 
@@ -110,13 +127,16 @@ impl Default for NoiseConfig {
 /// Why the environments cannot be built.
 #[derive(Debug, thiserror::Error)]
 pub enum EnvError {
+    /// A config value was refused.
     #[error(transparent)]
     Config(#[from] ConfigError),
+    /// The physics engine could not build the worlds.
     #[error("physics: {0}")]
     Physics(#[from] acro_physics::SimError),
 }
 
 impl EnvConfig {
+    /// Refuses a config no training could run with; the key is named.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if self.agents == 0 {
             return Err(ConfigError::new("env.agents", "must be at least 1"));
@@ -209,16 +229,23 @@ impl Agent {
 /// A finished episode, for the log.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Episode {
+    /// The agent's index.
     pub agent: usize,
+    /// The lane's category.
     pub category: Category,
+    /// The lane's level during the episode.
     pub level: u32,
+    /// Its length \[s\].
     pub length: f64,
+    /// Sum of its rewards.
     pub episode_return: f64,
+    /// Distance covered toward the goals \[m\].
     pub distance: f64,
     /// Ended by the time limit or the last goal, not by a fall.
     pub timeout: bool,
     /// Reached the lane's last goal.
     pub finished: bool,
+    /// What it did to the agent's level.
     pub change: LevelChange,
 }
 
@@ -235,10 +262,13 @@ pub struct StepResult {
     /// agents × OBS_SIZE, row-major: the next observation (the first of a
     /// new episode where one ended).
     pub observations: Vec<f32>,
+    /// Each agent's reward for the step.
     pub rewards: Vec<f32>,
+    /// Each agent's episode ended this step.
     pub dones: Vec<bool>,
     /// Ended by the time limit (bootstrapped in GAE), not by a failure.
     pub timeouts: Vec<bool>,
+    /// The episodes that ended this step.
     pub episodes: Vec<Episode>,
 }
 
@@ -253,6 +283,7 @@ struct World {
     rng: ChaCha8Rng,
 }
 
+/// Every agent's environment, stepped together: physics worlds on parallel threads, observations, rewards, resets and the curriculum.
 pub struct VecEnv {
     config: EnvConfig,
     tiles: Arc<Vec<Tile>>,
@@ -262,6 +293,7 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
+    /// Builds the worlds and puts every agent on its lane.
     pub fn new(config: EnvConfig) -> Result<VecEnv, EnvError> {
         config.validate()?;
         let model = RobotModel::anymal_c();
@@ -299,14 +331,17 @@ impl VecEnv {
         Ok(env)
     }
 
+    /// Agents in all.
     pub fn agents(&self) -> usize {
         self.config.agents
     }
 
+    /// The observation layout (with the masked blocks).
     pub fn layout(&self) -> &Layout {
         &self.layout
     }
 
+    /// The config it was built from.
     pub fn config(&self) -> &EnvConfig {
         &self.config
     }
@@ -319,6 +354,7 @@ impl VecEnv {
         }
     }
 
+    /// Whether every agent is on flat ground for pretraining.
     pub fn pretraining(&self) -> bool {
         self.pretraining
     }

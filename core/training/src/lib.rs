@@ -3,6 +3,8 @@
 //! adds the environments and PPO on top; the observation comes from
 //! `acro_obs`, the same builder the policy node uses.
 
+#![warn(missing_docs)]
+
 pub mod curriculum;
 pub mod env;
 pub mod rewards;
@@ -15,11 +17,14 @@ pub use rewards::{RewardConfig, RewardTerms, StepData};
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("{key}: {reason}")]
 pub struct ConfigError {
+    /// The config key, with its section (`env.agents`).
     pub key: String,
+    /// What is wrong with it.
     pub reason: String,
 }
 
 impl ConfigError {
+    /// An error for `key`.
     pub fn new(key: impl Into<String>, reason: impl Into<String>) -> ConfigError {
         ConfigError { key: key.into(), reason: reason.into() }
     }

@@ -22,27 +22,44 @@ pub const DEFAULT_COMMAND_SPEED_SIGMA: f64 = 0.1;
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
+    /// The term: progress toward the next goal at the commanded speed: min(v_goal, v_cmd) / v_cmd.
     pub tracking_goal_velocity: f64,
     /// exp(-(v_goal - v_cmd)^2 / command_speed_sigma): punishes too fast as well as too slow.
     pub tracking_command_speed: f64,
     /// [(m/s)^2] The width of `tracking_command_speed` (not a weight): smaller
     /// asks for closer tracking; the pull on a small error grows about as 1/sigma.
     pub command_speed_sigma: f64,
+    /// The term: exp(−|yaw error to the next goal|).
     pub tracking_yaw: f64,
+    /// The term: vertical base velocity squared.
     pub linear_velocity_z: f64,
+    /// The term: roll and pitch rates squared.
     pub base_angular_velocity: f64,
+    /// The term: tilt: projected gravity's x and y squared.
     pub orientation: f64,
+    /// The term: Σ joint velocity².
     pub joint_velocity: f64,
+    /// The term: Σ joint acceleration².
     pub joint_acceleration: f64,
+    /// The term: thigh and shank contacts with the terrain.
     pub collision: f64,
+    /// The term: the norm of the action change.
     pub action_rate: f64,
+    /// The term: Σ torque change².
     pub torque_variation: f64,
+    /// The term: Σ torque².
     pub torques: f64,
+    /// The term: the hip (HAA) joints' distance from the default pose, squared.
     pub hip_position: f64,
+    /// The term: every joint's distance from the default pose, squared.
     pub dof_error: f64,
+    /// The term: feet pushing sideways more than 4 × their vertical force.
     pub stumbling: f64,
+    /// The term: a trot on flat ground: diagonal pairs in phase, the pairs opposite.
     pub trotting: f64,
+    /// The term: no foot on the ground.
     pub all_feet_in_air: f64,
+    /// The term: each touchdown's air time less 0.5 s.
     pub feet_air_time: f64,
     /// Clip the step's total at zero (legged_gym's only_positive_rewards).
     pub only_positive: bool,
@@ -81,6 +98,7 @@ impl RewardConfig {
         std::array::from_fn(|k| (TERM_TABLE[k].name, (TERM_TABLE[k].weight)(self)))
     }
 
+    /// Refuses a non-finite weight or a non-positive `command_speed_sigma`.
     pub fn validate(&self) -> Result<(), crate::ConfigError> {
         use crate::ConfigError;
         if let Some((name, w)) = self.weights().iter().find(|(_, w)| !w.is_finite()) {
@@ -98,24 +116,37 @@ impl RewardConfig {
 pub struct StepData {
     /// Base velocity in the world frame, and in the base frame.
     pub base_linear_velocity_world: [f64; 3],
+    /// Base velocity in the base frame \[m/s\].
     pub base_linear_velocity: [f64; 3],
+    /// Base angular velocity in the base frame \[rad/s\].
     pub base_angular_velocity: [f64; 3],
     /// Gravity in the base frame, unit (its x, y are the tilt).
     pub projected_gravity: [f64; 3],
     /// Unit vector (world xy) from the base to the next goal, and the yaw error to it.
     pub goal_direction: [f64; 2],
+    /// Yaw error to the next goal \[rad\].
     pub yaw_error: f64,
+    /// The commanded speed \[m/s\].
     pub velocity_command: f64,
+    /// Joint positions \[rad\].
     pub joint_positions: [f64; 12],
+    /// Joint velocities \[rad/s\].
     pub joint_velocities: [f64; 12],
+    /// Joint velocities a step earlier.
     pub previous_joint_velocities: [f64; 12],
+    /// Joint torques \[N·m\].
     pub torques: [f64; 12],
+    /// Torques a step earlier.
     pub previous_torques: [f64; 12],
+    /// Clipped actions.
     pub actions: [f64; 12],
+    /// Actions a step earlier.
     pub previous_actions: [f64; 12],
+    /// Feet touching the ground.
     pub foot_contacts: [bool; 4],
     /// Horizontal and vertical contact force per foot \[N\].
     pub foot_forces_horizontal: [f64; 4],
+    /// Vertical contact force per foot \[N\].
     pub foot_forces_vertical: [f64; 4],
     /// Air time per foot when it touched down this step \[s\] (0 otherwise).
     pub first_contact_air_time: [f64; 4],
@@ -123,13 +154,16 @@ pub struct StepData {
     pub collisions: usize,
     /// The lane is flat ground (the trotting term applies only there).
     pub on_flat: bool,
+    /// The control period \[s\].
     pub dt: f64,
 }
 
 /// Each term's contribution (weight applied), and the total.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct RewardTerms {
+    /// Each term times its weight and dt, in [`TERM_TABLE`] order.
     pub terms: [f64; TERMS],
+    /// Their sum (clipped at zero with `only_positive`).
     pub total: f64,
 }
 
@@ -140,8 +174,11 @@ fn sum_sq(v: &[f64]) -> f64 {
 /// One reward term: its name (the config key and the log column), its
 /// weight in the config, and its unweighted value for a step.
 pub struct Term {
+    /// The config key and the log column.
     pub name: &'static str,
+    /// Its weight in a config.
     pub weight: fn(&RewardConfig) -> f64,
+    /// Its unweighted value for a step.
     pub value: fn(&StepData, &RewardConfig) -> f64,
 }
 
@@ -197,6 +234,7 @@ pub fn raw_terms(d: &StepData, config: &RewardConfig) -> [f64; TERMS] {
     std::array::from_fn(|k| (TERM_TABLE[k].value)(d, config))
 }
 
+/// Every term's weighted value for a step, and the total.
 pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
     // A weight of 0 switches a term off without computing it.
     let terms: [f64; TERMS] = std::array::from_fn(|k| {

@@ -107,6 +107,7 @@ struct Layout {
     base_inertia: [f64; 3],
 }
 
+/// MuJoCo behind [`crate::PhysicsEngine`]: the same URDF, terrain, PD law and starts as the rapier world.
 pub struct MujocoSimulation {
     lib: &'static ffi::MuJoCo,
     config: SimConfig,
@@ -156,6 +157,7 @@ fn urdf_for_mujoco(model: &RobotModel) -> Result<String, SimError> {
 }
 
 impl MujocoSimulation {
+    /// A world of `starts.len()` robots on `terrain` (MuJoCo's library loaded at run time).
     pub fn new_many(model: &RobotModel, terrain: &Terrain, config: SimConfig, starts: &[RobotStart]) -> Result<MujocoSimulation, SimError> {
         crate::sim::check_starts(starts)?;
         let lib = library()?;

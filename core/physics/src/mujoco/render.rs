@@ -16,6 +16,7 @@ use std::mem::MaybeUninit;
 /// Where the robot is: what a frame needs of a state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotPose {
+    /// Base position in the world \[m\].
     pub base_position: [f64; 3],
     /// (x, y, z, w).
     pub base_orientation: [f64; 4],
@@ -32,9 +33,11 @@ impl From<&crate::RobotState> for RobotPose {
 /// A chase camera: it looks at the base from behind and to the left.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChaseCamera {
+    /// Camera distance from the base \[m\].
     pub distance: f64,
     /// Degrees; MuJoCo's convention (90: looking along +y).
     pub azimuth: f64,
+    /// Degrees above the horizon, MuJoCo's convention (negative: looking down).
     pub elevation: f64,
 }
 
@@ -99,6 +102,7 @@ impl Drop for EglContext {
     }
 }
 
+/// An off-screen MuJoCo renderer (EGL), drawing frames of a robot on a terrain.
 pub struct Renderer {
     lib: &'static ffi::MuJoCo,
     model: *mut ffi::mjModel,
@@ -108,6 +112,7 @@ pub struct Renderer {
     context: Box<ffi::mjrContext>,
     option: Box<ffi::mjvOption>,
     camera: ffi::mjvCamera,
+    /// The camera that follows the base.
     pub chase: ChaseCamera,
     width: usize,
     height: usize,
@@ -177,6 +182,7 @@ impl Renderer {
         }
     }
 
+    /// Frame size in pixels (width, height).
     pub fn size(&self) -> (usize, usize) {
         (self.width, self.height)
     }
