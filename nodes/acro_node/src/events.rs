@@ -66,16 +66,31 @@ pub struct Delivered<'a, E> {
 
 type Entry<'a, E> = (LocalBoxStream<'a, E>, Origin<'a>);
 
-/// The merged stream: built once with [`Events::input`], [`Events::every`]
-/// and [`Events::on_shutdown`], then read with [`Events::next`] (waits) or
-/// [`Events::try_next`] (what is waiting now).
+/// The merged stream: built once with [`Events::input`], [`Events::every`],
+/// [`Events::when_idle`] and [`Events::on_shutdown`], then read with
+/// [`Events::next`] (waits) or [`Events::try_next`] (what is waiting now).
 pub struct Events<'a, E> {
     sources: Vec<Entry<'a, E>>,
+    idle: Option<Idle<'a, E>>,
+}
+
+/// A silence timer: it fires once `period` has passed without an event,
+/// and every `period` while the silence lasts.
+struct Idle<'a, E> {
+    period: Duration,
+    sleep: Pin<Box<tokio::time::Sleep>>,
+    event: Box<dyn FnMut() -> E + 'a>,
+}
+
+impl<E> Idle<'_, E> {
+    fn rearm(&mut self) {
+        self.sleep.as_mut().reset(tokio::time::Instant::now() + self.period);
+    }
 }
 
 impl<E> Default for Events<'_, E> {
     fn default() -> Self {
-        Events { sources: Vec::new() }
+        Events { sources: Vec::new(), idle: None }
     }
 }
 
@@ -103,6 +118,16 @@ impl<'a, E: 'a> Events<'a, E> {
         })
         .map(move |()| event());
         self.sources.push((stream.boxed_local(), Origin::default()));
+        self
+    }
+
+    /// An event after `period` in which no other event came, and again every
+    /// `period` while nothing comes (a lock-step sim re-announcing itself to
+    /// late joiners while nobody drives it). Any other event re-arms it; it
+    /// comes after every source, whatever the order they were added in.
+    pub fn when_idle(mut self, period: Duration, event: impl FnMut() -> E + 'a) -> Self {
+        let sleep = Box::pin(tokio::time::sleep(period));
+        self.idle = Some(Idle { period, sleep, event: Box::new(event) });
         self
     }
 
@@ -139,13 +164,25 @@ impl<'a, E> Stream for Events<'a, E> {
         while index < this.sources.len() {
             let (stream, source) = &mut this.sources[index];
             match stream.as_mut().poll_next(cx) {
-                Poll::Ready(Some(event)) => return Poll::Ready(Some(Delivered { event, from: *source })),
+                Poll::Ready(Some(event)) => {
+                    if let Some(idle) = &mut this.idle {
+                        idle.rearm();
+                    }
+                    return Poll::Ready(Some(Delivered { event, from: *source }));
+                }
                 Poll::Ready(None) => {
                     // Ended (the shutdown event after it fired): keep the order of the rest.
                     drop(this.sources.remove(index));
                 }
                 Poll::Pending => index += 1,
             }
+        }
+        if let Some(idle) = &mut this.idle {
+            if idle.sleep.as_mut().poll(cx).is_ready() {
+                idle.rearm();
+                return Poll::Ready(Some(Delivered { event: (idle.event)(), from: Origin::default() }));
+            }
+            return Poll::Pending;
         }
         if this.sources.is_empty() { Poll::Ready(None) } else { Poll::Pending }
     }
@@ -159,6 +196,30 @@ mod tests {
     enum Ev {
         Tick(u32),
         Stop,
+        Idle,
+    }
+
+    #[tokio::test(start_paused = true)]
+    async fn the_idle_event_comes_after_a_silence_and_every_period_of_it() {
+        let start = tokio::time::Instant::now();
+        let mut ticks = 0;
+        // Ticks every 300 ms for the first 900 ms, then silence.
+        let mut events = Events::new()
+            .every(Duration::from_millis(300), move || {
+                ticks += 1;
+                Ev::Tick(ticks)
+            })
+            .when_idle(Duration::from_millis(500), || Ev::Idle);
+        for expected in 1..=3 {
+            assert_eq!(events.next().await.event, Ev::Tick(expected), "a 300 ms input keeps a 500 ms silence timer quiet");
+        }
+        events.sources.clear();
+        let delivered = events.next().await;
+        assert_eq!(delivered.event, Ev::Idle);
+        assert!(delivered.from.topic().is_none());
+        assert_eq!(start.elapsed(), Duration::from_millis(1400), "500 ms after the last tick");
+        assert_eq!(events.next().await.event, Ev::Idle);
+        assert_eq!(start.elapsed(), Duration::from_millis(1900), "and every 500 ms while silent");
     }
 
     #[tokio::test(start_paused = true)]

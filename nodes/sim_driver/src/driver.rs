@@ -253,6 +253,8 @@ enum SimEvent {
     Controller(Float64MultiArray),
     Reset(StringMsg),
     Tick,
+    /// Lock-step: nothing came for a while (nobody is driving).
+    Idle,
     Shutdown,
 }
 
@@ -268,6 +270,14 @@ impl Inputs {
             events = events.input(controller, |m, _| Some(SimEvent::Controller(m)));
         }
         events.input(&self.reset, |m, _| Some(SimEvent::Reset(m))).every(tick, || SimEvent::Tick).on_shutdown(SimEvent::Shutdown)
+    }
+
+    /// Lock-step's inputs: targets step the world, resets restart it, and
+    /// after `silence` with neither the sim says again where it is, for
+    /// late joiners.
+    fn lockstep_events(&self, silence: Duration) -> Events<'_, SimEvent> {
+        let targets = self.targets.as_ref().expect("lock-step has /joint_targets");
+        Events::new().input(targets, |m, _| Some(SimEvent::Targets(m))).input(&self.reset, |m, _| Some(SimEvent::Reset(m))).when_idle(silence, || SimEvent::Idle).on_shutdown(SimEvent::Shutdown)
     }
 }
 
@@ -374,10 +384,9 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
     let started = std::time::Instant::now();
     let mut last_report = std::time::Instant::now();
     let decimation = acro_robot::DECIMATION as u64;
-    // Fast mode drains one merged stream between steps. Lock-step waits on
-    // its inputs below instead: its re-publish for late joiners must fire
-    // only after 500 ms of silence, which no periodic event gives.
-    let mut events = (mode != Mode::Lockstep).then(|| inputs.events(Duration::from_secs(1)));
+    // Fast mode drains one merged stream between steps; lock-step waits on
+    // its own (targets, resets, 500 ms of silence).
+    let mut events = if mode == Mode::Lockstep { inputs.lockstep_events(Duration::from_millis(500)) } else { inputs.events(Duration::from_secs(1)) };
     loop {
         if end_steps.is_some_and(|end| world.steps >= end) || acro_node::shutdown_requested() {
             break;
@@ -385,7 +394,7 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
         match mode {
             Mode::Realtime | Mode::Fast => {
                 // Everything waiting, in the stream's order: targets before resets.
-                while let Some(delivered) = events.as_mut().and_then(|e| e.try_next()) {
+                while let Some(delivered) = events.try_next() {
                     match delivered.event {
                         SimEvent::Targets(message) => handle_target(&mut world, inputs.targets.as_ref().expect("targets come from it").stats(), &message),
                         SimEvent::Controller(message) => {
@@ -401,36 +410,35 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
                             }
                             outputs.publish(&mut world, true);
                         }
-                        SimEvent::Tick | SimEvent::Shutdown => {}
+                        SimEvent::Tick | SimEvent::Idle | SimEvent::Shutdown => {}
                     }
                 }
                 world.step();
                 outputs.publish(&mut world, false);
                 tokio::task::yield_now().await;
             }
-            Mode::Lockstep => {
-                tokio::select! {
-                    (message, _) = inputs.targets.as_ref().expect("lock-step has /joint_targets").recv() => {
-                        handle_target(&mut world, inputs.targets.as_ref().expect("checked").stats(), &message);
-                        // Every stream (the elevation map too) ends each period with a
-                        // message stamped at its end, so that a lock-step consumer has a
-                        // complete sensor set and acts on the same data every run.
-                        for i in 0..decimation {
-                            world.step();
-                            outputs.publish(&mut world, i + 1 == decimation);
-                        }
+            Mode::Lockstep => match events.next().await.event {
+                SimEvent::Targets(message) => {
+                    handle_target(&mut world, inputs.targets.as_ref().expect("lock-step has /joint_targets").stats(), &message);
+                    // Every stream (the elevation map too) ends each period with a
+                    // message stamped at its end, so that a lock-step consumer has a
+                    // complete sensor set and acts on the same data every run.
+                    for i in 0..decimation {
+                        world.step();
+                        outputs.publish(&mut world, i + 1 == decimation);
                     }
-                    (message, _) = inputs.reset.recv() => {
-                        if let Err(e) = handle_reset(&mut world, &message) {
-                            tracing::warn!("{e:#}");
-                        }
-                        outputs.publish(&mut world, true);
-                    }
-                    // Nobody is driving: say again where we are, for late joiners.
-                    _ = tokio::time::sleep(Duration::from_millis(500)) => outputs.publish(&mut world, true),
-                    _ = acro_node::shutdown_signal() => break,
                 }
-            }
+                SimEvent::Reset(message) => {
+                    if let Err(e) = handle_reset(&mut world, &message) {
+                        tracing::warn!("{e:#}");
+                    }
+                    outputs.publish(&mut world, true);
+                }
+                // Nobody is driving: say again where we are, for late joiners.
+                SimEvent::Idle => outputs.publish(&mut world, true),
+                SimEvent::Shutdown => break,
+                SimEvent::Controller(_) | SimEvent::Tick => {}
+            },
         }
         if mode != Mode::Lockstep && last_report.elapsed() >= Duration::from_secs(5) {
             last_report = std::time::Instant::now();
@@ -527,7 +535,7 @@ async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Input
                 }
             }
             SimEvent::Reset(message) => hand(Command::Reset(message)),
-            SimEvent::Tick => {}
+            SimEvent::Tick | SimEvent::Idle => {}
             SimEvent::Shutdown => break,
         }
     }
