@@ -306,6 +306,42 @@ fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, messag
     }
 }
 
+/// Whether the loop goes on after a step.
+#[derive(Debug, PartialEq, Eq)]
+enum Flow {
+    Continue,
+    Stop,
+}
+
+/// Lock-step's step, without DDS: one event's effect on the world, and the
+/// frames it makes public, in order (the loop publishes them).
+fn lockstep_step(world: &mut World, divisors: &Divisors, target_stats: &acro_node::SubscriptionStats, event: SimEvent, frames: &mut Vec<Frame>) -> Flow {
+    match event {
+        SimEvent::Targets(message) => {
+            handle_target(world, target_stats, &message);
+            // One policy period. Every stream (the elevation map too) ends it
+            // with a message stamped at its end, so that a lock-step consumer
+            // has a complete sensor set and acts on the same data every run.
+            let decimation = acro_robot::DECIMATION as u64;
+            for i in 0..decimation {
+                world.step();
+                frames.push(world.frame(divisors, i + 1 == decimation));
+            }
+        }
+        SimEvent::Reset(message) => {
+            if let Err(e) = handle_reset(world, &message) {
+                tracing::warn!("{e:#}");
+            }
+            frames.push(world.frame(divisors, true));
+        }
+        // Nobody is driving: say again where we are, for late joiners.
+        SimEvent::Idle => frames.push(world.frame(divisors, true)),
+        SimEvent::Shutdown => return Flow::Stop,
+        SimEvent::Controller(_) | SimEvent::Tick => {}
+    }
+    Flow::Continue
+}
+
 /// `/sim/reset` carries the new seed as text; empty means the next seed.
 fn handle_reset(world: &mut World, message: &StringMsg) -> Result<()> {
     let seed = match message.data.trim() {
@@ -383,7 +419,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
 async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> (Outputs, u64, f64) {
     let started = std::time::Instant::now();
     let mut last_report = std::time::Instant::now();
-    let decimation = acro_robot::DECIMATION as u64;
+    let mut frames = Vec::with_capacity(acro_robot::DECIMATION as usize);
     // Fast mode drains one merged stream between steps; lock-step waits on
     // its own (targets, resets, 500 ms of silence).
     let mut events = if mode == Mode::Lockstep { inputs.lockstep_events(Duration::from_millis(500)) } else { inputs.events(Duration::from_secs(1)) };
@@ -417,28 +453,17 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
                 outputs.publish(&mut world, false);
                 tokio::task::yield_now().await;
             }
-            Mode::Lockstep => match events.next().await.event {
-                SimEvent::Targets(message) => {
-                    handle_target(&mut world, inputs.targets.as_ref().expect("lock-step has /joint_targets").stats(), &message);
-                    // Every stream (the elevation map too) ends each period with a
-                    // message stamped at its end, so that a lock-step consumer has a
-                    // complete sensor set and acts on the same data every run.
-                    for i in 0..decimation {
-                        world.step();
-                        outputs.publish(&mut world, i + 1 == decimation);
-                    }
+            Mode::Lockstep => {
+                let event = events.next().await.event;
+                let stats = inputs.targets.as_ref().expect("lock-step has /joint_targets").stats();
+                let flow = lockstep_step(&mut world, &outputs.divisors, stats, event, &mut frames);
+                for frame in frames.drain(..) {
+                    outputs.publish_frame(&frame);
                 }
-                SimEvent::Reset(message) => {
-                    if let Err(e) = handle_reset(&mut world, &message) {
-                        tracing::warn!("{e:#}");
-                    }
-                    outputs.publish(&mut world, true);
+                if flow == Flow::Stop {
+                    break;
                 }
-                // Nobody is driving: say again where we are, for late joiners.
-                SimEvent::Idle => outputs.publish(&mut world, true),
-                SimEvent::Shutdown => break,
-                SimEvent::Controller(_) | SimEvent::Tick => {}
-            },
+            }
         }
         if mode != Mode::Lockstep && last_report.elapsed() >= Duration::from_secs(5) {
             last_report = std::time::Instant::now();
@@ -549,4 +574,68 @@ async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Input
     }
     let steps = steps.load(Ordering::Relaxed);
     Ok((outputs, steps, steps as f64 * PHYSICS_DT))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn world() -> (World, Divisors) {
+        let config = SimDriverConfig::default();
+        (World::new(&config, 1).unwrap(), config.divisors().unwrap())
+    }
+
+    fn targets(names: &[&str], position: f64) -> SimEvent {
+        SimEvent::Targets(JointState { name: names.iter().map(|n| n.to_string()).collect(), position: vec![position; names.len()], ..Default::default() })
+    }
+
+    fn complete(frame: &Frame) -> bool {
+        frame.joint_states && frame.imu.is_some() && frame.foot_contacts && frame.odometry && frame.tf && frame.elevation_map.is_some()
+    }
+
+    #[test]
+    fn targets_step_one_policy_period_and_its_last_frame_is_a_complete_sensor_set() {
+        let (mut world, divisors) = world();
+        let stats = acro_node::SubscriptionStats::default();
+        let mut frames = Vec::new();
+        let flow = lockstep_step(&mut world, &divisors, &stats, targets(&acro_robot::JOINT_NAMES, 0.1), &mut frames);
+        assert_eq!(flow, Flow::Continue);
+        let decimation = acro_robot::DECIMATION as usize;
+        assert_eq!((world.steps, frames.len()), (decimation as u64, decimation));
+        let stamps: Vec<i64> = frames.iter().map(|f| f.stamp.to_nanos()).collect();
+        assert_eq!(stamps, (1..=decimation as i64).map(|k| k * 5_000_000).collect::<Vec<_>>(), "one frame per 5 ms physics step");
+        assert!(complete(frames.last().unwrap()), "the period ends with every stream");
+        assert!(!complete(&frames[0]), "the map (5 Hz) is not due mid-period");
+        assert_eq!(world.sim.targets(), [0.1; 12], "the targets drive the joints");
+        assert_eq!(stats.snapshot().dropped, 0);
+    }
+
+    #[test]
+    fn a_silence_or_a_reset_repeats_where_the_world_is_without_a_step() {
+        let (mut world, divisors) = world();
+        let stats = acro_node::SubscriptionStats::default();
+        let mut frames = Vec::new();
+        lockstep_step(&mut world, &divisors, &stats, targets(&acro_robot::JOINT_NAMES, 0.0), &mut frames);
+        frames.clear();
+        assert_eq!(lockstep_step(&mut world, &divisors, &stats, SimEvent::Idle, &mut frames), Flow::Continue);
+        assert_eq!((world.steps, frames.len()), (4, 1));
+        assert!(complete(&frames[0]) && frames[0].stamp.to_nanos() == 20_000_000, "the last period's end, again");
+        frames.clear();
+        lockstep_step(&mut world, &divisors, &stats, SimEvent::Reset(StringMsg { data: "7".into() }), &mut frames);
+        assert_eq!((world.steps, world.seed, frames.len()), (0, 7, 1));
+        assert!(complete(&frames[0]) && frames[0].stamp.to_nanos() == 0, "a restarted world, at time 0");
+        frames.clear();
+        assert_eq!(lockstep_step(&mut world, &divisors, &stats, SimEvent::Shutdown, &mut frames), Flow::Stop);
+        assert!(frames.is_empty());
+    }
+
+    #[test]
+    fn targets_naming_an_unknown_joint_are_counted_on_their_input() {
+        let (mut world, divisors) = world();
+        let stats = acro_node::SubscriptionStats::default();
+        let mut frames = Vec::new();
+        lockstep_step(&mut world, &divisors, &stats, targets(&["LF_HAA", "TAIL"], 0.2), &mut frames);
+        assert_eq!(stats.snapshot().dropped, 1);
+        assert_eq!(world.steps, 4, "the period still runs: the sim is paced by the message");
+    }
 }
