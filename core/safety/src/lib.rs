@@ -29,6 +29,36 @@ pub use gate::{GateReport, gate, robot_joint_limits};
 
 use acro_robot::DEFAULT_JOINT_POSITIONS;
 
+/// Why the layer did what it did, held without the heap: the cycle that
+/// writes one runs on the bridge's real-time thread. Text past the capacity
+/// is cut; the longest reason here is about 120 bytes.
+pub type Reason = arrayvec::ArrayString<200>;
+
+/// A [`Reason`] from format arguments, cut on a character boundary where it
+/// would not fit (`core::fmt` formats numbers on the stack: no allocation).
+pub fn reason_from(args: std::fmt::Arguments<'_>) -> Reason {
+    struct Cut<'a>(&'a mut Reason);
+    impl std::fmt::Write for Cut<'_> {
+        fn write_str(&mut self, text: &str) -> std::fmt::Result {
+            for c in text.chars() {
+                self.0.try_push(c).map_err(|_| std::fmt::Error)?;
+            }
+            Ok(())
+        }
+    }
+    let mut reason = Reason::new();
+    // A full buffer ends the writing; what fitted stays.
+    let _ = std::fmt::write(&mut Cut(&mut reason), args);
+    reason
+}
+
+/// `format!` for a [`Reason`].
+macro_rules! reason {
+    ($($arg:tt)*) => {
+        $crate::reason_from(format_args!($($arg)*))
+    };
+}
+
 /// What the robot reports, in model joint order.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotState {
@@ -93,7 +123,7 @@ pub enum Mode {
     /// Something was wrong (a stale command or state, a tilt, a request): joints damped until re-armed.
     Fault {
         /// What it was.
-        reason: String,
+        reason: Reason,
     },
 }
 
@@ -128,7 +158,7 @@ pub struct Transition {
     /// The mode entered.
     pub to: &'static str,
     /// Why.
-    pub reason: String,
+    pub reason: Reason,
     /// When \[s, the bridge's clock\].
     pub at: f64,
 }
@@ -153,7 +183,7 @@ pub struct SafetyLayer {
     /// Faults entered.
     pub faults: u64,
     /// The reason of the last transition or refusal.
-    pub last_reason: String,
+    pub last_reason: Reason,
 }
 
 impl SafetyLayer {
@@ -172,7 +202,7 @@ impl SafetyLayer {
             commands_forwarded: 0,
             targets_clipped: 0,
             faults: 0,
-            last_reason: "started disarmed".into(),
+            last_reason: reason!("started disarmed"),
         })
     }
 
@@ -200,21 +230,21 @@ impl SafetyLayer {
         }
     }
 
-    fn go(&mut self, to: Mode, reason: String, now: f64) -> Transition {
+    fn go(&mut self, to: Mode, reason: Reason, now: f64) -> Transition {
         let from = self.mode.name();
         if matches!(to, Mode::Fault { .. }) {
             self.faults += 1;
         }
         self.mode = to;
-        self.last_reason = reason.clone();
+        self.last_reason = reason;
         Transition { from, to: self.mode.name(), reason, at: now }
     }
 
-    fn fault(&mut self, reason: String, now: f64) -> Option<Transition> {
+    fn fault(&mut self, reason: Reason, now: f64) -> Option<Transition> {
         if matches!(self.mode, Mode::Fault { .. }) {
             return None; // latched: the first reason stays
         }
-        Some(self.go(Mode::Fault { reason: reason.clone() }, reason, now))
+        Some(self.go(Mode::Fault { reason }, reason, now))
     }
 
     /// An operator request. Arming from Fault is the explicit re-arm that
@@ -223,12 +253,12 @@ impl SafetyLayer {
         match request {
             Request::EStop => {
                 self.estop_latched = true;
-                self.fault("e-stop".into(), now)
+                self.fault(reason!("e-stop"), now)
             }
             Request::Disarm => match self.mode {
                 Mode::Disarmed => None,
                 Mode::Fault { .. } => None, // a fault stays until re-armed
-                _ => Some(self.go(Mode::Disarmed, "disarm requested".into(), now)),
+                _ => Some(self.go(Mode::Disarmed, reason!("disarm requested"), now)),
             },
             Request::Arm => {
                 if matches!(self.mode, Mode::SoftStart { .. } | Mode::Running) {
@@ -245,14 +275,14 @@ impl SafetyLayer {
                 let rearm = matches!(self.mode, Mode::Fault { .. });
                 if rearm && let Some((i, qd)) = state.velocities.iter().enumerate().find(|(_, v)| v.abs() > self.config.still_velocity) {
                     return Some(self.refuse_arm(
-                        &format!("the robot is not still: {} moves at {qd:.2} rad/s (re-arming needs every joint below {} rad/s)", acro_robot::JOINT_NAMES[i], self.config.still_velocity),
+                        &reason!("the robot is not still: {} moves at {qd:.2} rad/s (re-arming needs every joint below {} rad/s)", acro_robot::JOINT_NAMES[i], self.config.still_velocity),
                         now,
                     ));
                 }
                 self.estop_latched = false;
                 Some(self.go(
                     Mode::SoftStart { from: state.positions, started: now },
-                    if rearm { "re-armed: soft start to the default pose".into() } else { "armed: soft start to the default pose".into() },
+                    if rearm { reason!("re-armed: soft start to the default pose") } else { reason!("armed: soft start to the default pose") },
                     now,
                 ))
             }
@@ -260,40 +290,40 @@ impl SafetyLayer {
     }
 
     fn refuse_arm(&mut self, why: &str, now: f64) -> Transition {
-        let reason = format!("arm refused: {why}");
-        self.last_reason = reason.clone();
+        let reason = reason!("arm refused: {why}");
+        self.last_reason = reason;
         Transition { from: self.mode.name(), to: self.mode.name(), reason, at: now }
     }
 
     /// Why a robot state is unusable now, if it is; `check_limits`: a joint
     /// outside its limits is a problem too (not while standing up).
-    fn state_problem(&self, state: &RobotState, now: f64, check_limits: bool) -> Option<String> {
+    fn state_problem(&self, state: &RobotState, now: f64, check_limits: bool) -> Option<Reason> {
         if let Some((i, _)) = state.positions.iter().chain(&state.velocities).enumerate().find(|(_, v)| !v.is_finite()) {
             let joint = acro_robot::JOINT_NAMES[i % 12];
-            return Some(format!("non-finite robot state ({} of {joint})", if i < 12 { "position" } else { "velocity" }));
+            return Some(reason!("non-finite robot state ({} of {joint})", if i < 12 { "position" } else { "velocity" }));
         }
         if !state.roll.is_finite() || !state.pitch.is_finite() {
-            return Some("non-finite orientation".into());
+            return Some(reason!("non-finite orientation"));
         }
         let age = now - state.received;
         if age > self.config.state_timeout {
-            return Some(format!("robot state stale: {:.3} s old (limit {} s)", age, self.config.state_timeout));
+            return Some(reason!("robot state stale: {:.3} s old (limit {} s)", age, self.config.state_timeout));
         }
         if state.roll.abs() > self.config.max_roll {
-            return Some(format!("roll {:.3} rad beyond the limit {} rad", state.roll, self.config.max_roll));
+            return Some(reason!("roll {:.3} rad beyond the limit {} rad", state.roll, self.config.max_roll));
         }
         if state.pitch.abs() > self.config.max_pitch {
-            return Some(format!("pitch {:.3} rad beyond the limit {} rad", state.pitch, self.config.max_pitch));
+            return Some(reason!("pitch {:.3} rad beyond the limit {} rad", state.pitch, self.config.max_pitch));
         }
         for (i, q) in state.positions.iter().enumerate().filter(|_| check_limits) {
             let (lower, upper) = self.bounds.hard[i];
             if *q < lower || *q > upper {
-                return Some(format!("joint {} at {q:.3} rad is outside its limits [{lower:.3}, {upper:.3}]", acro_robot::JOINT_NAMES[i]));
+                return Some(reason!("joint {} at {q:.3} rad is outside its limits [{lower:.3}, {upper:.3}]", acro_robot::JOINT_NAMES[i]));
             }
         }
         for (i, qd) in state.velocities.iter().enumerate() {
             if qd.abs() > self.config.velocity_limit(i) {
-                return Some(format!("joint {} moves at {qd:.2} rad/s, beyond its limit {} rad/s", acro_robot::JOINT_NAMES[i], self.config.velocity_limit(i)));
+                return Some(reason!("joint {} moves at {qd:.2} rad/s, beyond its limit {} rad/s", acro_robot::JOINT_NAMES[i], self.config.velocity_limit(i)));
             }
         }
         None
@@ -334,7 +364,7 @@ impl SafetyLayer {
         if active {
             let standing_up = matches!(self.mode, Mode::SoftStart { .. });
             let problem = match state {
-                None => Some("no robot state".to_string()),
+                None => Some(reason!("no robot state")),
                 Some(s) => self.state_problem(s, now, !standing_up),
             };
             if let Some(problem) = problem {
@@ -343,13 +373,13 @@ impl SafetyLayer {
         }
         if matches!(self.mode, Mode::Running) {
             match command {
-                None => transition = self.fault("watchdog: no policy command".into(), now),
+                None => transition = self.fault(reason!("watchdog: no policy command"), now),
                 Some(c) => {
                     let age = now - c.received;
                     if let Some(i) = c.targets.iter().position(|t| !t.is_finite()) {
-                        transition = self.fault(format!("non-finite policy target for {}", acro_robot::JOINT_NAMES[i]), now);
+                        transition = self.fault(reason!("non-finite policy target for {}", acro_robot::JOINT_NAMES[i]), now);
                     } else if age > self.config.command_timeout() {
-                        transition = self.fault(format!("watchdog: policy command {:.3} s old (limit {:.3} s)", age, self.config.command_timeout()), now);
+                        transition = self.fault(reason!("watchdog: policy command {:.3} s old (limit {:.3} s)", age, self.config.command_timeout()), now);
                     }
                 }
             }
@@ -367,9 +397,9 @@ impl SafetyLayer {
                 if progress >= 1.0 {
                     let off = (0..12).map(|i| (state.positions[i] - DEFAULT_JOINT_POSITIONS[i]).abs()).fold(0.0, f64::max);
                     if off <= self.config.soft_start_tolerance {
-                        transition = Some(self.go(Mode::Running, format!("default pose reached (within {off:.3} rad): forwarding policy targets"), now));
+                        transition = Some(self.go(Mode::Running, reason!("default pose reached (within {off:.3} rad): forwarding policy targets"), now));
                     } else if now - started > self.config.soft_start_duration + self.config.soft_start_settle {
-                        transition = self.fault(format!("soft start did not reach the default pose: {off:.3} rad off after {:.1} s", now - started), now);
+                        transition = self.fault(reason!("soft start did not reach the default pose: {off:.3} rad off after {:.1} s", now - started), now);
                         return (damping, transition);
                     }
                 }
@@ -383,7 +413,7 @@ impl SafetyLayer {
         let mut clipped = false;
         for i in 0..12 {
             let Some((lo, hi)) = safe_interval(&self.bounds, i, self.last_target.map(|t| t[i]), state.positions[i], state.velocities[i], kp, kd) else {
-                transition = self.fault(format!("no safe target for {}: limits, step bound and torque bound do not overlap at q = {:.3}", acro_robot::JOINT_NAMES[i], state.positions[i]), now);
+                transition = self.fault(reason!("no safe target for {}: limits, step bound and torque bound do not overlap at q = {:.3}", acro_robot::JOINT_NAMES[i], state.positions[i]), now);
                 return (damping, transition);
             };
             targets[i] = wanted[i].clamp(lo, hi);

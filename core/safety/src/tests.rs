@@ -164,7 +164,7 @@ fn a_silent_policy_trips_the_watchdog_within_its_timeout() {
 fn e_stop_latches_until_re_armed() {
     let (mut l, state, now) = running();
     let t = l.request(Request::EStop, Some(&state), now).unwrap();
-    assert_eq!(t.reason, "e-stop");
+    assert_eq!(t.reason.as_str(), "e-stop");
     assert!(l.estop_latched());
     assert_fault_latched(&mut l, &state, now, "e-stop");
     assert!(!l.estop_latched());

@@ -32,7 +32,7 @@ impl BridgeInputs {
 }
 
 /// What one cycle did: the command for the robot and the state for
-/// /bridge/status. Written in place each cycle (the reason keeps its capacity).
+/// /bridge/status. Written in place each cycle (its reason is fixed-capacity).
 #[derive(Debug, Clone)]
 pub struct CycleReport {
     pub cycle: u64,
@@ -44,7 +44,7 @@ pub struct CycleReport {
     pub now: f64,
     pub state: u8,
     pub state_name: &'static str,
-    pub reason: String,
+    pub reason: acro_safety::Reason,
     pub estop_latched: bool,
     pub soft_start_progress: f64,
     pub commands_forwarded: u64,
@@ -65,7 +65,7 @@ impl Default for CycleReport {
             now: 0.0,
             state: BridgeStatus::DISARMED,
             state_name: "DISARMED",
-            reason: String::with_capacity(256),
+            reason: acro_safety::Reason::new(),
             estop_latched: false,
             soft_start_progress: 0.0,
             commands_forwarded: 0,
@@ -94,8 +94,8 @@ impl BridgeCycle {
 
     /// One cycle at `now` \[s\]: requests first, then the safety layer's cycle.
     /// An arm request that came in the same cycle as an e-stop is dropped:
-    /// the handoff does not keep their order, and the e-stop wins. Transitions go to `log` (rare: the only
-    /// allocation of a cycle is a transition's reason).
+    /// the handoff does not keep their order, and the e-stop wins. Transitions go to `log` (rare; a
+    /// transition's reason is fixed-capacity: a cycle allocates nothing).
     pub fn step(&mut self, inputs: &BridgeInputs, now: f64, report: &mut CycleReport, log: &mut dyn FnMut(Transition)) {
         let state = inputs.robot_state();
         let mut note = |t: Option<Transition>, count: &mut u64| {
@@ -133,7 +133,7 @@ impl BridgeCycle {
             Mode::Fault { .. } => BridgeStatus::FAULT,
         };
         report.state_name = s.mode().name();
-        report.reason.clone_from(&s.last_reason);
+        report.reason = s.last_reason;
         report.estop_latched = s.estop_latched();
         report.soft_start_progress = s.soft_start_progress(now);
         report.commands_forwarded = s.commands_forwarded;

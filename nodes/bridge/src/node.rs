@@ -67,7 +67,7 @@ fn status(report: &CycleReport, stamp: Time, refused: (u64, u64), rt: &RealtimeR
         header: Header::new(stamp, ""),
         state: report.state,
         state_name: report.state_name.into(),
-        reason: report.reason.clone(),
+        reason: report.reason.to_string(),
         estop_latched: report.estop_latched,
         soft_start_progress: report.soft_start_progress,
         commands_forwarded: report.commands_forwarded,
@@ -136,7 +136,10 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
     let mut inputs = BridgeInputs::default();
     let (mut inputs_in, mut inputs_out) = acro_node::rt::latest(inputs);
     let (mut reports_in, mut reports_out) = acro_node::rt::latest(CycleReport::default());
-    let (transitions_tx, transitions_rx) = std::sync::mpsc::channel::<Transition>();
+    // Bounded: its buffer is allocated here, so a send on the cycle's thread
+    // allocates nothing (transitions are rare; a full queue drops from the log
+    // only: the status topic still has the count and the last reason).
+    let (transitions_tx, transitions_rx) = std::sync::mpsc::sync_channel::<Transition>(64);
     let stop = Arc::new(AtomicBool::new(false));
     let loop_setup = Arc::new(std::sync::OnceLock::<(RealtimeReport, Arc<LoopCounters>)>::new());
     let (publisher_stop, publisher_setup) = (stop.clone(), loop_setup.clone());
@@ -180,7 +183,7 @@ pub async fn run(config: BridgeConfig, settings: NodeSettings) -> Result<()> {
         let now = started.elapsed().as_secs_f64();
         let report = reports_in.input_buffer_mut();
         cycle.step(inputs_out.read(), now, report, &mut |t| {
-            let _ = transitions_tx.send(t);
+            let _ = transitions_tx.try_send(t);
         });
         report.cycle = tick.index;
         report.stamp = acro_node::clock::wall_now();
