@@ -3,6 +3,7 @@
 //! then publishers and subscriptions with a [`qos`] preset, a [`Rate`] for
 //! their loop and [`shutdown_signal`] to stop.
 
+pub mod alloc_count;
 pub mod clock;
 pub mod config;
 pub mod events;
