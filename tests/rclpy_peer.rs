@@ -54,6 +54,31 @@ fn rclpy_sees_every_topic_with_its_type_and_each_endpoint_on_its_node() {
     let hash_of = |node: &str| subscriptions.iter().find(|s| s["node"] == node).map(|s| s["hash"].clone());
     assert_eq!(hash_of("policy"), hash_of("rclpy_peer"), "/joint_states readers: {subscriptions:?}");
     assert!(hash_of("rclpy_peer").is_some_and(|h| h.as_str().is_some_and(|h| h.starts_with("RIHS01_"))));
+    // The parameter services' request readers and reply writers carry the
+    // request's and the response's hash, as rclpy's own parameter services do.
+    for srv in acro_msgs::services::all() {
+        let service = srv.name.chars().fold(String::new(), |mut snake, c| {
+            if c.is_ascii_uppercase() && !snake.is_empty() {
+                snake.push('_');
+            }
+            snake.push(c.to_ascii_lowercase());
+            snake
+        });
+        for (half, prefix, suffix) in [(acro_msgs::services::Half::Request, "rq", "Request"), (acro_msgs::services::Half::Response, "rr", "Reply")] {
+            let hash_on = |node: &str| {
+                let topic = format!("{prefix}/{node}/{service}{suffix}");
+                let endpoints = graph["services"][&topic].as_array().unwrap_or_else(|| panic!("rclpy sees no {topic}: {:?}", graph["services"].as_object().map(|o| o.keys().collect::<Vec<_>>())));
+                assert_eq!(endpoints.len(), 1, "{topic}: {endpoints:?}");
+                assert_eq!(endpoints[0]["node"], node, "{topic}'s endpoint on its node");
+                endpoints[0]["hash"].as_str().unwrap().to_string()
+            };
+            let ours = acro_msgs::type_hash::service_half_hash(srv, half);
+            assert_eq!(hash_on("rclpy_peer"), ours, "rclpy's {}", srv.ros_name(half));
+            for node in ["sim_driver", "policy"] {
+                assert_eq!(hash_on(node), ours, "{node}'s {}", srv.ros_name(half));
+            }
+        }
+    }
     // Our participants announce the enclave `/`, as rcl's do.
     for node in ["sim_driver", "policy", "rclpy_peer"] {
         assert_eq!(graph["enclaves"][node], "/", "{node}'s enclave: {}", graph["enclaves"]);

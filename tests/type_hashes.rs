@@ -22,3 +22,22 @@ fn every_type_the_ros_2_wheels_describe_hashes_as_they_do() {
     // Everything but our own packages (acrobotics_msgs, grid_map_msgs) has a wheel.
     assert!(compared.len() >= 20, "only {} types compared: {compared:?}", compared.len());
 }
+
+/// The parameter services every node serves: each half hashes as the
+/// wheel's `rcl_interfaces/srv/<Name>.json` lists it (what rclpy announces
+/// on its request readers and reply writers).
+#[test]
+fn every_parameter_service_half_hashes_as_the_wheels_describe_it() {
+    use acro_msgs::services::Half;
+    let share = repo_root().join(".venv/share");
+    for srv in acro_msgs::services::all() {
+        let file = share.join(srv.package).join("srv").join(format!("{}.json", srv.name));
+        let text = std::fs::read_to_string(&file).unwrap_or_else(|e| panic!("{}: {e} (the set-up installs the rcl_interfaces wheel)", file.display()));
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        for half in [Half::Request, Half::Response] {
+            let name = srv.ros_name(half);
+            let shipped = json["type_hashes"].as_array().unwrap().iter().find(|h| h["type_name"] == name.as_str()).unwrap_or_else(|| panic!("{} lists no hash of {name}", file.display()));
+            assert_eq!(acro_msgs::type_hash::service_half_hash(srv, half), shipped["hash_string"].as_str().unwrap(), "{name}: our description\n{}", acro_msgs::type_hash::service_half_description_json(srv, half));
+        }
+    }
+}

@@ -11,6 +11,7 @@
 pub mod codec;
 pub mod definition;
 pub mod registry;
+pub mod services;
 pub mod type_hash;
 pub mod types;
 

@@ -10,12 +10,24 @@
 //! of Python's `json.dumps`, which no JSON crate's formatter reproduces.
 
 use crate::definition::MsgDef;
+use crate::services::{Half, SrvDef};
 use sha2::{Digest, Sha256};
 use std::fmt::Write;
 
 /// `RIHS01_<64 hex digits>` for `def`.
 pub fn type_hash(def: &MsgDef) -> String {
-    let digest = Sha256::digest(type_description_json(def).as_bytes());
+    rihs01(&type_description_json(def))
+}
+
+/// `RIHS01_<64 hex digits>` for one half of a service: what ROS 2 (Kilted's
+/// rmw_fastrtps) announces on the service's request reader and reply writer,
+/// the request's hash on the one and the response's on the other.
+pub fn service_half_hash(srv: &SrvDef, half: Half) -> String {
+    rihs01(&service_half_description_json(srv, half))
+}
+
+fn rihs01(description: &str) -> String {
+    let digest = Sha256::digest(description.as_bytes());
     let mut out = String::from("RIHS01_");
     for byte in digest {
         let _ = write!(out, "{byte:02x}");
@@ -26,19 +38,35 @@ pub fn type_hash(def: &MsgDef) -> String {
 /// The hashed text: `{"type_description": …, "referenced_type_descriptions": [...]}`,
 /// the referenced types sorted by name.
 pub fn type_description_json(def: &MsgDef) -> String {
-    let mut referenced = def.all_dependencies();
-    referenced.sort_by_key(|d| d.ros_name());
-    let referenced: Vec<String> = referenced.iter().map(|d| individual(d)).collect();
-    format!("{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}", individual(def), referenced.join(", "))
+    description_json(&def.ros_name(), def.package, def.text, def.all_dependencies())
 }
 
-fn individual(def: &MsgDef) -> String {
-    let mut fields: Vec<String> = fields(def).into_iter().map(|f| f.json()).collect();
+/// The hashed text for one half of a service, as for a message.
+pub fn service_half_description_json(srv: &SrvDef, half: Half) -> String {
+    let mut referenced: Vec<&'static MsgDef> = Vec::new();
+    for dep in srv.dependencies(half) {
+        for def in std::iter::once(*dep).chain(dep.all_dependencies()) {
+            if !referenced.iter().any(|seen| std::ptr::eq(*seen, def)) {
+                referenced.push(def);
+            }
+        }
+    }
+    description_json(&srv.ros_name(half), srv.package, srv.text(half), referenced)
+}
+
+fn description_json(type_name: &str, package: &str, text: &str, mut referenced: Vec<&MsgDef>) -> String {
+    referenced.sort_by_key(|d| d.ros_name());
+    let referenced: Vec<String> = referenced.iter().map(|d| individual(&d.ros_name(), d.package, d.text)).collect();
+    format!("{{\"type_description\": {}, \"referenced_type_descriptions\": [{}]}}", individual(type_name, package, text), referenced.join(", "))
+}
+
+fn individual(type_name: &str, package: &str, text: &str) -> String {
+    let mut fields: Vec<String> = fields(package, text).into_iter().map(|f| f.json()).collect();
     if fields.is_empty() {
         // rosidl gives an empty message one placeholder field.
         fields.push(Field { name: "structure_needs_at_least_one_member".into(), type_id: UINT8, capacity: 0, string_capacity: 0, nested: String::new() }.json());
     }
-    format!("{{\"type_name\": \"{}\", \"fields\": [{}]}}", def.ros_name(), fields.join(", "))
+    format!("{{\"type_name\": \"{type_name}\", \"fields\": [{}]}}", fields.join(", "))
 }
 
 /// `type_description_interfaces/msg/FieldType` ids.
@@ -71,9 +99,9 @@ impl Field {
 }
 
 /// The fields of a `.msg` text (constants and comments left out).
-fn fields(def: &MsgDef) -> Vec<Field> {
+fn fields(package: &str, text: &str) -> Vec<Field> {
     let mut out = Vec::new();
-    for line in def.text.lines() {
+    for line in text.lines() {
         let line = line.split('#').next().unwrap_or("").trim();
         let mut parts = line.split_whitespace();
         let (Some(type_token), Some(name)) = (parts.next(), parts.next()) else { continue };
@@ -91,7 +119,7 @@ fn fields(def: &MsgDef) -> Vec<Field> {
         } else if let Some(id) = primitive(element) {
             (id, 0, String::new())
         } else {
-            (NESTED, 0, nested_name(def, element))
+            (NESTED, 0, nested_name(package, element))
         };
         let capacity = match array {
             None => 0,
@@ -136,7 +164,7 @@ fn primitive(name: &str) -> Option<u8> {
 
 /// `pkg/msg/Type` for a field's type as the `.msg` writes it (`Pose` in its
 /// own package, `std_msgs/Header`, or the old `time` / `duration`).
-fn nested_name(def: &MsgDef, element: &str) -> String {
+fn nested_name(package: &str, element: &str) -> String {
     match element {
         "time" => "builtin_interfaces/msg/Time".into(),
         "duration" => "builtin_interfaces/msg/Duration".into(),
@@ -144,7 +172,7 @@ fn nested_name(def: &MsgDef, element: &str) -> String {
         "Header" => "std_msgs/msg/Header".into(),
         _ => match element.split_once('/') {
             Some((package, name)) => format!("{package}/msg/{}", name.rsplit('/').next().unwrap_or(name)),
-            None => format!("{}/msg/{element}", def.package),
+            None => format!("{package}/msg/{element}"),
         },
     }
 }
@@ -165,9 +193,20 @@ mod tests {
     }
 
     #[test]
+    fn parameter_service_halves_hash_as_rclpy_announces_them() {
+        // What rclpy 9.1.2 on Fast DDS announced for its own node's
+        // get_parameters request reader and reply writer.
+        let srv = &crate::services::GET_PARAMETERS;
+        assert_eq!(service_half_hash(srv, Half::Request), "RIHS01_135a9e1c3d7cebef792f6687d7ddf99949b21a0bd9a320d863a9110a3f5cf4d6");
+        assert_eq!(service_half_hash(srv, Half::Response), "RIHS01_9fa773b46e39cc5d02db6224d8fd520bb9caeeffc2b27c96c1e59431baba9f2a");
+        let json = service_half_description_json(srv, Half::Response);
+        assert!(json.contains("\"referenced_type_descriptions\": [{\"type_name\": \"rcl_interfaces/msg/ParameterValue\""), "{json}");
+    }
+
+    #[test]
     fn arrays_bounds_and_constants_are_read_as_rosidl_reads_them() {
         static DEF: MsgDef = MsgDef { package: "p", name: "T", text: "uint8 KIND=3\nfloat64[36] covariance\nstring<=8[<=4] tags # comment\nchar c\nHeader h\nPose p\n", dependencies: &[] };
-        let f = fields(&DEF);
+        let f = fields(DEF.package, DEF.text);
         assert_eq!(f.len(), 5, "the constant is no field");
         assert_eq!((f[0].type_id, f[0].capacity), (11 + ARRAY, 36));
         assert_eq!((f[1].type_id, f[1].capacity, f[1].string_capacity), (BOUNDED_STRING + BOUNDED_SEQUENCE, 4, 8));

@@ -50,9 +50,15 @@ def graph(node, seconds):
             "publishers": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "reliability": int(i.qos_profile.reliability), "durability": int(i.qos_profile.durability), "hash": str(i.topic_type_hash)} for i in node.get_publishers_info_by_topic(name)],
             "subscriptions": [{"node": i.node_name, "namespace": i.node_namespace, "type": i.topic_type, "hash": str(i.topic_type_hash)} for i in node.get_subscriptions_info_by_topic(name)],
         }
+    # Service endpoints by their DDS topics (rq/<node>/<service>Request, rr/...Reply).
+    services = {}
+    for name, _ in node.get_topic_names_and_types(no_demangle=True):
+        if name.startswith(("rq/", "rr/")):
+            infos = node.get_subscriptions_info_by_topic(name, no_mangle=True) + node.get_publishers_info_by_topic(name, no_mangle=True)
+            services[name] = [{"node": i.node_name, "type": i.topic_type, "hash": str(i.topic_type_hash)} for i in infos]
     nodes = [[n, ns] for n, ns in node.get_node_names_and_namespaces()]
     enclaves = {n: enclave for n, _, enclave in node.get_node_names_and_namespaces_with_enclaves()}
-    return {"topics": topics, "endpoints": endpoints, "nodes": nodes, "enclaves": enclaves}
+    return {"topics": topics, "endpoints": endpoints, "services": services, "nodes": nodes, "enclaves": enclaves}
 
 
 def drive(node, seconds, names, knee, bend):

@@ -407,9 +407,11 @@ impl<M: RosMessage> Sub<M> {
 }
 
 /// What ROS 2 reads from discovery's USER_DATA (our vendored RustDDS
-/// announces it): the enclave `/` of every participant, and each registered
+/// announces it): the enclave `/` of every participant, each registered
 /// message type's RIHS01 hash on its endpoints, computed from our `.msg`
-/// texts. Set once per process, before the first endpoint.
+/// texts, and on the parameter services' request readers and reply writers
+/// the hash of the request and of the response, as rmw_fastrtps announces
+/// them. Set once per process, before the first endpoint.
 fn announce_ros2_user_data() {
     use ros2_client::dds::rustdds::discovery::user_data;
     static ONCE: std::sync::Once = std::sync::Once::new();
@@ -417,6 +419,11 @@ fn announce_ros2_user_data() {
         user_data::set_participant_user_data(b"enclave=/;".to_vec());
         for def in acro_msgs::registry::all() {
             user_data::set_type_user_data(&def.dds_type_name(), format!("typehash={};", acro_msgs::type_hash::type_hash(def)).into_bytes());
+        }
+        for srv in acro_msgs::services::all() {
+            for half in [acro_msgs::services::Half::Request, acro_msgs::services::Half::Response] {
+                user_data::set_type_user_data(&srv.dds_type_name(half), format!("typehash={};", acro_msgs::type_hash::service_half_hash(srv, half)).into_bytes());
+            }
         }
     });
 }
