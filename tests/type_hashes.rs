@@ -37,7 +37,12 @@ fn every_parameter_service_half_hashes_as_the_wheels_describe_it() {
         for half in [Half::Request, Half::Response] {
             let name = srv.ros_name(half);
             let shipped = json["type_hashes"].as_array().unwrap().iter().find(|h| h["type_name"] == name.as_str()).unwrap_or_else(|| panic!("{} lists no hash of {name}", file.display()));
-            assert_eq!(acro_msgs::type_hash::service_half_hash(srv, half), shipped["hash_string"].as_str().unwrap(), "{name}: our description\n{}", acro_msgs::type_hash::service_half_description_json(srv, half));
+            assert_eq!(
+                acro_msgs::type_hash::service_half_hash(srv, half),
+                shipped["hash_string"].as_str().unwrap(),
+                "{name}: our description\n{}",
+                acro_msgs::type_hash::service_half_description_json(srv, half)
+            );
         }
     }
 }
