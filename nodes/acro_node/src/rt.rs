@@ -115,10 +115,27 @@ fn lock_memory() -> Result<(), std::io::Error> {
     }
     // SAFETY: mlockall takes flags only.
     if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        keep_heap_in_place();
         LOCKED.store(true, Ordering::Release);
         Ok(())
     } else {
         Err(std::io::Error::last_os_error())
+    }
+}
+
+/// Tells glibc's malloc never to give heap memory back to the kernel (trim)
+/// and never to map a large block on its own (mmap). With memory locked,
+/// either would turn a later allocation on a loop's path into system calls
+/// and page faults: ONNX Runtime's run and rapier's step still allocate
+/// inside a tick. This keeps those allocations on heap pages that are
+/// already mapped and locked, as ROS 2's rttest (`lock_and_prefault_dynamic`)
+/// does for its real-time demos. The cost is a heap that stays at its peak.
+fn keep_heap_in_place() {
+    #[cfg(target_env = "gnu")]
+    // SAFETY: mallopt takes two integers; a refused option returns 0 and changes nothing.
+    unsafe {
+        libc::mallopt(libc::M_TRIM_THRESHOLD, -1);
+        libc::mallopt(libc::M_MMAP_MAX, 0);
     }
 }
 
@@ -359,6 +376,20 @@ impl Wake {
 mod tests {
     use super::*;
     use std::sync::Mutex;
+
+    /// After the heap is told to stay in place, an 8 MB block comes from the
+    /// heap, not from a mapping of its own (glibc maps blocks over 128 KB).
+    #[cfg(target_env = "gnu")]
+    #[test]
+    fn a_large_allocation_maps_nothing_once_the_heap_stays_in_place() {
+        // SAFETY: mallinfo2 only reads malloc's counters.
+        let mapped_blocks = || unsafe { libc::mallinfo2() }.hblks;
+        keep_heap_in_place();
+        let before = mapped_blocks();
+        let block = std::hint::black_box(vec![1u8; 8 << 20]);
+        assert_eq!(mapped_blocks(), before, "the 8 MB block has a mapping of its own");
+        drop(block);
+    }
 
     #[test]
     fn loop_keeps_absolute_deadlines_and_reports_its_scheduling() {
