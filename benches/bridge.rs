@@ -131,6 +131,7 @@ async fn bridge_under_load(domain: u16) {
     // What queued while waiting is old: measure from now on.
     while commands.try_recv().is_some() {}
     let load = rt::Load::start();
+    let measuring = rt::FifoWhileMeasuring::raise(40);
     let (mut latency, mut stamps) = (Vec::new(), Vec::new());
     let end = Instant::now() + Duration::from_secs(seconds);
     while Instant::now() < end {
@@ -140,6 +141,7 @@ async fn bridge_under_load(domain: u16) {
             stamps.push(c.header.stamp.to_nanos());
         }
     }
+    drop(measuring);
     drop(load);
     feeding.store(false, Ordering::Relaxed);
     let mut scheduling = String::from("(no status)");

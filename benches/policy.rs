@@ -242,6 +242,7 @@ async fn node_under_load(domain: u16, model: &std::path::Path) {
     // What queued while waiting is old: measure from now on.
     while targets.try_recv().is_some() {}
     let load = rt::Load::start();
+    let measuring = rt::FifoWhileMeasuring::raise(40);
     let mut latency = Vec::new();
     let mut stamps: Vec<i64> = Vec::new();
     let end = Instant::now() + Duration::from_secs(seconds);
@@ -252,6 +253,7 @@ async fn node_under_load(domain: u16, model: &std::path::Path) {
             stamps.push(t.header.stamp.to_nanos());
         }
     }
+    drop(measuring);
     drop(load);
     let mut scheduling = String::from("(no status)");
     while let Some((s, _)) = status.try_recv() {

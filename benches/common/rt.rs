@@ -135,6 +135,29 @@ pub fn measure_loop(name: &str, period: Duration, config: RealtimeConfig, durati
     Measured { lateness, report, drift_us }
 }
 
+/// The calling thread at SCHED_FIFO `priority` until dropped, then back to
+/// normal scheduling. For a part's receiving loop: `block_on` polls it on the
+/// calling thread, which at normal scheduling beside the load put the load's
+/// time slices (milliseconds) into the instrument. Raise it only around the
+/// loop: threads and processes started meanwhile inherit the policy, and
+/// the load's busy threads at SCHED_FIFO would starve the machine.
+pub struct FifoWhileMeasuring;
+
+impl FifoWhileMeasuring {
+    pub fn raise(priority: u8) -> FifoWhileMeasuring {
+        acro_node::rt::make_current_thread_realtime(&RealtimeConfig { thread_priority: priority, lock_memory: false });
+        FifoWhileMeasuring
+    }
+}
+
+impl Drop for FifoWhileMeasuring {
+    fn drop(&mut self) {
+        let param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: the calling thread, back to SCHED_OTHER; param outlives the call.
+        unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_OTHER, &param) };
+    }
+}
+
 /// A tokio runtime whose workers run at SCHED_FIFO `priority`: the bench's
 /// own DDS side (feeding and receiving), so that the load delays the node
 /// under test and not the instrument, as a robot's driver would run.
