@@ -3,9 +3,11 @@
 
 use crate::{Actor, RuntimeError, non_finite};
 use acro_model::ModelInfo;
-use ort::session::Session;
+use ort::AsPointer;
+use ort::memory::Allocator;
 use ort::session::builder::GraphOptimizationLevel;
-use ort::value::TensorRef;
+use ort::session::{IoBinding, Session};
+use ort::value::Tensor;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -48,9 +50,32 @@ fn environment() -> Result<&'static ort::environment::Environment, RuntimeError>
         })
 }
 
+/// The graph's input and output, allocated once and bound to the session, so
+/// that a tick writes the observation in place and runs without allocating.
+struct BoundTensors {
+    binding: IoBinding,
+    obs: Tensor<f32>,
+    actions: Tensor<f32>,
+}
+
+impl BoundTensors {
+    fn new(session: &Session, width: usize) -> ort::Result<BoundTensors> {
+        let allocator = Allocator::default();
+        let obs = Tensor::<f32>::new(&allocator, [1usize, width])?;
+        let mut actions = Tensor::<f32>::new(&allocator, [1usize, 12])?;
+        let mut binding = session.create_binding()?;
+        // An owned CPU tensor is bound as itself (no copy): writes to its
+        // buffer are what the next run reads.
+        binding.bind_input(acro_model::writer::INPUT, &obs)?;
+        binding.bind_output(acro_model::writer::OUTPUT, &mut actions)?;
+        Ok(BoundTensors { binding, obs, actions })
+    }
+}
+
 /// A loaded, checked model ready to run one observation at a time.
 pub struct PolicyRuntime {
     session: Session,
+    bound: BoundTensors,
     /// The model's metadata, checked at load.
     pub info: ModelInfo,
     /// The file it was loaded from.
@@ -96,7 +121,8 @@ impl PolicyRuntime {
         // The graph itself, not only its metadata: shapes against the layout...
         check_tensor("input obs", session.inputs()[0].dtype(), info.layout.size).map_err(&refused)?;
         check_tensor("output actions", session.outputs()[0].dtype(), 12).map_err(&refused)?;
-        let mut runtime = PolicyRuntime { session, info, path: path.to_path_buf(), last_raw: [0.0; 12] };
+        let bound = BoundTensors::new(&session, info.layout.size).map_err(|e| refused(format!("ONNX Runtime cannot bind its input and output: {e}")))?;
+        let mut runtime = PolicyRuntime { session, bound, info, path: path.to_path_buf(), last_raw: [0.0; 12] };
         // ... and one inference on a zero observation, so that a graph that
         // cannot run, or gives no finite actions, is refused before the first tick.
         let zeros = vec![0.0f32; runtime.info.layout.size];
@@ -107,14 +133,25 @@ impl PolicyRuntime {
         Ok(runtime)
     }
 
-    /// Actions for one observation.
+    /// Actions for one observation. No Rust heap allocation on the way:
+    /// the observation goes into the bound input tensor and the run writes the
+    /// bound output tensor (ONNX Runtime's C++ side keeps its own arena).
     pub fn infer(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
+        let inference = |e: ort::Error| RuntimeError::Inference(e.to_string());
         if obs.len() != self.info.layout.size {
             return Err(RuntimeError::Inference(format!("observation has {} values, the model takes {}", obs.len(), self.info.layout.size)));
         }
-        let input = TensorRef::from_array_view(([1usize, obs.len()], obs)).map_err(|e| RuntimeError::Inference(e.to_string()))?;
-        let outputs = self.session.run(ort::inputs![input]).map_err(|e| RuntimeError::Inference(e.to_string()))?;
-        let (_, values) = outputs[0].try_extract_tensor::<f32>().map_err(|e| RuntimeError::Inference(e.to_string()))?;
+        let (_, input) = self.bound.obs.try_extract_tensor_mut::<f32>().map_err(inference)?;
+        input.copy_from_slice(obs);
+        // `Session::run_binding` would wrap the (already bound) output in a
+        // new `SessionOutputs` map each call; the C API's run does not.
+        // SAFETY: both pointers come from live objects owned by `self`; the
+        // binding's tensors are owned by it and by `self.bound`, and `&mut self`
+        // keeps the session from running on another thread meanwhile.
+        let status = unsafe { (ort::api().RunWithBinding)(self.session.ptr().cast_mut(), std::ptr::null(), self.bound.binding.ptr()) };
+        // SAFETY: `status` is what ONNX Runtime just returned (null is success).
+        unsafe { ort::Error::result_from_status(status) }.map_err(inference)?;
+        let (_, values) = self.bound.actions.try_extract_tensor::<f32>().map_err(inference)?;
         if values.len() != 12 {
             return Err(RuntimeError::Inference(format!("model produced {} actions", values.len())));
         }

@@ -1,7 +1,7 @@
 //! The real-time tick path: after the first step, `periodic_step` makes no
-//! Rust heap allocation or free (a counting global allocator, armed on this
-//! thread around the steps). ONNX Runtime's own C++ allocations go through
-//! its allocator, not Rust's, and are not counted here.
+//! Rust heap allocation or free, inference included (a counting global
+//! allocator, armed on this thread around the steps). ONNX Runtime's own C++
+//! allocations go through its allocator, not Rust's, and are not counted here.
 
 use acro_model::{ActorWeights, ModelInfo};
 use acro_msgs::acrobotics_msgs::FootContacts;
@@ -34,7 +34,7 @@ fn sensors() -> SensorSet {
 }
 
 #[test]
-fn beyond_onnx_runtimes_run_a_periodic_step_allocates_nothing() {
+fn a_periodic_step_allocates_nothing() {
     let dir = std::env::temp_dir().join("acro_step_allocations");
     std::fs::create_dir_all(&dir).unwrap();
     let model = dir.join("random.onnx");
@@ -51,11 +51,13 @@ fn beyond_onnx_runtimes_run_a_periodic_step_allocates_nothing() {
         }
     });
     assert!(report.targets.is_some());
-    // What ort's Rust wrapper allocates per run (its input list and outputs), measured alone.
+    // The counter itself sees allocations on this thread: one Vec proves it.
+    let one = allocations(|| drop(std::hint::black_box(vec![0u8; 16])));
+    assert!(one > 0, "the counting allocator counts nothing");
     let observation = vec![0.0f32; core.runtime().info.layout.size];
     let inference = allocations(|| {
-        let _ = core.step.actor.infer(&observation);
+        core.step.actor.infer(&observation).unwrap();
     });
-    eprintln!("100 steps: {steps} allocations and frees; one inference alone: {inference}");
-    assert_eq!(steps, 100 * inference, "the observation, the targets' gate and the report add none");
+    assert_eq!(inference, 0, "one inference alone allocates");
+    assert_eq!(steps, 0, "100 periodic steps allocated or freed {steps} times");
 }
