@@ -265,3 +265,34 @@ fn rclpy_drives_a_lock_step_sim_and_policy_run_on_its_own() {
     assert!((0.3..=0.5).contains(&speed), "{speed:.3} m/s at rclpy's command of 0.4 m/s");
     assert!(lowest > 0.35, "a fall: lowest base {lowest:.3} m");
 }
+
+/// ROS 2 tools tie an endpoint to its node through `ros_discovery_info`.
+/// Fast DDS answers our discovery about 100 ms after it has our endpoints,
+/// so they used to show up for that long as `_NODE_NAME_UNKNOWN_`. Our SEDP
+/// now waits for the peer's acknowledgement of our node names: the first
+/// sighting of our publisher already names its node, whichever side starts
+/// first (polled every 0.5 ms).
+#[test]
+fn node_names_arrive_no_later_than_the_endpoints_whichever_side_starts_first() {
+    let model = repo_root().join("policy_models/stand_still.onnx");
+    let model = model.to_str().unwrap();
+    let probe = |domain| rclpy(domain, &["names", "--seconds", "20", "--topic", "/policy/status", "--node", "policy"]);
+    let check = |out: String, order: &str| {
+        let result: serde_json::Value = serde_json::from_str(out.trim().lines().last().unwrap()).unwrap();
+        assert_eq!(result["first_node"], "policy", "{order}: the publisher was first seen without its node: {result}");
+        assert_eq!(result["window_ms"], 0.0, "{order}: {result}");
+    };
+    // rclpy up first, then our node.
+    let domain = 137;
+    let rclpy_first = probe(domain).stdout(std::process::Stdio::piped()).spawn().unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    let _policy = spawn(domain, &["policy", "--model", model]);
+    let out = rclpy_first.wait_with_output().unwrap();
+    assert!(out.status.success());
+    check(String::from_utf8(out.stdout).unwrap(), "rclpy first");
+    // Our node up first, then rclpy.
+    let domain = 138;
+    let _policy = spawn(domain, &["policy", "--model", model]);
+    std::thread::sleep(Duration::from_secs(2));
+    check(run_ok("rclpy names", probe(domain), Duration::from_secs(60)), "ours first");
+}

@@ -61,6 +61,22 @@ def graph(node, seconds):
     return {"topics": topics, "endpoints": endpoints, "services": services, "nodes": nodes, "enclaves": enclaves}
 
 
+def names(node, seconds, topic, expected):
+    # Polls the graph every 0.5 ms: which node the first sighting of the
+    # topic's publisher names, and how long until it names `expected`.
+    first = named = None
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and named is None:
+        rclpy.spin_once(node, timeout_sec=0.0005)
+        infos = node.get_publishers_info_by_topic(topic)
+        now = time.monotonic()
+        if infos and first is None:
+            first, first_node = now, infos[0].node_name
+        if infos and infos[0].node_name == expected:
+            named = now
+    return {"first_node": first_node if first else None, "window_ms": (named - first) * 1000 if named else None}
+
+
 def drive(node, seconds, names, knee, bend):
     states = []
     node.create_subscription(JointState, "/joint_states", lambda m: states.append((time.monotonic(), list(m.name), list(m.position))), qos_profile_sensor_data)
@@ -180,12 +196,14 @@ def lockstep(node, seconds, speed):
 
 def main():
     p = argparse.ArgumentParser()
-    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold", "params", "lockstep"])
+    p.add_argument("command", choices=["graph", "drive", "goals", "rosout", "hold", "params", "lockstep", "names"])
     p.add_argument("--speed", type=float, default=0.4)
     p.add_argument("--nodes", default="")
     p.add_argument("--set", default="")
     p.add_argument("--seconds", type=float, default=5.0)
     p.add_argument("--names", default="")
+    p.add_argument("--topic", default="")
+    p.add_argument("--node", default="")
     p.add_argument("--knee", default="")
     p.add_argument("--bend", default="")
     a = p.parse_args()
@@ -200,6 +218,8 @@ def main():
             out = lockstep(node, a.seconds, a.speed)
         elif a.command == "params":
             out = params(node, a.nodes.split(","), a.set)
+        elif a.command == "names":
+            out = names(node, a.seconds, a.topic, a.node)
         elif a.command == "rosout":
             out = rosout(node, a.seconds)
         elif a.command == "hold":
