@@ -490,17 +490,18 @@ impl Simulation {
             let (q, qd) = self.joint_states(&self.robots[index]);
             let robot = &self.robots[index];
             let mut torques = [0.0; 12];
-            let mut applied = Vec::with_capacity(12);
+            // A fixed array, not a Vec: the sim's real-time step allocates nothing of its own.
+            let mut applied = [None; 12];
             for (i, joint) in robot.joints.iter().enumerate() {
                 let tau = (self.config.kp * (robot.targets[i] - q[i]) - self.config.kd * qd[i]).clamp(-joint.effort, joint.effort);
                 torques[i] = tau;
                 let axis_world = self.joint_frame_world(joint).rotation * joint.axis;
-                applied.push((joint.child, joint.parent, axis_world * tau as Real));
+                applied[i] = Some((joint.child, joint.parent, axis_world * tau as Real));
             }
             for (_, handle) in &robot.bodies {
                 self.world.bodies[*handle].reset_torques(false);
             }
-            for (child, parent, torque) in applied {
+            for (child, parent, torque) in applied.into_iter().flatten() {
                 self.world.bodies[child].add_torque(torque, true);
                 self.world.bodies[parent].add_torque(-torque, true);
             }
