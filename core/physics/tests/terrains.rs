@@ -43,6 +43,15 @@ fn measure(lane: &Lane) {
         Category::Boxes => {
             let top = (0..1800).flat_map(|i| (0..40).map(move |j| (i, j))).map(|(i, j)| h(i as f64 * 0.01, -2.0 + j as f64 * 0.1)).fold(0.0, f64::max);
             assert!((top - d).abs() < 1e-9, "{top} vs {d}");
+            // Each box spans the lane: no way around it.
+            let on_box: Vec<f64> = (0..1800).map(|i| i as f64 * 0.01).filter(|x| h(*x, 0.0) > 0.0).collect();
+            assert!(on_box.len() > 100, "boxes along the path: {}", on_box.len());
+            for x in on_box {
+                for j in 0..39 {
+                    let y = -1.9 + j as f64 * 0.1;
+                    assert!((h(x, y) - d).abs() < 1e-9, "a way around the box at x {x}, y {y}");
+                }
+            }
         }
         Category::Stairs => {
             // First riser and tread, walking up from the start.

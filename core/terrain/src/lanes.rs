@@ -127,13 +127,14 @@ pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
             }
         }
         Category::Boxes => {
-            // Boxes of height D with random footprints across the lane.
+            // Boxes of height D to climb onto and step off, across the whole
+            // lane: with 1-2 m wide boxes in the 4 m lane a robot could go by
+            // them, and boxes of 0.91-0.96 m, above the knee height that limits
+            // climbing, "passed" in 1 of 4 skills episodes (campaign, iteration 2250).
             let mut x = FIRST_OBSTACLE;
             while x + 1.0 <= LAST_OBSTACLE {
                 let length = rng.random_range(0.6..1.0);
-                let width = rng.random_range(1.0..2.0);
-                let y = rng.random_range(-(HALF_WIDTH - width / 2.0)..=(HALF_WIDTH - width / 2.0));
-                shapes.push(Shape::Box { center: [x + length / 2.0, y, d / 2.0], half_extents: [length / 2.0, width / 2.0, d / 2.0], rpy: [0.0; 3] });
+                shapes.push(Shape::Box { center: [x + length / 2.0, 0.0, d / 2.0], half_extents: [length / 2.0, HALF_WIDTH, d / 2.0], rpy: [0.0; 3] });
                 x += length + rng.random_range(1.0..2.0);
             }
         }
