@@ -127,6 +127,46 @@ fn lockstep_and_reset(domain: u16, engine: &str) {
     });
 }
 
+/// Realtime mode's reset: the DDS side builds the new world, the stepping
+/// thread swaps it in. Sim time starts again at zero, and the stepping and
+/// publishing go on, the robot standing at the new start.
+#[test]
+fn a_reset_in_realtime_mode_restarts_the_clock_and_the_stepping_goes_on() {
+    use acro_msgs::nav_msgs::Odometry;
+    let domain = 171;
+    let _sim = sim(domain, &["--duration", "60"]);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let mut settings = NodeSettings::new("realtime_reset");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let odometry = node.subscribe::<Odometry>("/odometry", QosPreset::SensorData).unwrap();
+        let reset = node.publisher::<acro_msgs::std_msgs::StringMsg>("/sim/reset", QosPreset::Command).unwrap();
+        let next = async || tokio::time::timeout(Duration::from_secs(20), odometry.recv()).await.expect("odometry").0;
+        let seconds = |o: &Odometry| o.header.stamp.to_nanos() as f64 * 1e-9;
+        let mut before = next().await;
+        while seconds(&before) < 1.0 {
+            before = next().await;
+        }
+        reset.publish(acro_msgs::std_msgs::StringMsg { data: "9".into() });
+        let mut after = next().await;
+        let deadline = std::time::Instant::now() + Duration::from_secs(10);
+        while seconds(&after) >= seconds(&before) {
+            assert!(std::time::Instant::now() < deadline, "no restart: still at {} s", seconds(&after));
+            before = after;
+            after = next().await;
+        }
+        assert!(seconds(&after) < 0.2, "the reset world starts at zero: {} s", seconds(&after));
+        while seconds(&after) < 1.0 {
+            after = next().await;
+        }
+        let z = after.pose.pose.position.z;
+        assert!((0.45..0.65).contains(&z), "standing after the reset: base at {z} m");
+        drop((odometry, reset));
+        node.close().await;
+    });
+}
+
 #[test]
 fn elevation_map_decodes_in_python_to_the_terrain_heights() {
     use acro_terrain::lanes::{Category, build_lane};

@@ -69,8 +69,16 @@ pub trait PhysicsEngine: Send {
     fn step(&mut self);
     /// Puts robot `index` back at rest in a new pose, targets at that pose.
     fn reset_robot(&mut self, index: usize, start: RobotStart);
+    /// Robot `index`'s state after the last step, written into `out`,
+    /// reusing its contact list: once the list has grown, this allocates
+    /// nothing (the real-time sim loop reads the state every step).
+    fn robot_state_into(&self, index: usize, out: &mut RobotState);
     /// Robot `index`'s state after the last step.
-    fn robot_state(&self, index: usize) -> RobotState;
+    fn robot_state(&self, index: usize) -> RobotState {
+        let mut state = RobotState::default();
+        self.robot_state_into(index, &mut state);
+        state
+    }
     /// Domain randomisation: mass added to robot `index`'s base \[kg\].
     fn set_robot_added_mass(&mut self, index: usize, mass: f64);
     /// Robot `index`'s base mass \[kg\] as the physics sees it.
@@ -146,8 +154,8 @@ impl PhysicsEngine for Simulation {
     fn reset_robot(&mut self, index: usize, start: RobotStart) {
         Simulation::reset_robot(self, index, start);
     }
-    fn robot_state(&self, index: usize) -> RobotState {
-        Simulation::robot_state(self, index)
+    fn robot_state_into(&self, index: usize, out: &mut RobotState) {
+        Simulation::robot_state_into(self, index, out);
     }
     fn set_robot_added_mass(&mut self, index: usize, mass: f64) {
         Simulation::set_robot_added_mass(self, index, mass);

@@ -157,7 +157,7 @@ struct Robot {
     joints: Vec<Joint>,
     feet: [ColliderHandle; 4],
     /// Non-foot robot colliders with their names.
-    colliders: Vec<(ColliderHandle, String)>,
+    colliders: Vec<(ColliderHandle, std::sync::Arc<str>)>,
     multibody: Option<MultibodyJointHandle>,
     targets: [f64; 12],
     torques: [f64; 12],
@@ -327,7 +327,7 @@ impl Simulation {
             for (name, handle) in names.iter().zip(handles) {
                 match FOOT_NAMES.iter().position(|f| f == name) {
                     Some(i) => feet[i] = *handle,
-                    None => robot_colliders.push((*handle, name.clone())),
+                    None => robot_colliders.push((*handle, name.as_str().into())),
                 }
             }
         }
@@ -615,13 +615,22 @@ impl Simulation {
 
     /// Robot `index`'s state after the last step.
     pub fn robot_state(&self, index: usize) -> RobotState {
+        let mut state = RobotState::default();
+        self.robot_state_into(index, &mut state);
+        state
+    }
+
+    /// Robot `index`'s state after the last step, into `out` (its contact
+    /// list reused: no allocation once it has grown).
+    pub fn robot_state_into(&self, index: usize, out: &mut RobotState) {
         let robot = &self.robots[index];
         let base = &self.world.bodies[robot.base];
         let pose = base.position();
         let r = pose.rotation;
         let orientation = [r.x as f64, r.y as f64, r.z as f64, r.w as f64];
         let (q, qd) = self.joint_states(robot);
-        let mut state = RobotState {
+        let body_contacts = std::mem::take(&mut out.body_contacts);
+        *out = RobotState {
             time: self.time,
             base_position: a3(pose.translation),
             base_orientation: orientation,
@@ -631,19 +640,20 @@ impl Simulation {
             joint_positions: q,
             joint_velocities: qd,
             joint_torques: robot.torques,
+            body_contacts,
             ..Default::default()
         };
-        state.set_base_frame_velocities();
+        out.set_base_frame_velocities();
         for (i, foot) in robot.feet.iter().enumerate() {
             if let Some(contact) = self.terrain_contact(*foot, true) {
-                state.foot_contact[i] = true;
-                state.foot_normal_force[i] = contact.magnitude;
-                state.foot_force[i] = contact.force;
-                state.foot_contact_point[i] = contact.point;
+                out.foot_contact[i] = true;
+                out.foot_normal_force[i] = contact.magnitude;
+                out.foot_force[i] = contact.force;
+                out.foot_contact_point[i] = contact.point;
             }
         }
-        state.body_contacts = robot.colliders.iter().filter(|(h, _)| self.terrain_contact(*h, false).is_some()).map(|(_, n)| n.clone()).collect();
-        state
+        out.body_contacts.clear();
+        out.body_contacts.extend(robot.colliders.iter().filter(|(h, _)| self.terrain_contact(*h, false).is_some()).map(|(_, n)| n.clone()));
     }
 
     /// Height of the terrain colliders at (x, y), by a vertical ray cast

@@ -35,8 +35,10 @@ pub struct RobotState {
     /// the foot's surface (the mean over its contact points, weighted by
     /// their normal impulse); None in the air.
     pub foot_contact_point: [Option<[f64; 3]>; 4],
-    /// Names of non-foot collision shapes touching the terrain (trips, collision reward).
-    pub body_contacts: Vec<String>,
+    /// Names of non-foot collision shapes touching the terrain (trips,
+    /// collision reward). Shared names: refilling the list in place
+    /// ([`crate::PhysicsEngine::robot_state_into`]) then allocates nothing.
+    pub body_contacts: Vec<std::sync::Arc<str>>,
 }
 
 impl RobotState {

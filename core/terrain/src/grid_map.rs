@@ -41,15 +41,24 @@ pub struct ElevationGrid {
 impl ElevationGrid {
     /// Samples `source` on a square map of side `length` around `center`.
     pub fn sample<S: HeightSource + ?Sized>(source: &S, center: [f64; 2], length: f64, resolution: f64) -> ElevationGrid {
+        let mut grid = ElevationGrid { center, resolution, rows: 0, cols: 0, data: Vec::new() };
+        grid.resample(source, center, length, resolution);
+        grid
+    }
+
+    /// [`ElevationGrid::sample`] into this grid's buffer: no allocation when
+    /// it already holds as many cells (the real-time sim loop reuses its maps).
+    pub fn resample<S: HeightSource + ?Sized>(&mut self, source: &S, center: [f64; 2], length: f64, resolution: f64) {
         let n = (length / resolution).round().max(1.0) as usize;
-        let mut grid = ElevationGrid { center, resolution, rows: n, cols: n, data: vec![f32::NAN; n * n] };
+        (self.center, self.resolution, self.rows, self.cols) = (center, resolution, n, n);
+        self.data.clear();
+        self.data.resize(n * n, f32::NAN);
         for col in 0..n {
             for row in 0..n {
-                let [x, y] = grid.cell_position(row, col);
-                grid.data[col * n + row] = source.height(x, y).map(|h| h as f32).unwrap_or(f32::NAN);
+                let [x, y] = self.cell_position(row, col);
+                self.data[col * n + row] = source.height(x, y).map(|h| h as f32).unwrap_or(f32::NAN);
             }
         }
-        grid
     }
 
     /// Side of the map along x \[m\].

@@ -584,7 +584,7 @@ fn step_world(
             world.sim.push_robot_base(k, push);
             agent.next_push += config.domain.push_interval;
         }
-        let fell = state.body_contacts.iter().any(|b| b == "base") || roll.abs() > config.max_roll || pitch.abs() > config.max_pitch;
+        let fell = state.body_contacts.iter().any(|b| &**b == "base") || roll.abs() > config.max_roll || pitch.abs() > config.max_pitch;
         // Past the lane's last goal the episode is over too (extreme-parkour
         // resets there); like a timeout it is not a failure.
         let finished = agent.goals.finished();

@@ -73,7 +73,14 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
             steps += 1;
             let s = sim.state();
             let [roll, pitch, _] = acro_obs::roll_pitch_yaw(s.base_orientation);
-            scorer.update(Sample { time: steps as f64 * acro_robot::PHYSICS_DT, base_position: s.base_position, roll, pitch, body_contacts: s.body_contacts, joint_torques: s.joint_torques.to_vec() });
+            scorer.update(Sample {
+                time: steps as f64 * acro_robot::PHYSICS_DT,
+                base_position: s.base_position,
+                roll,
+                pitch,
+                body_contacts: s.body_contacts.iter().map(|name| name.to_string()).collect(),
+                joint_torques: s.joint_torques.to_vec(),
+            });
             if scorer.finished() {
                 break;
             }

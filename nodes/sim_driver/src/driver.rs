@@ -4,7 +4,7 @@
 
 use crate::config::{Divisors, Mode, SimDriverConfig};
 use crate::messages;
-use crate::targets::apply_targets;
+use crate::targets::{ResolvedTargets, TargetReport, resolve_targets};
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::builtin_interfaces::Time;
 use acro_msgs::geometry_msgs::PoseArray;
@@ -24,8 +24,10 @@ use acro_terrain::course::CourseFile;
 use acro_terrain::grid_map::ElevationGrid;
 use acro_terrain::lanes::build_lane;
 use anyhow::{Context, Result};
-use std::sync::Arc;
 use std::time::Duration;
+
+pub mod realtime;
+use realtime::run_realtime;
 
 /// What the robot stands on: a training lane or a course.
 #[derive(Debug, Clone)]
@@ -45,6 +47,22 @@ impl Arena {
         }
         let lane = build_lane(config.category()?, config.terrain.level, seed);
         Ok(Arena { description: format!("{} level {} (D = {:.3})", lane.category.name(), lane.level, lane.difficulty), terrain: lane.terrain, start: lane.start, goals: lane.goals })
+    }
+}
+
+/// A world's parts for a seed, built apart from the world (the real-time
+/// loop's resets are built on the DDS side and swapped in).
+pub struct Rebuilt {
+    arena: Arena,
+    sim: Box<dyn PhysicsEngine>,
+    imu: Imu,
+    seed: u64,
+}
+
+impl Rebuilt {
+    pub fn new(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<Rebuilt> {
+        let (arena, sim, imu) = World::build(config, model, seed)?;
+        Ok(Rebuilt { arena, sim, imu, seed })
     }
 }
 
@@ -92,25 +110,44 @@ impl World {
 
     /// Back to the start pose on a lane rebuilt from `seed`.
     pub fn reset(&mut self, seed: u64) -> Result<()> {
-        let (arena, sim, imu) = World::build(&self.config, &self.model, seed)?;
-        (self.arena, self.sim, self.imu) = (arena, sim, imu);
-        self.seed = seed;
+        let mut rebuilt = Rebuilt::new(&self.config, &self.model, seed)?;
+        self.install(&mut rebuilt);
+        Ok(())
+    }
+
+    /// Puts the rebuilt arena, engine and IMU in place, the robot at its
+    /// start pose; `rebuilt` gets the old ones. Allocates and frees nothing,
+    /// so that the real-time thread can take a reset built elsewhere.
+    pub fn install(&mut self, rebuilt: &mut Rebuilt) {
+        std::mem::swap(&mut self.arena, &mut rebuilt.arena);
+        std::mem::swap(&mut self.sim, &mut rebuilt.sim);
+        std::mem::swap(&mut self.imu, &mut rebuilt.imu);
+        std::mem::swap(&mut self.seed, &mut rebuilt.seed);
         self.steps = 0;
         self.targets = DEFAULT_JOINT_POSITIONS;
         self.last_target_time = None;
-        Ok(())
+    }
+
+    /// The settings the world was built with.
+    pub fn config(&self) -> &SimDriverConfig {
+        &self.config
     }
 
     pub fn time(&self) -> Time {
         Time::from_nanos((self.steps as i64) * (PHYSICS_DT * 1e9).round() as i64)
     }
 
-    pub fn set_targets_from(&mut self, message: &JointState) -> crate::targets::TargetReport {
-        let report = apply_targets(message, &mut self.targets);
-        if report.applied > 0 {
+    pub fn set_targets_from(&mut self, message: &JointState) -> TargetReport {
+        let (resolved, report) = resolve_targets(message);
+        self.apply_targets(&resolved);
+        report
+    }
+
+    /// Takes the targets a message named; they are fresh from now on.
+    pub fn apply_targets(&mut self, resolved: &ResolvedTargets) {
+        if resolved.apply(&mut self.targets) > 0 {
             self.last_target_time = Some(self.sim.time());
         }
-        report
     }
 
     /// One physics step; without a fresh target the robot holds its default pose.
@@ -215,6 +252,7 @@ impl Outputs {
 /// What one step makes public: the state, and which streams are due. Built
 /// by the stepping loop (the IMU's noise and the map's sampling need the
 /// world), turned into messages by whoever publishes.
+#[derive(Default)]
 pub struct Frame {
     stamp: Time,
     state: acro_physics::RobotState,
@@ -224,18 +262,57 @@ pub struct Frame {
     odometry: bool,
     tf: bool,
     elevation_map: Option<ElevationGrid>,
+    /// The map's buffer while no map is due, kept for reuse.
+    spare_map: Option<ElevationGrid>,
+}
+
+impl Frame {
+    /// A frame whose buffers are grown for `world`: filling it
+    /// ([`World::frame_into`]) allocates nothing.
+    pub fn for_world(world: &World) -> Frame {
+        let e = &world.config.elevation_map;
+        let map = ElevationGrid::sample(&acro_terrain::Terrain::flat(), [0.0, 0.0], e.length, e.resolution);
+        let mut state = acro_physics::RobotState::default();
+        state.body_contacts.reserve(world.model.urdf.links.iter().map(|link| link.collision.len()).sum());
+        Frame { spare_map: Some(map), state, ..Default::default() }
+    }
+
+    pub fn stamp(&self) -> Time {
+        self.stamp
+    }
+
+    pub fn state(&self) -> &acro_physics::RobotState {
+        &self.state
+    }
+
+    pub fn elevation_map(&self) -> Option<&ElevationGrid> {
+        self.elevation_map.as_ref()
+    }
 }
 
 impl World {
     fn frame(&mut self, d: &Divisors, force_all: bool) -> Frame {
+        let mut frame = Frame::default();
+        self.frame_into(d, force_all, &mut frame);
+        frame
+    }
+
+    /// What the latest step makes public, written into `frame` and reusing
+    /// its buffers (the state's contact list, the map).
+    pub fn frame_into(&mut self, d: &Divisors, force_all: bool, frame: &mut Frame) {
         let due = |divisor: u64| force_all || self.steps.is_multiple_of(divisor);
-        let state = self.sim.state();
-        let imu = due(d.imu).then(|| self.imu.read(&state));
-        let elevation_map = due(d.elevation_map).then(|| {
-            let e = &self.config.elevation_map;
-            ElevationGrid::sample(&self.arena.terrain, [state.base_position[0], state.base_position[1]], e.length, e.resolution)
-        });
-        Frame { stamp: self.time(), joint_states: due(d.joint_states), imu, foot_contacts: due(d.foot_contacts), odometry: due(d.odometry), tf: due(d.tf), elevation_map, state }
+        self.sim.robot_state_into(0, &mut frame.state);
+        frame.imu = due(d.imu).then(|| self.imu.read(&frame.state));
+        let map = frame.elevation_map.take().or_else(|| frame.spare_map.take());
+        if due(d.elevation_map) {
+            let (e, p) = (&self.config.elevation_map, frame.state.base_position);
+            let mut map = map.unwrap_or_else(|| ElevationGrid { center: [0.0; 2], resolution: e.resolution, rows: 0, cols: 0, data: Vec::new() });
+            map.resample(&self.arena.terrain, [p[0], p[1]], e.length, e.resolution);
+            frame.elevation_map = Some(map);
+        } else {
+            frame.spare_map = map;
+        }
+        (frame.stamp, frame.joint_states, frame.foot_contacts, frame.odometry, frame.tf) = (self.time(), due(d.joint_states), due(d.foot_contacts), due(d.odometry), due(d.tf));
     }
 }
 
@@ -294,6 +371,11 @@ static CLIPPED_TARGETS: std::sync::atomic::AtomicU64 = std::sync::atomic::Atomic
 
 fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, message: &JointState) {
     let report = world.set_targets_from(message);
+    note_target_report(stats, &report);
+}
+
+/// Counts and logs what was wrong with a target message.
+fn note_target_report(stats: &acro_node::SubscriptionStats, report: &TargetReport) {
     if report.clipped_values > 0 {
         CLIPPED_TARGETS.fetch_add(report.clipped_values as u64, std::sync::atomic::Ordering::Relaxed);
     }
@@ -344,12 +426,18 @@ fn lockstep_step(world: &mut World, divisors: &Divisors, target_stats: &acro_nod
 
 /// `/sim/reset` carries the new seed as text; empty means the next seed.
 fn handle_reset(world: &mut World, message: &StringMsg) -> Result<()> {
+    let seed = reset_seed(world.seed, message)?;
+    world.reset(seed)
+}
+
+/// The seed a reset message asks for: its number, or the next one.
+fn reset_seed(current: u64, message: &StringMsg) -> Result<u64> {
     let seed = match message.data.trim() {
-        "" => world.seed + 1,
+        "" => current + 1,
         text => text.parse().with_context(|| format!("/sim/reset: '{text}' is not a seed"))?,
     };
     tracing::info!("reset with seed {seed}");
-    world.reset(seed)
+    Ok(seed)
 }
 
 pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> {
@@ -472,108 +560,6 @@ async fn run_on_one_thread(mode: Mode, mut world: World, inputs: &Inputs, output
         }
     }
     (outputs, world.steps, world.time().as_secs_f64())
-}
-
-/// What the DDS side hands the stepping thread.
-enum Command {
-    Targets(JointState, Arc<acro_node::SubscriptionStats>),
-    Reset(StringMsg),
-}
-
-/// Realtime mode: the physics steps on a real-time thread (SCHED_FIFO,
-/// absolute deadlines); the DDS side hands it targets and resets through a
-/// bounded lock-free channel, and a publishing thread turns its frames into
-/// messages. The step itself allocates (rapier, the contact list): the sim
-/// stands in for a robot, and what the loop guarantees is its deadlines.
-async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> Result<(Outputs, u64, f64)> {
-    use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-    let (commands_tx, commands_rx) = std::sync::mpsc::sync_channel::<Command>(256);
-    let (frames_tx, frames_rx) = std::sync::mpsc::sync_channel::<Frame>(256);
-    let (finished, steps, frames_dropped) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)), Arc::new(AtomicU64::new(0)));
-    let stop = Arc::new(AtomicBool::new(false));
-    let publisher_stop = stop.clone();
-    let realtime = config.realtime();
-    let (publisher, wake) = acro_node::rt::spawn_publisher("sim-out", realtime, move |wake| {
-        let (started, mut last_report) = (std::time::Instant::now(), std::time::Instant::now());
-        loop {
-            let stopping = publisher_stop.load(Ordering::Acquire);
-            wake.wait(Duration::from_millis(50));
-            while let Ok(frame) = frames_rx.try_recv() {
-                outputs.publish_frame(&frame);
-                if last_report.elapsed() >= Duration::from_secs(5) {
-                    last_report = std::time::Instant::now();
-                    let sim_time = frame.stamp.as_secs_f64();
-                    tracing::info!("sim time {sim_time:.1} s, real-time factor {:.2}", sim_time / started.elapsed().as_secs_f64());
-                }
-            }
-            if stopping {
-                break outputs;
-            }
-        }
-    })?;
-    let divisors = config.divisors()?;
-    let (loop_finished, loop_steps, dropped) = (finished.clone(), steps.clone(), frames_dropped.clone());
-    let send = move |frame: Frame| {
-        if frames_tx.try_send(frame).is_err() {
-            dropped.fetch_add(1, Ordering::Relaxed);
-        }
-    };
-    let period = Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor);
-    let rt = acro_node::RtLoop::spawn("sim-rt", period, realtime, move |_| {
-        while let Ok(command) = commands_rx.try_recv() {
-            match command {
-                Command::Targets(message, stats) => handle_target(&mut world, &stats, &message),
-                Command::Reset(message) => {
-                    if let Err(e) = handle_reset(&mut world, &message) {
-                        tracing::warn!("{e:#}");
-                    }
-                    send(world.frame(&divisors, true));
-                }
-            }
-        }
-        world.step();
-        send(world.frame(&divisors, false));
-        wake.wake();
-        loop_steps.store(world.steps, Ordering::Relaxed);
-        let done = end_steps.is_some_and(|end| world.steps >= end);
-        if done {
-            loop_finished.store(true, Ordering::Release);
-        }
-        !done
-    })?;
-    rt.log("sim stepping");
-    let hand = |command: Command| {
-        if commands_tx.try_send(command).is_err() {
-            tracing::warn!("the stepping thread is behind: a command was dropped");
-        }
-    };
-    let mut events = inputs.events(Duration::from_millis(50));
-    while !finished.load(Ordering::Acquire) {
-        let delivered = events.next().await;
-        match delivered.event {
-            SimEvent::Targets(message) => hand(Command::Targets(message, inputs.targets.as_ref().expect("targets come from it").shared_stats())),
-            SimEvent::Controller(message) => {
-                let (controller, order) = inputs.controller.as_ref().expect("commands come from it");
-                match controller_targets(&message, order) {
-                    Ok(targets) => hand(Command::Targets(targets, controller.shared_stats())),
-                    Err(reason) => delivered.from.refuse(&reason),
-                }
-            }
-            SimEvent::Reset(message) => hand(Command::Reset(message)),
-            SimEvent::Tick | SimEvent::Idle => {}
-            SimEvent::Shutdown => break,
-        }
-    }
-    drop(events);
-    rt.stop();
-    stop.store(true, Ordering::Release);
-    let outputs = publisher.join().map_err(|_| anyhow::anyhow!("the publishing thread panicked"))?;
-    let dropped = frames_dropped.load(Ordering::Relaxed);
-    if dropped > 0 {
-        tracing::warn!("{dropped} frames dropped: the publishing thread fell behind the stepping");
-    }
-    let steps = steps.load(Ordering::Relaxed);
-    Ok((outputs, steps, steps as f64 * PHYSICS_DT))
 }
 
 #[cfg(test)]

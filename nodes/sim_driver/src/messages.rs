@@ -57,7 +57,7 @@ pub fn foot_contacts(state: &RobotState, stamp: Time) -> FootContacts {
         names: FOOT_NAMES.iter().map(|n| n.to_string()).collect(),
         in_contact: state.foot_contact.to_vec(),
         normal_force: state.foot_normal_force.to_vec(),
-        body_contacts: state.body_contacts.clone(),
+        body_contacts: state.body_contacts.iter().map(|name| name.to_string()).collect(),
     }
 }
 

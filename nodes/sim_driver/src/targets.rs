@@ -15,12 +15,38 @@ pub struct TargetReport {
     pub clipped_values: usize,
 }
 
-pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetReport {
+/// A message's usable targets in model order, within the joint limits:
+/// `None` for a joint it does not name (or names with a bad value). Plain
+/// data, so that the DDS side can read a message and hand the real-time
+/// stepping thread only this.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct ResolvedTargets(pub [Option<f64>; 12]);
+
+impl ResolvedTargets {
+    /// Writes the named joints' targets; the number written.
+    pub fn apply(&self, targets: &mut [f64; 12]) -> usize {
+        let mut applied = 0;
+        for (target, value) in targets.iter_mut().zip(&self.0) {
+            if let Some(value) = value {
+                *target = *value;
+                applied += 1;
+            }
+        }
+        applied
+    }
+}
+
+/// Reads a message: its targets by name, clamped into the joint limits, and
+/// what was wrong with it.
+pub fn resolve_targets(message: &JointState) -> (ResolvedTargets, TargetReport) {
     let mut report = TargetReport::default();
+    // Joints the message does not name stay at the default pose here, which
+    // is inside the limits: the gate below clips only what it names.
+    let (mut values, mut named) = (acro_robot::DEFAULT_JOINT_POSITIONS, [false; 12]);
     for (name, value) in message.name.iter().zip(&message.position) {
         match JOINT_NAMES.iter().position(|j| j == name) {
             Some(i) if value.is_finite() => {
-                targets[i] = *value;
+                (values[i], named[i]) = (*value, true);
                 report.applied += 1;
             }
             Some(_) => report.rejected_values += 1,
@@ -30,10 +56,14 @@ pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetRep
     if message.position.len() != message.name.len() {
         report.rejected_values += message.name.len().abs_diff(message.position.len());
     }
-    let previous = *targets;
-    let (gated, gate) = acro_safety::gate(targets, &previous, &acro_safety::robot_joint_limits());
-    *targets = gated;
+    let (gated, gate) = acro_safety::gate(&values, &values, &acro_safety::robot_joint_limits());
     report.clipped_values = gate.clipped;
+    (ResolvedTargets(std::array::from_fn(|i| named[i].then_some(gated[i]))), report)
+}
+
+pub fn apply_targets(message: &JointState, targets: &mut [f64; 12]) -> TargetReport {
+    let (resolved, report) = resolve_targets(message);
+    resolved.apply(targets);
     report
 }
 

@@ -100,7 +100,7 @@ struct Layout {
     effort: [f64; 12],
     feet: [usize; 4],
     /// Robot geoms that are not feet, with their names (trip contacts).
-    body_geoms: Vec<(usize, String)>,
+    body_geoms: Vec<(usize, std::sync::Arc<str>)>,
     /// Bodies of the robot with their link names (for /tf).
     bodies: Vec<(usize, String)>,
     base_mass: f64,
@@ -446,7 +446,8 @@ impl Layout {
             let inertia = std::slice::from_raw_parts((*m).body_inertia.add(3 * base_body), 3);
             (ngeom, (*m).nbody as usize, std::slice::from_raw_parts((*m).geom_bodyid, ngeom).to_vec(), *(*m).body_mass.add(base_body), [inertia[0], inertia[1], inertia[2]])
         };
-        let body_geoms = (0..ngeom).filter(|g| geom_body[*g] != 0 && !feet.contains(g)).map(|g| (g, id_name(lib, m, ffi::mjtObj::mjOBJ_GEOM, g).unwrap_or_else(|| format!("geom{g}")))).collect();
+        let body_geoms =
+            (0..ngeom).filter(|g| geom_body[*g] != 0 && !feet.contains(g)).map(|g| (g, id_name(lib, m, ffi::mjtObj::mjOBJ_GEOM, g).unwrap_or_else(|| format!("geom{g}")).into())).collect();
         let bodies = (1..nbody).filter_map(|b| id_name(lib, m, ffi::mjtObj::mjOBJ_BODY, b).map(|n| (b, n))).collect();
         Ok(Layout { base_body, qpos, dof, effort, feet, body_geoms, bodies, base_mass, base_inertia })
     }
@@ -508,12 +509,13 @@ impl PhysicsEngine for MujocoSimulation {
         self.place(index, &start);
     }
 
-    fn robot_state(&self, index: usize) -> RobotState {
+    fn robot_state_into(&self, index: usize, out: &mut RobotState) {
         let robot = &self.robots[index];
         let (qpos, qvel) = (self.qpos(index), self.qvel(index));
         let orientation = from_wxyz(&qpos[3..7]);
         let (q, qd) = self.joint_states(index);
-        let mut state = RobotState {
+        let body_contacts = std::mem::take(&mut out.body_contacts);
+        *out = RobotState {
             time: self.time,
             base_position: [qpos[0], qpos[1], qpos[2]],
             base_orientation: orientation,
@@ -524,19 +526,20 @@ impl PhysicsEngine for MujocoSimulation {
             joint_positions: q,
             joint_velocities: qd,
             joint_torques: robot.torques,
+            body_contacts,
             ..Default::default()
         };
-        state.set_base_frame_velocities();
+        out.set_base_frame_velocities();
         for (i, foot) in self.layout.feet.iter().enumerate() {
             if let Some((normal, force, point)) = self.terrain_contact(index, *foot) {
-                state.foot_contact[i] = true;
-                state.foot_normal_force[i] = normal;
-                state.foot_force[i] = force;
-                state.foot_contact_point[i] = Some(point);
+                out.foot_contact[i] = true;
+                out.foot_normal_force[i] = normal;
+                out.foot_force[i] = force;
+                out.foot_contact_point[i] = Some(point);
             }
         }
-        state.body_contacts = self.layout.body_geoms.iter().filter(|(g, _)| self.terrain_contact(index, *g).is_some()).map(|(_, n)| n.clone()).collect();
-        state
+        out.body_contacts.clear();
+        out.body_contacts.extend(self.layout.body_geoms.iter().filter(|(g, _)| self.terrain_contact(index, *g).is_some()).map(|(_, n)| n.clone()));
     }
 
     fn set_robot_added_mass(&mut self, index: usize, mass: f64) {
