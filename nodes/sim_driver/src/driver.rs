@@ -277,10 +277,6 @@ impl Frame {
         Frame { spare_map: Some(map), state, ..Default::default() }
     }
 
-    pub fn stamp(&self) -> Time {
-        self.stamp
-    }
-
     pub fn state(&self) -> &acro_physics::RobotState {
         &self.state
     }
