@@ -104,4 +104,14 @@ mod tests {
         assert_eq!(grid.at(19, 19), 0.0); // (-0.45, -0.45): ground
         assert_eq!(grid.data[19], 0.0); // row 19 of column 0: x = -0.45, y = 1.45
     }
+
+    #[test]
+    fn resampling_a_used_grid_equals_a_fresh_sample_and_keeps_its_buffer() {
+        let terrain = Terrain { shapes: vec![Shape::Box { center: [1.0, 1.0, 0.25], half_extents: [0.5, 0.5, 0.25], rpy: [0.0; 3] }] };
+        let mut grid = ElevationGrid::sample(&Terrain::flat(), [-3.0, 2.0], 2.0, 0.1);
+        let buffer = grid.data.as_ptr();
+        grid.resample(&terrain, [0.5, 0.5], 2.0, 0.1);
+        assert_eq!(grid, ElevationGrid::sample(&terrain, [0.5, 0.5], 2.0, 0.1));
+        assert_eq!(grid.data.as_ptr(), buffer, "the same cells, the same buffer");
+    }
 }

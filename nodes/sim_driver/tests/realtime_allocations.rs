@@ -103,3 +103,32 @@ fn a_realtime_tick_allocates_nothing_walking_resetting_and_mapping() {
     // The counter itself sees allocations on this thread: one Vec proves it.
     assert!(allocations(|| drop(std::hint::black_box(vec![0u8; 16]))) > 0, "the counting allocator counts nothing");
 }
+
+/// The contact-name list: a robot lying on its knees has several body
+/// contacts in every frame, and filling a frame still allocates nothing
+/// (the names are shared, the list's capacity is the robot's shape count).
+#[test]
+fn a_frame_with_body_contacts_allocates_nothing() {
+    let config = SimDriverConfig::default();
+    let mut world = World::new(&config, 5).unwrap();
+    // Knees fully bent: the robot sinks onto its knees and shanks.
+    let mut kneel = acro_robot::DEFAULT_JOINT_POSITIONS;
+    for leg in 0..4 {
+        kneel[leg * 3 + 2] *= 3.0;
+    }
+    let message = JointState { name: acro_robot::JOINT_NAMES.map(String::from).to_vec(), position: kneel.to_vec(), ..Default::default() };
+    for _ in 0..600 {
+        world.set_targets_from(&message);
+        world.step();
+    }
+    let divisors = config.divisors().unwrap();
+    let mut frame = sim_driver::driver::Frame::for_world(&world);
+    let counted = allocations(|| {
+        for _ in 0..100 {
+            world.frame_into(&divisors, true, &mut frame);
+        }
+    });
+    assert!(frame.state().body_contacts.len() >= 2, "the robot kneels: {:?}", frame.state().body_contacts);
+    assert!(frame.elevation_map().is_some());
+    assert_eq!(counted, 0, "allocations and frees in 100 full frames with {:?} touching", frame.state().body_contacts);
+}
