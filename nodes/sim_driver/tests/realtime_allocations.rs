@@ -111,7 +111,7 @@ fn a_realtime_tick_allocates_nothing_walking_resetting_and_mapping() {
 fn a_frame_with_body_contacts_allocates_nothing() {
     let config = SimDriverConfig::default();
     let mut world = World::new(&config, 5).unwrap();
-    // Knees fully bent: the robot sinks onto its knees and shanks.
+    // Knees fully bent: the robot sinks onto its four knees.
     let mut kneel = acro_robot::DEFAULT_JOINT_POSITIONS;
     for leg in 0..4 {
         kneel[leg * 3 + 2] *= 3.0;
@@ -128,7 +128,7 @@ fn a_frame_with_body_contacts_allocates_nothing() {
             world.frame_into(&divisors, true, &mut frame);
         }
     });
-    assert!(frame.state().body_contacts.len() >= 2, "the robot kneels: {:?}", frame.state().body_contacts);
+    assert!(frame.state().body_contacts.len() >= 4, "the robot kneels: {:?}", frame.state().body_contacts);
     assert!(frame.elevation_map().is_some());
     assert_eq!(counted, 0, "allocations and frees in 100 full frames with {:?} touching", frame.state().body_contacts);
 }
