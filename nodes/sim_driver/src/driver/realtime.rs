@@ -97,7 +97,7 @@ impl Stepper {
     }
 }
 
-pub(super) async fn run_realtime(config: &SimDriverConfig, world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> Result<(Outputs, u64, f64)> {
+pub(super) async fn run_realtime(config: &SimDriverConfig, mut world: World, inputs: &Inputs, outputs: Outputs, end_steps: Option<u64>) -> Result<(Outputs, u64, f64)> {
     let (mut stepper, ports) = Stepper::new(&world, config.divisors()?);
     let StepperPorts { commands, frames, spare_frames, retired, frames_dropped } = ports;
     let (finished, steps) = (Arc::new(AtomicBool::new(false)), Arc::new(AtomicU64::new(0)));
@@ -128,7 +128,6 @@ pub(super) async fn run_realtime(config: &SimDriverConfig, world: World, inputs:
     })?;
     let (loop_finished, loop_steps) = (finished.clone(), steps.clone());
     let (model, mut seed) = (world.model.clone(), world.seed);
-    let mut world = world;
     let period = Duration::from_secs_f64(PHYSICS_DT / config.real_time_factor);
     let rt = acro_node::RtLoop::spawn("sim-rt", period, realtime, move |_| {
         stepper.tick(&mut world);
