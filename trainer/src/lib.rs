@@ -5,6 +5,7 @@
 pub mod autocast;
 pub mod config;
 pub mod log;
+pub mod memory;
 pub mod net;
 pub mod ppo;
 pub mod progress;

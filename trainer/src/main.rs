@@ -12,6 +12,8 @@
 //!   acro-train progress --run runs/paper_cpu              (the course learning curve, scripts/campaign)
 //!   acro-train bench
 
+use acro_train::memory::{enable_huge_page_tensors, kernel_offers_huge_pages, set_huge_pages};
+use acro_train::net::HeightsLayout;
 use acro_train::runner::{CollectTimes, Runner, collect, write_atomic};
 use acro_train::{config, ppo};
 use anyhow::{Context, Result};
@@ -182,56 +184,85 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     Ok(())
 }
 
+/// One way of running the PPO update, a row of the bench.
+struct UpdateVariant {
+    name: &'static str,
+    precision: acro_train::autocast::Precision,
+    epochs: usize,
+    minibatches: usize,
+    layout: HeightsLayout,
+    /// Huge pages under libtorch's big tensors (memory.rs).
+    huge_pages: bool,
+}
+
+/// The campaign's path before the height layout and huge pages (to iteration 3000).
+const BEFORE: (HeightsLayout, bool) = (HeightsLayout::Nchw, false);
+/// Today's.
+const TODAY: (HeightsLayout, bool) = (HeightsLayout::ChannelsLast, true);
+
 /// A whole training iteration at `agents` agents: collection (physics,
 /// observation, rewards, batched actor + critic inference) and the PPO
-/// update, today's path (fp32, 5 epochs × 4 minibatches) as the baseline
-/// and the faster variants beside it, alternating in one run.
+/// update. The first row is the campaign's path before the height layout
+/// and huge pages (fp32, 3 epochs × 4 minibatches, NCHW, 4 KB pages); the
+/// others beside it, alternating in one run. Collection alternates between
+/// the old and today's settings too.
 fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     use acro_train::autocast::Precision;
     let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
     threads(&config);
     let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
     let vs = nn::VarStore::new(Device::Cpu);
-    let ac = acro_train::model(&vs, &config);
+    let mut ac = acro_train::model(&vs, &config);
     let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
     let steps = config.ppo.steps_per_env;
     let samples = (agents * steps) as f64;
+    let row = |name, precision, epochs, minibatches, (layout, huge_pages): (HeightsLayout, bool)| UpdateVariant { name, precision, epochs, minibatches, layout, huge_pages };
     let mut variants = vec![
-        ("fp32, 5 epochs x 4 minibatches (today)", Precision::Fp32, 5, 4),
-        ("fp32, 3 epochs x 4 minibatches", Precision::Fp32, 3, 4),
-        ("fp32, 3 epochs x 2 minibatches", Precision::Fp32, 3, 2),
-        ("fp32, 2 epochs x 4 minibatches", Precision::Fp32, 2, 4),
+        row("fp32, 3x4, NCHW, 4 KB pages (before)", Precision::Fp32, 3, 4, BEFORE),
+        row("fp32, 3x4, channels-last, 4 KB pages", Precision::Fp32, 3, 4, (HeightsLayout::ChannelsLast, false)),
+        row("fp32, 3x4, NCHW, huge pages", Precision::Fp32, 3, 4, (HeightsLayout::Nchw, true)),
+        row("fp32, 3x4, channels-last, huge pages (today)", Precision::Fp32, 3, 4, TODAY),
+        row("fp32, 5x4 (rsl_rl), channels-last, huge", Precision::Fp32, 5, 4, TODAY),
+        row("fp32, 2x4, channels-last, huge", Precision::Fp32, 2, 4, TODAY),
+        row("fp32, 3x2, channels-last, huge", Precision::Fp32, 3, 2, TODAY),
     ];
     // bf16 only where the CPU computes it: on AVX2 alone libtorch emulates
     // it and a 1024-agent bf16 update takes minutes.
     if acro_train::autocast::cpu_has_native_bf16() || bf16 {
-        variants.extend([
-            ("bf16, 5 epochs x 4 minibatches", Precision::Bf16, 5, 4),
-            ("bf16, 3 epochs x 4 minibatches", Precision::Bf16, 3, 4),
-            ("bf16, 3 epochs x 2 minibatches", Precision::Bf16, 3, 2),
-        ]);
+        variants.extend([row("bf16, 3x4, channels-last, huge", Precision::Bf16, 3, 4, TODAY), row("bf16, 3x2, channels-last, huge", Precision::Bf16, 3, 2, TODAY)]);
     } else {
         println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
     }
-    let (mut times, mut rollout_times) = (CollectTimes::default(), Vec::new());
+    // Collection with the old settings and with today's, index 0 and 1.
+    let settings = [BEFORE, TODAY];
+    let mut times = [CollectTimes::default(), CollectTimes::default()];
+    let mut rollout_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
     // Collection needs PPO only for its time-out bootstrap (γ).
     let collector_ppo = Ppo::new(&vs, config.ppo.clone(), config.ppo.learning_rate, config.env.clip_actions)?;
     let mut update_times: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut kls: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
-    let bar = indicatif::ProgressBar::new((rounds * (1 + variants.len())) as u64);
+    let bar = indicatif::ProgressBar::new((rounds * (settings.len() + variants.len())) as u64);
     for _ in 0..rounds {
-        // Collection of one rollout, as `train` collects it.
-        let started = Instant::now();
-        let (rollout, _) = collect(&mut env, &ac, &collector_ppo, &mut obs, steps, Some(&mut times))?;
-        rollout_times.push(started.elapsed().as_secs_f64());
-        bar.inc(1);
+        // Collection of one rollout each way, as `train` collects it; the update rows use the last.
+        let mut rollout = None;
+        for (k, (layout, huge_pages)) in settings.iter().enumerate() {
+            set_huge_pages(*huge_pages);
+            ac.set_heights_layout(*layout);
+            let started = Instant::now();
+            rollout = Some(collect(&mut env, &ac, &collector_ppo, &mut obs, steps, Some(&mut times[k]))?.0);
+            rollout_times[k].push(started.elapsed().as_secs_f64());
+            bar.inc(1);
+        }
+        let rollout = rollout.expect("two collections");
         let last = tch::no_grad(|| ac.value(&obs));
-        for (k, (_, precision, epochs, minibatches)) in variants.iter().enumerate() {
+        for (k, variant) in variants.iter().enumerate() {
             // Each variant updates a copy of the same network from the same rollout.
             let mut copy = nn::VarStore::new(Device::Cpu);
-            let model = acro_train::model(&copy, &config);
+            let mut model = acro_train::model(&copy, &config);
             copy.copy(&vs)?;
-            let ppo_config = acro_train::config::PpoConfig { precision: *precision, epochs: *epochs, minibatches: *minibatches, ..config.ppo.clone() };
+            model.set_heights_layout(variant.layout);
+            set_huge_pages(variant.huge_pages);
+            let ppo_config = acro_train::config::PpoConfig { precision: variant.precision, epochs: variant.epochs, minibatches: variant.minibatches, ..config.ppo.clone() };
             let mut ppo = Ppo::new(&copy, ppo_config, 1e-3, config.env.clip_actions)?;
             let t = Instant::now();
             let stats = ppo.update(&model, &rollout, &last, false);
@@ -240,30 +271,34 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
             bar.inc(1);
         }
     }
+    set_huge_pages(true);
     bar.finish_and_clear();
     let percentile = |v: &[f64], p: f64| {
         let mut v = v.to_vec();
         v.sort_by(f64::total_cmp);
         v[((v.len() - 1) as f64 * p).round() as usize]
     };
-    let collect = percentile(&rollout_times, 0.5);
+    let collects = [percentile(&rollout_times[0], 0.5), percentile(&rollout_times[1], 0.5)];
     println!("acro-train bench: {agents} agents x {steps} steps = {samples} samples per iteration, {} libtorch threads, {rounds} rounds", tch::get_num_threads());
-    println!("collection, per policy step of all agents:");
-    println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&times.env_step, 0.5) * 1e3, percentile(&times.env_step, 0.99) * 1e3);
-    println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&times.inference, 0.5) * 1e3, percentile(&times.inference, 0.99) * 1e3);
-    println!("  one rollout                                median {:8.2} s   p99 {:8.2} s  -> {:.0} policy steps/s", collect, percentile(&rollout_times, 0.99), samples / collect);
-    println!("whole iteration (collection median + update), against the first row:");
-    println!("  {:<42} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");
-    let baseline = collect + percentile(&update_times[0], 0.5);
-    for (k, (name, _, epochs, _)) in variants.iter().enumerate() {
+    for (k, name) in ["before (NCHW, 4 KB pages)", "today (channels-last, huge pages)"].iter().enumerate() {
+        println!("collection {name}, per policy step of all agents:");
+        println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&times[k].env_step, 0.5) * 1e3, percentile(&times[k].env_step, 0.99) * 1e3);
+        println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&times[k].inference, 0.5) * 1e3, percentile(&times[k].inference, 0.99) * 1e3);
+        println!("  one rollout                                median {:8.2} s   p99 {:8.2} s  -> {:.0} policy steps/s", collects[k], percentile(&rollout_times[k], 0.99), samples / collects[k]);
+    }
+    println!("whole iteration (the collection of its settings, median, + the update), against the first row:");
+    println!("  {:<46} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");
+    let collect_of = |v: &UpdateVariant| if (v.layout, v.huge_pages) == BEFORE { collects[0] } else { collects[1] };
+    let baseline = collect_of(&variants[0]) + percentile(&update_times[0], 0.5);
+    for (k, variant) in variants.iter().enumerate() {
         let update = percentile(&update_times[k], 0.5);
-        let iteration = collect + update;
+        let iteration = collect_of(variant) + update;
         println!(
-            "  {:<42} {:>9.2} {:>9.2} {:>10.0} {:>12.2} {:>8.0} {:>9.2}x {:>12.1}   (KL {:.4})",
-            name,
+            "  {:<46} {:>9.2} {:>9.2} {:>10.0} {:>12.2} {:>8.0} {:>9.2}x {:>12.1}   (KL {:.4})",
+            variant.name,
             update,
             percentile(&update_times[k], 0.99),
-            samples * *epochs as f64 / update,
+            samples * variant.epochs as f64 / update,
             iteration,
             samples / iteration,
             baseline / iteration,
@@ -275,7 +310,12 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
 }
 
 fn main() -> Result<()> {
+    // Before any thread starts and before libtorch allocates (memory.rs).
+    enable_huge_page_tensors();
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
+    if !kernel_offers_huge_pages() {
+        tracing::warn!("transparent huge pages are off in this kernel: libtorch's big tensors page-fault per 4 KB and the PPO update runs slower");
+    }
     match Cli::parse().command {
         Command::Train { config, run, resume, max_iterations } => train(config, run, resume, max_iterations),
         Command::Export { run, output } => {

@@ -7,6 +7,19 @@ use acro_obs::{HISTORY_LENGTH, Layout, PROPRIO_SIZE};
 use tch::nn::{self, Module};
 use tch::{Kind, Tensor};
 
+/// How the height convolutions lay out their images in memory. The maths
+/// and the weights are the same either way; only the speed differs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeightsLayout {
+    /// [N, C, H, W], libtorch's default.
+    Nchw,
+    /// [N, H, W, C] strides under the same [N, C, H, W] shape. oneDNN's
+    /// convolutions take their fast path for it on this CPU: one tower's
+    /// two height convolutions, forward and backward at a 6144-sample
+    /// minibatch, 434 → 183 ms (trainer/README.md, "Throughput").
+    ChannelsLast,
+}
+
 /// One tower: heights CNN → 32, history (per-step linear, 1-D CNN) → 20,
 /// MLP 512-256-128 (ELU) on concat(51 + 32 + 20) → `outputs`.
 pub struct Tower {
@@ -19,6 +32,8 @@ pub struct Tower {
     mlp: Vec<nn::Linear>,
     heights: (i64, i64),
     history: (i64, i64),
+    /// The height images' memory layout (the bench compares both).
+    pub heights_layout: HeightsLayout,
 }
 
 impl Tower {
@@ -49,12 +64,27 @@ impl Tower {
             mlp,
             heights: block("heights"),
             history: block("history"),
+            heights_layout: HeightsLayout::ChannelsLast,
+        }
+    }
+
+    /// The height scan of each observation as a [N, 1, rows, cols] image in this tower's layout.
+    fn heights_image(&self, obs: &Tensor) -> Tensor {
+        let heights = obs.narrow(1, self.heights.0, self.heights.1).view([-1, 1, shape::HEIGHT_ROWS as i64, shape::HEIGHT_COLS as i64]);
+        match self.heights_layout {
+            HeightsLayout::Nchw => heights,
+            // tch has no memory-format argument: permuting to NHWC, making
+            // that contiguous and permuting back gives the channels-last
+            // strides that libtorch recognises. The convolution's output
+            // keeps them, and so does the ELU, so the second convolution
+            // runs channels-last too.
+            HeightsLayout::ChannelsLast => heights.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]),
         }
     }
 
     pub fn forward(&self, obs: &Tensor) -> Tensor {
         let proprio = obs.narrow(1, 0, PROPRIO_SIZE as i64);
-        let heights = obs.narrow(1, self.heights.0, self.heights.1).view([-1, 1, shape::HEIGHT_ROWS as i64, shape::HEIGHT_COLS as i64]);
+        let heights = self.heights_image(obs);
         let h = self.conv1.forward(&heights).elu();
         let h = self.conv2.forward(&h).elu().flatten(1, -1);
         let h = self.heights_linear.forward(&h).elu();
@@ -82,6 +112,12 @@ pub struct ActorCritic {
 }
 
 impl ActorCritic {
+    /// Both towers' height images in `layout`.
+    pub fn set_heights_layout(&mut self, layout: HeightsLayout) {
+        self.actor.heights_layout = layout;
+        self.critic.heights_layout = layout;
+    }
+
     pub fn new(vs: &nn::VarStore, layout: &Layout, init_std: f64, std_clip: Option<f64>) -> ActorCritic {
         let root = vs.root();
         ActorCritic {
@@ -205,6 +241,46 @@ mod tests {
             ac.project_std();
         }
         assert!(ac.std.max().double_value(&[]) < 0.5, "{}", ac.std.max().double_value(&[]));
+    }
+
+    #[test]
+    fn both_height_layouts_compute_the_same_outputs_and_gradients() {
+        let (vs, mut ac) = model(1.0);
+        // Heights that vary across the image, so that a transposed layout would show.
+        let obs = Tensor::randn([64, acro_obs::OBS_SIZE as i64], (Kind::Float, tch::Device::Cpu));
+        let run = |ac: &ActorCritic| {
+            for (_, v) in vs.variables() {
+                let mut g = v.grad();
+                if g.defined() {
+                    let _ = g.zero_();
+                }
+            }
+            let out = Tensor::cat(&[ac.actor.forward(&obs), ac.critic.forward(&obs)], 1);
+            (out.square().sum(Kind::Float) * 0.5).backward();
+            let grads: Vec<Tensor> =
+                ["actor.heights.conv1.weight", "actor.heights.conv2.weight", "critic.heights.conv1.weight", "critic.heights.linear.weight"].iter().map(|n| vs.variables()[*n].grad().copy()).collect();
+            (out.detach(), grads)
+        };
+        // The channels-last image reaches the convolutions as channels-last
+        // (channel stride 1), and their outputs stay so: oneDNN's fast path.
+        let image = ac.actor.heights_image(&obs);
+        assert_eq!(image.stride()[1], 1);
+        let first = ac.actor.conv1.forward(&image);
+        assert_eq!(first.stride()[1], 1, "conv1's output strides {:?}", first.stride());
+        assert_eq!(ac.actor.conv2.forward(&first.elu()).stride()[1], 1);
+        ac.set_heights_layout(HeightsLayout::Nchw);
+        assert_eq!(ac.actor.heights_image(&obs).stride()[1], (shape::HEIGHT_ROWS * shape::HEIGHT_COLS) as i64);
+        let (out_nchw, grads_nchw) = run(&ac);
+        ac.set_heights_layout(HeightsLayout::ChannelsLast);
+        let (out_last, grads_last) = run(&ac);
+        let scale = out_nchw.abs().max().double_value(&[]);
+        assert!(scale > 0.0);
+        assert!((&out_nchw - &out_last).abs().max().double_value(&[]) <= 1e-5 * scale.max(1.0));
+        for (a, b) in grads_nchw.iter().zip(&grads_last) {
+            let scale = a.abs().max().double_value(&[]);
+            assert!(scale > 0.0, "a gradient that is zero checks nothing");
+            assert!((a - b).abs().max().double_value(&[]) <= 1e-4 * scale, "{} vs {}", a.abs().max().double_value(&[]), (a - b).abs().max().double_value(&[]));
+        }
     }
 
     #[test]
