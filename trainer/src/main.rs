@@ -202,10 +202,10 @@ const TODAY: (HeightsLayout, bool) = (HeightsLayout::ChannelsLast, true);
 
 /// A whole training iteration at `agents` agents: collection (physics,
 /// observation, rewards, batched actor + critic inference) and the PPO
-/// update. The first row is the campaign's path before the height layout
-/// and huge pages (fp32, 3 epochs × 4 minibatches, NCHW, 4 KB pages); the
-/// others beside it, alternating in one run. Collection alternates between
-/// the old and today's settings too.
+/// update. The first row is the path issue 18 measured (fp32, rsl_rl's 5
+/// epochs × 4 minibatches, NCHW, 4 KB pages), the second the campaign's up
+/// to iteration 3000 (3 epochs); the others beside them, alternating in one
+/// run. Collection alternates between the old and today's settings too.
 fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     use acro_train::autocast::Precision;
     let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
@@ -218,7 +218,8 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     let samples = (agents * steps) as f64;
     let row = |name, precision, epochs, minibatches, (layout, huge_pages): (HeightsLayout, bool)| UpdateVariant { name, precision, epochs, minibatches, layout, huge_pages };
     let mut variants = vec![
-        row("fp32, 3x4, NCHW, 4 KB pages (before)", Precision::Fp32, 3, 4, BEFORE),
+        row("fp32, 5x4, NCHW, 4 KB pages (issue 18 found)", Precision::Fp32, 5, 4, BEFORE),
+        row("fp32, 3x4, NCHW, 4 KB pages (to it. 3000)", Precision::Fp32, 3, 4, BEFORE),
         row("fp32, 3x4, channels-last, 4 KB pages", Precision::Fp32, 3, 4, (HeightsLayout::ChannelsLast, false)),
         row("fp32, 3x4, NCHW, huge pages", Precision::Fp32, 3, 4, (HeightsLayout::Nchw, true)),
         row("fp32, 3x4, channels-last, huge pages (today)", Precision::Fp32, 3, 4, TODAY),
