@@ -195,7 +195,7 @@ struct UpdateVariant {
     huge_pages: bool,
 }
 
-/// The campaign's path before the height layout and huge pages (to iteration 3000).
+/// The campaign's path before the height layout and huge pages (to iteration 2890).
 const BEFORE: (HeightsLayout, bool) = (HeightsLayout::Nchw, false);
 /// Today's.
 const TODAY: (HeightsLayout, bool) = (HeightsLayout::ChannelsLast, true);
@@ -204,7 +204,7 @@ const TODAY: (HeightsLayout, bool) = (HeightsLayout::ChannelsLast, true);
 /// observation, rewards, batched actor + critic inference) and the PPO
 /// update. The first row is the path issue 18 measured (fp32, rsl_rl's 5
 /// epochs × 4 minibatches, NCHW, 4 KB pages), the second the campaign's up
-/// to iteration 3000 (3 epochs); the others beside them, alternating in one
+/// to iteration 2890 (3 epochs); the others beside them, alternating in one
 /// run. Collection alternates between the old and today's settings too.
 fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     use acro_train::autocast::Precision;
@@ -219,7 +219,7 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     let row = |name, precision, epochs, minibatches, (layout, huge_pages): (HeightsLayout, bool)| UpdateVariant { name, precision, epochs, minibatches, layout, huge_pages };
     let mut variants = vec![
         row("fp32, 5x4, NCHW, 4 KB pages (issue 18 found)", Precision::Fp32, 5, 4, BEFORE),
-        row("fp32, 3x4, NCHW, 4 KB pages (to it. 3000)", Precision::Fp32, 3, 4, BEFORE),
+        row("fp32, 3x4, NCHW, 4 KB pages (to it. 2890)", Precision::Fp32, 3, 4, BEFORE),
         row("fp32, 3x4, channels-last, 4 KB pages", Precision::Fp32, 3, 4, (HeightsLayout::ChannelsLast, false)),
         row("fp32, 3x4, NCHW, huge pages", Precision::Fp32, 3, 4, (HeightsLayout::Nchw, true)),
         row("fp32, 3x4, channels-last, huge pages (today)", Precision::Fp32, 3, 4, TODAY),
@@ -233,6 +233,9 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
         variants.extend([row("bf16, 3x4, channels-last, huge", Precision::Bf16, 3, 4, TODAY), row("bf16, 3x2, channels-last, huge", Precision::Bf16, 3, 2, TODAY)]);
     } else {
         println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
+    }
+    if !kernel_offers_huge_pages() {
+        println!("(transparent huge pages are off in this kernel: the huge-page rows run on 4 KB pages too)");
     }
     // Collection with the old settings and with today's, index 0 and 1.
     let settings = [BEFORE, TODAY];
