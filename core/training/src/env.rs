@@ -34,6 +34,14 @@ pub struct EnvConfig {
     pub worlds: usize,
     /// Longest episode \[s\].
     pub episode_length: f64,
+    /// The first episode of each agent, after the environments are built,
+    /// ends at a random share of `episode_length` (rsl_rl's
+    /// `init_at_random_ep_len`). Without it every agent starts at once, and
+    /// a trainer resumed from a checkpoint has all its agents time out and
+    /// reset together for the rest of the run: returns and episode lengths
+    /// then swing in waves. The curriculum leaves a shortened episode's
+    /// level as it was.
+    pub random_first_episodes: bool,
     /// Commanded speeds are drawn from this range \[m/s\].
     pub command_range: [f64; 2],
     /// Roll beyond this ends an episode \[rad\].
@@ -97,6 +105,7 @@ impl Default for EnvConfig {
             agents: 64,
             worlds: 0,
             episode_length: 20.0,
+            random_first_episodes: false,
             command_range: acro_obs::TRAINED_COMMAND_RANGE,
             max_roll: 1.0,
             max_pitch: 1.0,
@@ -210,6 +219,9 @@ struct Agent {
     goals: GoalTracker,
     command: f64,
     time: f64,
+    /// This episode ends at this time \[s\] (the episode length, or less
+    /// for a shortened first episode).
+    time_limit: f64,
     start: [f64; 3],
     previous_actions: [f64; 12],
     previous_velocities: [f64; 12],
@@ -221,8 +233,21 @@ struct Agent {
 
 impl Agent {
     /// An agent at the start of an episode.
-    fn new(tile: usize, goals: GoalTracker, command: f64, start: [f64; 3], next_push: f64) -> Agent {
-        Agent { tile, goals, command, time: 0.0, start, previous_actions: [0.0; 12], previous_velocities: [0.0; 12], previous_torques: [0.0; 12], air_time: [0.0; 4], next_push, episode_return: 0.0 }
+    fn new(tile: usize, goals: GoalTracker, command: f64, start: [f64; 3], next_push: f64, time_limit: f64) -> Agent {
+        Agent {
+            tile,
+            goals,
+            command,
+            time: 0.0,
+            time_limit,
+            start,
+            previous_actions: [0.0; 12],
+            previous_velocities: [0.0; 12],
+            previous_torques: [0.0; 12],
+            air_time: [0.0; 4],
+            next_push,
+            episode_return: 0.0,
+        }
     }
 }
 
@@ -317,7 +342,7 @@ impl VecEnv {
                 .collect();
             let sim = build_engine(config.engine, &model, &terrain, SimConfig::default(), &starts)?;
             // Placeholders: every agent is reset onto its lane below.
-            let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY)).collect();
+            let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY, f64::INFINITY)).collect();
             let builders = (0..n).map(|_| ObservationBuilder::new(layout.clone())).collect();
             worlds.push(World { sim, agents, builders, first, curriculum, rng: ChaCha8Rng::seed_from_u64(config.seed.wrapping_mul(31).wrapping_add(w as u64)) });
             first += n;
@@ -326,6 +351,16 @@ impl VecEnv {
         for w in 0..env.worlds.len() {
             for k in 0..env.worlds[w].agents.len() {
                 env.reset_agent(w, k);
+            }
+        }
+        if env.config.random_first_episodes {
+            let length = env.config.episode_length;
+            for world in &mut env.worlds {
+                // At least one control step, so that no episode is empty.
+                let control_dt = world.sim.config().dt * DECIMATION as f64;
+                for agent in &mut world.agents {
+                    agent.time_limit = world.rng.random_range(0.0..length).max(control_dt);
+                }
             }
         }
         Ok(env)
@@ -588,14 +623,16 @@ fn step_world(
         // Past the lane's last goal the episode is over too (extreme-parkour
         // resets there); like a timeout it is not a failure.
         let finished = agent.goals.finished();
-        let timeout = agent.time >= config.episode_length - 1e-9 || finished;
+        let timeout = agent.time >= agent.time_limit - 1e-9 || finished;
         let row = &mut obs[k * size..(k + 1) * size];
         if fell || timeout {
             let tile = &tiles[agent.tile];
             let distance = state.base_position[0] - agent.start[0];
             let (category, level) = (tile.lane.category, tile.lane.level);
             let (length, episode_return, command) = (agent.time, agent.episode_return, agent.command);
-            let change = if pretraining { LevelChange::Stayed } else { world.curriculum.update(k, distance, command) };
+            // A shortened first episode says nothing about the level: its distance is short by design.
+            let shortened = agent.time_limit < config.episode_length;
+            let change = if pretraining || shortened { LevelChange::Stayed } else { world.curriculum.update(k, distance, command) };
             episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout: timeout && !fell, finished: finished && !fell, change });
             dones[k] = true;
             timeouts[k] = timeout && !fell;
@@ -627,5 +664,5 @@ fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfi
     let goals = GoalTracker::new(tile.lane.goals.iter().map(|g| [g[0] + tile.offset[0], g[1] + tile.offset[1], g[2]]).collect());
     let next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
     world.builders[k].reset();
-    world.agents[k] = Agent::new(index, goals, command, start, next_push);
+    world.agents[k] = Agent::new(index, goals, command, start, next_push, config.episode_length);
 }

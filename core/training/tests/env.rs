@@ -3,7 +3,7 @@
 
 use acro_obs::{GoalTracker, OBS_SIZE, ObservationBuilder};
 use acro_training::env::{EnvConfig, NoiseConfig};
-use acro_training::{CurriculumConfig, VecEnv};
+use acro_training::{CurriculumConfig, LevelChange, VecEnv};
 
 fn quiet(agents: usize, categories: &[&str]) -> EnvConfig {
     EnvConfig {
@@ -92,6 +92,38 @@ fn episodes_time_out_at_the_configured_length() {
     }
     assert_eq!(ended.len(), 2, "each agent times out once in 1.2 s: {ended:?}");
     assert!(ended.iter().all(|e| e.timeout && (e.length - 1.0).abs() < 0.021));
+}
+
+#[test]
+fn random_first_episodes_end_at_spread_times_and_leave_the_level_alone() {
+    // Standing still on steps at level 5: a full episode covers no distance and demotes.
+    let first_episodes = |random: bool| {
+        let mut config = quiet(8, &["steps"]);
+        config.episode_length = 1.0;
+        config.random_first_episodes = random;
+        let mut env = VecEnv::new(config).unwrap();
+        env.set_levels(&[5; 8]);
+        let zeros = vec![0f32; 8 * 12];
+        let mut ended = Vec::new();
+        for _ in 0..110 {
+            ended.extend(env.step(&zeros).episodes);
+        }
+        ended
+    };
+    // Without: every first episode is a full one, and it demotes (the control).
+    let plain = first_episodes(false);
+    assert!(plain.iter().all(|e| (e.length - 1.0).abs() < 0.021 && e.change == LevelChange::Demoted), "{plain:?}");
+    let random = first_episodes(true);
+    for agent in 0..8 {
+        let mine: Vec<_> = random.iter().filter(|e| e.agent == agent).collect();
+        assert!(mine.len() >= 2, "agent {agent}: a shortened episode, then a full one: {mine:?}");
+        assert!(mine[0].length <= 1.0 + 1e-9 && mine[0].change == LevelChange::Stayed, "{:?}", mine[0]);
+        assert!((mine[1].length - 1.0).abs() < 0.021 && mine[1].change == LevelChange::Demoted, "{:?}", mine[1]);
+    }
+    let mut lengths: Vec<u64> = random.iter().filter(|e| e.length < 1.0).map(|e| (e.length * 50.0).round() as u64).collect();
+    lengths.sort();
+    lengths.dedup();
+    assert!(lengths.len() >= 4, "first episodes end at spread times, in control steps: {lengths:?}");
 }
 
 #[test]
