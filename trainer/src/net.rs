@@ -32,8 +32,8 @@ pub struct Tower {
     mlp: Vec<nn::Linear>,
     heights: (i64, i64),
     history: (i64, i64),
-    /// The height images' memory layout (the bench compares both).
-    pub heights_layout: HeightsLayout,
+    /// The height images' memory layout; [`ActorCritic::set_heights_layout`] sets both towers'.
+    heights_layout: HeightsLayout,
 }
 
 impl Tower {
