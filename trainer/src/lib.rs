@@ -22,6 +22,11 @@ pub struct TrainState {
     pub learning_rate: f64,
     pub elapsed_s: f64,
     pub levels: Vec<u32>,
+    /// Every agent's curriculum category beside its level, so that a resume
+    /// with other `curriculum.weights` gives each category its own levels back
+    /// (absent in older checkpoints: their agents were spread evenly).
+    #[serde(default)]
+    pub categories: Vec<String>,
     /// The log's window of the last episodes, (return, length in s), so that
     /// a resumed run's curves go on where they stopped instead of dropping
     /// to zero while the window refills (absent in older checkpoints).

@@ -8,6 +8,7 @@ use crate::config::TrainConfig;
 use crate::net::ActorCritic;
 use crate::ppo::{Ppo, Rollout, Transition, UpdateStats};
 use crate::{TrainState, log::TrainLog};
+use acro_terrain::lanes::Category;
 use acro_training::VecEnv;
 use anyhow::{Context, Result};
 use std::path::{Path, PathBuf};
@@ -81,12 +82,14 @@ impl Runner {
         tracing::info!("networks and PPO update on {device:?} (run.device = {:?}); environments on the CPU", config.run.device);
         let mut vs = nn::VarStore::new(device);
         let ac = crate::model(&vs, &config);
-        let mut state = TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), recent_episodes: Default::default() };
+        let mut state =
+            TrainState { iteration: 0, total_steps: 0, learning_rate: config.ppo.learning_rate, elapsed_s: 0.0, levels: Vec::new(), categories: Vec::new(), recent_episodes: Default::default() };
         if resume {
             vs.load(run.join("weights.ot")).context("loading the checkpoint's weights")?;
             ac.project_std();
             state = serde_json::from_str(&std::fs::read_to_string(run.join("state.json"))?)?;
-            env.set_levels(&state.levels);
+            let categories = state.categories.iter().map(|c| Category::parse(c).with_context(|| format!("state.json: unknown category '{c}'"))).collect::<Result<Vec<_>>>()?;
+            env.set_levels(&state.levels, (!categories.is_empty()).then_some(categories.as_slice())).map_err(|e| anyhow::anyhow!(e))?;
             tracing::info!("resumed {} at iteration {} ({} steps)", run.display(), state.iteration, state.total_steps);
         } else if let Some(path) = &config.run.init_actor {
             crate::net::load_actor_file(&vs, path).context("run.init_actor")?;
@@ -134,6 +137,7 @@ impl Runner {
     /// Weights, state and the exported actor, each replaced atomically; and the curves.
     pub fn checkpoint(&mut self) -> Result<()> {
         self.state.levels = self.env.levels();
+        self.state.categories = self.env.categories().iter().map(|c| c.name().to_string()).collect();
         let tmp = self.run.join("weights.ot.tmp");
         self.vs.save(&tmp)?;
         std::fs::rename(&tmp, self.run.join("weights.ot"))?;

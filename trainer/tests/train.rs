@@ -29,6 +29,11 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
         assert!(run.join(file).exists(), "{file}");
     }
     assert_eq!(state_iteration(&run), 4);
+    // Every agent's category is saved beside its level (a resume with other weights maps them by category).
+    let state: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run.join("state.json")).unwrap()).unwrap();
+    let (levels, categories) = (state["levels"].as_array().unwrap(), state["categories"].as_array().unwrap());
+    assert!(!levels.is_empty() && categories.len() == levels.len(), "{state}");
+    assert!(categories.iter().all(|c| acro_terrain::lanes::Category::parse(c.as_str().unwrap()).is_some()), "{state}");
     let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 1 + 4, "{log}");
     assert!(log.lines().next().unwrap().contains("level_flat"), "{log}");

@@ -3,19 +3,25 @@
 //! After an episode, the distance it covered against the expected
 //! v_cmd · 20 s moves it: above 80 % one level up, below 40 % one down; an
 //! agent that passes the last level goes to a random level of its category.
+//! `weights` share the agents out unevenly (legged_gym's `terrain_proportions`).
 
 use crate::ConfigError;
 use acro_terrain::lanes::{Category, LEVELS, difficulty};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 
 /// The `[env.curriculum]` section: the terrain mix and the promotion rule.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct CurriculumConfig {
-    /// Categories in the mix (agents are spread over them evenly).
+    /// Categories in the mix (agents are spread over them evenly unless `weights` says otherwise).
     pub categories: Vec<String>,
+    /// Relative share of the agents per category (name → weight, 1 where
+    /// absent): `{ steps = 4, flat = 1 }` puts four times as many agents on
+    /// steps as on flat ground.
+    pub weights: BTreeMap<String, f64>,
     /// Agents start at a random level up to this one.
     pub max_initial_level: u32,
     /// The window the expected distance is counted over \[s\].
@@ -28,7 +34,14 @@ pub struct CurriculumConfig {
 
 impl Default for CurriculumConfig {
     fn default() -> Self {
-        CurriculumConfig { categories: Category::ALL.iter().map(|c| c.name().to_string()).collect(), max_initial_level: 3, window: 20.0, promote_above: 0.8, demote_below: 0.4 }
+        CurriculumConfig {
+            categories: Category::ALL.iter().map(|c| c.name().to_string()).collect(),
+            weights: BTreeMap::new(),
+            max_initial_level: 3,
+            window: 20.0,
+            promote_above: 0.8,
+            demote_below: 0.4,
+        }
     }
 }
 
@@ -41,9 +54,35 @@ impl CurriculumConfig {
         self.categories.iter().map(|c| Category::parse(c).ok_or_else(|| ConfigError::new("curriculum.categories", format!("'{c}' is none of {:?}", Category::ALL.map(|c| c.name()))))).collect()
     }
 
-    /// Refuses an empty or unknown category, an initial level past the last, and a promotion rule that cannot work.
+    /// Each category's weight, in the order of `categories`.
+    fn category_weights(&self) -> Vec<f64> {
+        self.categories.iter().map(|c| self.weights.get(c).copied().unwrap_or(1.0)).collect()
+    }
+
+    /// Which category each of `agents` agents gets, in agent order.
+    pub fn assign(&self, agents: usize) -> Result<Vec<Category>, ConfigError> {
+        Ok(assign_categories(&self.parsed_categories()?, &self.category_weights(), agents))
+    }
+
+    /// The same assignment without the weights: how checkpoints written before
+    /// `weights` existed had their agents spread.
+    pub fn assign_evenly(&self, agents: usize) -> Result<Vec<Category>, ConfigError> {
+        Ok(assign_categories(&self.parsed_categories()?, &[], agents))
+    }
+
+    /// Refuses an empty or unknown category, a weight of a category not in the
+    /// mix or one not positive, an initial level past the last, and a promotion
+    /// rule that cannot work.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.parsed_categories()?;
+        for (name, weight) in &self.weights {
+            if !self.categories.contains(name) {
+                return Err(ConfigError::new("curriculum.weights", format!("'{name}' is not in curriculum.categories {:?}", self.categories)));
+            }
+            if !(weight.is_finite() && *weight > 0.0) {
+                return Err(ConfigError::new("curriculum.weights", format!("{name} = {weight}: a weight must be positive and finite")));
+            }
+        }
         if self.max_initial_level >= LEVELS {
             return Err(ConfigError::new("curriculum.max_initial_level", format!("{} is not below {LEVELS}", self.max_initial_level)));
         }
@@ -52,6 +91,28 @@ impl CurriculumConfig {
         }
         Ok(())
     }
+}
+
+/// Deals `agents` agents out over `categories` in proportion to `weights`
+/// (all 1 where empty), interleaved: smooth weighted round-robin, so that any
+/// run of consecutive agents (a world's share, the first few) holds the mix
+/// too. Equal weights give agent k category k mod n, the spread of every
+/// checkpoint written before the weights existed.
+fn assign_categories(categories: &[Category], weights: &[f64], agents: usize) -> Vec<Category> {
+    let weights: Vec<f64> = if weights.is_empty() { vec![1.0; categories.len()] } else { weights.to_vec() };
+    let total: f64 = weights.iter().sum();
+    let mut credit = vec![0.0; categories.len()];
+    (0..agents)
+        .map(|_| {
+            for (c, w) in credit.iter_mut().zip(&weights) {
+                *c += w;
+            }
+            // The first of the largest credits: ties go to the earlier category.
+            let pick = (0..credit.len()).fold(0, |best, i| if credit[i] > credit[best] { i } else { best });
+            credit[pick] -= total;
+            categories[pick]
+        })
+        .collect()
 }
 
 /// What an episode did to its agent's level.
@@ -80,12 +141,11 @@ pub struct Curriculum {
 }
 
 impl Curriculum {
-    /// Agents spread evenly over the categories, each at a random level up to `max_initial_level`.
+    /// Agents spread over the categories by their weights, each at a random level up to `max_initial_level`.
     pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, ConfigError> {
         config.validate()?;
-        let categories = config.parsed_categories()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let agents = (0..agents).map(|k| (categories[k % categories.len()], rng.random_range(0..=config.max_initial_level))).collect();
+        let agents = config.assign(agents)?.into_iter().map(|c| (c, rng.random_range(0..=config.max_initial_level))).collect();
         Ok(Curriculum { config, agents, pretraining: false, frozen: false, rng })
     }
 
@@ -209,6 +269,49 @@ mod tests {
         assert_eq!(c.update(0, 100.0, 0.6), LevelChange::Stayed);
         c.set_pretraining(false);
         assert_eq!(c.lane(0).0, Category::Steps);
+    }
+
+    #[test]
+    fn equal_weights_spread_agents_as_before_the_weights_existed() {
+        let config = CurriculumConfig::default();
+        let c = Curriculum::new(config.clone(), 20, 1).unwrap();
+        let categories = config.parsed_categories().unwrap();
+        for (k, (category, _)) in c.agents().iter().enumerate() {
+            assert_eq!(*category, categories[k % categories.len()], "agent {k}");
+        }
+        let ones = CurriculumConfig { weights: config.categories.iter().map(|c| (c.clone(), 1.0)).collect(), ..config.clone() };
+        assert_eq!(ones.assign(20).unwrap(), config.assign_evenly(20).unwrap());
+    }
+
+    #[test]
+    fn weights_share_the_agents_out_in_proportion_and_interleaved() {
+        let config: CurriculumConfig = toml::from_str(
+            r#"categories = ["flat", "steps", "boxes"]
+               weights = { steps = 4, boxes = 3 }"#,
+        )
+        .unwrap();
+        let agents = config.assign(800).unwrap();
+        let count = |c| agents.iter().filter(|a| **a == c).count();
+        assert_eq!((count(Category::Flat), count(Category::Steps), count(Category::Boxes)), (100, 400, 300));
+        // Any 8 consecutive agents hold the mix to within one agent a category.
+        for window in agents.windows(8) {
+            for (category, share) in [(Category::Flat, 1), (Category::Steps, 4), (Category::Boxes, 3)] {
+                let n = window.iter().filter(|a| **a == category).count();
+                assert!(n.abs_diff(share) <= 1, "{category:?} {n} of 8: {window:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn bad_weights_are_refused_with_the_reason() {
+        let refused = |weights: &str| {
+            let config: CurriculumConfig = toml::from_str(&format!("categories = [\"steps\", \"boxes\"]\nweights = {weights}")).unwrap();
+            config.validate().unwrap_err().to_string()
+        };
+        assert!(refused("{ gaps = 2 }").contains("'gaps' is not in"), "{}", refused("{ gaps = 2 }"));
+        assert!(refused("{ steps = 0 }").contains("positive"));
+        assert!(refused("{ steps = -1.5 }").contains("positive"));
+        assert!(refused("{ boxes = nan }").contains("positive"));
     }
 
     #[test]

@@ -18,6 +18,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// Lane spacing in the grid [m]: levels along x, categories along y.
@@ -399,17 +400,45 @@ impl VecEnv {
         self.worlds.iter().flat_map(|w| w.curriculum.agents().iter().map(|(_, l)| *l)).collect()
     }
 
-    /// Restores the levels saved by `levels` (agents keep their categories);
-    /// they take effect at each agent's next episode.
-    pub fn set_levels(&mut self, levels: &[u32]) {
-        let mut it = levels.iter();
+    /// Every agent's curriculum category, in agent order (saved in checkpoints beside the levels).
+    pub fn categories(&self) -> Vec<Category> {
+        self.worlds.iter().flat_map(|w| w.curriculum.agents().iter().map(|(c, _)| *c)).collect()
+    }
+
+    /// Restores the levels saved by `levels`, whose agents had `categories`
+    /// (`None`: a checkpoint from before `curriculum.weights`, whose agents
+    /// were spread evenly over this config's categories). Each agent takes the
+    /// next saved level of its own category, so a changed mix keeps every
+    /// category's levels; a category new to the mix keeps its initial levels.
+    /// They take effect at each agent's next episode.
+    pub fn set_levels(&mut self, levels: &[u32], categories: Option<&[Category]>) -> Result<(), EnvError> {
+        let saved = match categories {
+            Some(categories) => categories.to_vec(),
+            None => {
+                let mut even = Vec::new();
+                for world in &self.worlds {
+                    even.extend(self.config.curriculum.assign_evenly(world.agents.len())?);
+                }
+                even
+            }
+        };
+        let mut pools: BTreeMap<Category, Vec<u32>> = BTreeMap::new();
+        for (category, level) in saved.iter().zip(levels) {
+            pools.entry(*category).or_default().push(*level);
+        }
+        let mut taken: BTreeMap<Category, usize> = BTreeMap::new();
         for world in &mut self.worlds {
             for k in 0..world.agents.len() {
-                if let Some(level) = it.next() {
-                    world.curriculum.set_level(k, *level);
+                let category = world.curriculum.agents()[k].0;
+                if let Some(pool) = pools.get(&category) {
+                    let next = taken.entry(category).or_default();
+                    // More agents than were saved for this category: cycle its levels.
+                    world.curriculum.set_level(k, pool[*next % pool.len()]);
+                    *next += 1;
                 }
             }
         }
+        Ok(())
     }
 
     /// Evaluation: agent k on lanes\[k\] (cycled), fixed there, every episode

@@ -102,7 +102,7 @@ fn random_first_episodes_end_at_spread_times_and_leave_the_level_alone() {
         config.episode_length = 1.0;
         config.random_first_episodes = random;
         let mut env = VecEnv::new(config).unwrap();
-        env.set_levels(&[5; 8]);
+        env.set_levels(&[5; 8], None).unwrap();
         let zeros = vec![0f32; 8 * 12];
         let mut ended = Vec::new();
         for _ in 0..110 {
@@ -124,6 +124,35 @@ fn random_first_episodes_end_at_spread_times_and_leave_the_level_alone() {
     lengths.sort();
     lengths.dedup();
     assert!(lengths.len() >= 4, "first episodes end at spread times, in control steps: {lengths:?}");
+}
+
+#[test]
+fn a_checkpoints_levels_follow_their_categories_into_a_reweighted_mix() {
+    use acro_terrain::lanes::Category;
+    // A checkpoint of an even mix: steps agents at 12, boxes at 7, flat at 2.
+    let even = quiet(12, &["flat", "steps", "boxes"]);
+    let mut before = VecEnv::new(even.clone()).unwrap();
+    let level_of = |c: Category| match c {
+        Category::Flat => 2,
+        Category::Steps => 12,
+        _ => 7,
+    };
+    let levels: Vec<u32> = before.categories().into_iter().map(level_of).collect();
+    before.set_levels(&levels, None).unwrap();
+    assert_eq!(before.levels(), levels, "an unchanged mix restores every agent's own level");
+    // The same checkpoint resumed with steps weighted 4 to 1: the steps agents
+    // it adds take the steps levels, not whatever the agent index held before.
+    let mut weighted = even.clone();
+    weighted.curriculum.weights = [("steps".to_string(), 4.0)].into();
+    for saved in [None, Some(before.categories())] {
+        let mut after = VecEnv::new(weighted.clone()).unwrap();
+        let categories = after.categories();
+        assert_eq!(categories.iter().filter(|c| **c == Category::Steps).count(), 8);
+        after.set_levels(&levels, saved.as_deref()).unwrap();
+        for (category, level) in categories.iter().zip(after.levels()) {
+            assert_eq!(level, level_of(*category), "{category:?} ({saved:?})");
+        }
+    }
 }
 
 #[test]
