@@ -469,6 +469,9 @@ impl VecEnv {
                 }
             }
         }
+        // In the config's order (the log's columns), not the agents' first appearance.
+        let order = self.config.curriculum.parsed_categories().unwrap_or_default();
+        sums.sort_by_key(|(c, _, _)| order.iter().position(|o| o == c));
         sums.into_iter().map(|(c, s, n)| (c, s / n as f64)).collect()
     }
 

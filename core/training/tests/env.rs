@@ -152,6 +152,9 @@ fn a_checkpoints_levels_follow_their_categories_into_a_reweighted_mix() {
         for (category, level) in categories.iter().zip(after.levels()) {
             assert_eq!(level, level_of(*category), "{category:?} ({saved:?})");
         }
+        // The mean levels (the log's columns) keep the config's order, whichever category the first agent got.
+        assert_eq!(categories[0], Category::Steps);
+        assert_eq!(after.mean_levels(), vec![(Category::Flat, 2.0), (Category::Steps, 12.0), (Category::Boxes, 7.0)]);
     }
 }
 
