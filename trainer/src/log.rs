@@ -78,6 +78,9 @@ type PlotRow = (usize, f64, f64, Vec<(Category, f64)>);
 pub struct TrainLog {
     file: std::fs::File,
     rows: Vec<PlotRow>,
+    /// The header's level columns: every row writes its levels in this
+    /// order, whatever order the environment lists them in.
+    columns: Option<Vec<Category>>,
 }
 
 impl TrainLog {
@@ -86,6 +89,7 @@ impl TrainLog {
     pub fn open(run: &Path, resume: bool, checkpoint_iteration: usize) -> Result<TrainLog> {
         let path = run.join("log.csv");
         let mut rows = Vec::new();
+        let mut columns = None;
         if resume && path.exists() {
             let text = std::fs::read_to_string(&path)?;
             let kept: Vec<&str> =
@@ -93,6 +97,7 @@ impl TrainLog {
             let text = with_trailer(&kept).join("\n") + "\n";
             std::fs::write(&path, &text)?;
             let header: Vec<&str> = text.lines().next().unwrap_or("").split(',').collect();
+            columns = Some(header.iter().filter_map(|h| h.strip_prefix("level_").and_then(Category::parse)).collect());
             for line in text.lines().skip(1) {
                 let f: Vec<&str> = line.split(',').collect();
                 let parse = |k: usize| f.get(k).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
@@ -102,16 +107,19 @@ impl TrainLog {
         }
         let fresh = !resume || !path.exists();
         let file = std::fs::OpenOptions::new().create(true).append(!fresh).write(true).truncate(fresh).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(TrainLog { file, rows })
+        Ok(TrainLog { file, rows, columns: columns.filter(|_| !fresh) })
     }
 
     pub fn append(&mut self, row: &Row) -> Result<()> {
-        if self.rows.is_empty() && self.file.metadata()?.len() == 0 {
+        if self.file.metadata()?.len() == 0 {
             let levels: Vec<String> = row.levels.iter().map(|(c, _)| format!("level_{}", c.name())).collect();
             writeln!(self.file, "{HEADER},{},{}", levels.join(","), TRAILER.join(","))?;
+            self.columns = Some(row.levels.iter().map(|(c, _)| *c).collect());
         }
         let s = &row.stats;
-        let levels: Vec<String> = row.levels.iter().map(|(_, l)| format!("{l:.3}")).collect();
+        // Under the header's columns; a category the header lacks is left out, a missing one left empty.
+        let columns = self.columns.as_deref().unwrap_or_default();
+        let levels: Vec<String> = columns.iter().map(|c| row.levels.iter().find(|(r, _)| r == c).map(|(_, l)| format!("{l:.3}")).unwrap_or_default()).collect();
         writeln!(
             self.file,
             "{},{},{:.5},{:.3},{:.1},{:.1},{:.5},{:.5},{:.4},{:.5},{:.6},{:.4},{},{},{:.4},{:.5}",
@@ -209,4 +217,32 @@ pub fn font_available() -> bool {
         tracing::warn!("no DejaVu Sans font: curves.png is not drawn (apt install fonts-dejavu-core)");
         false
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(iteration: usize, levels: Vec<(Category, f64)>) -> Row {
+        Row { iteration, steps: 0, mean_return: 0.0, mean_length: 0.0, levels, steps_per_s: 0.0, samples_per_s: 0.0, stats: UpdateStats::default(), std: 0.5, pretraining: false }
+    }
+
+    #[test]
+    fn rows_write_their_levels_under_the_headers_columns_whatever_their_order() {
+        let run = std::env::temp_dir().join(format!("acro_log_columns_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&run);
+        std::fs::create_dir_all(&run).unwrap();
+        let mut log = TrainLog::open(&run, false, 0).unwrap();
+        log.append(&row(1, vec![(Category::Flat, 1.0), (Category::Steps, 2.0)])).unwrap();
+        drop(log);
+        // Resumed, with the environment listing the categories the other way round.
+        let mut log = TrainLog::open(&run, true, 1).unwrap();
+        log.append(&row(2, vec![(Category::Steps, 12.0), (Category::Flat, 11.0)])).unwrap();
+        let text = std::fs::read_to_string(run.join("log.csv")).unwrap();
+        let lines: Vec<Vec<&str>> = text.lines().map(|l| l.split(',').collect()).collect();
+        let column = |name: &str| lines[0].iter().position(|h| *h == name).unwrap();
+        assert_eq!((lines[2][column("level_flat")], lines[2][column("level_steps")]), ("11.000", "12.000"), "{text}");
+        assert_eq!(lines[2].len(), lines[0].len(), "{text}");
+        let _ = std::fs::remove_dir_all(&run);
+    }
 }
