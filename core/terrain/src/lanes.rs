@@ -109,8 +109,24 @@ fn slab(x0: f64, x1: f64, top: f64, y_half: f64) -> Shape {
     Shape::Box { center: [(x0 + x1) / 2.0, 0.0, top / 2.0], half_extents: [(x1 - x0) / 2.0, y_half, top / 2.0], rpy: [0.0; 3] }
 }
 
+/// How lanes are shaped beyond their category and level (the training
+/// config's `[env.lanes]`); the default is the lanes as they always were.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LaneOptions {
+    /// Every second step platform, the first included, is a table of a width
+    /// drawn from this range \[m\], centred on the lane's line, as the
+    /// Barkour course's 1.2 m wide tables; the others span the lane. `None`:
+    /// every platform spans the lane.
+    pub step_table_widths: Option<[f64; 2]>,
+}
+
 /// Builds a lane, deterministic for (category, level, seed).
 pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
+    build_lane_with(category, level, seed, &LaneOptions::default())
+}
+
+/// Builds a lane with `options`, deterministic for (category, level, seed, options).
+pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &LaneOptions) -> Lane {
     let d = difficulty(category, level);
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ ((category as u64) << 32) ^ level as u64);
     let mut shapes = Vec::new();
@@ -120,10 +136,19 @@ pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
         Category::Flat => {}
         Category::Steps => {
             // Platforms of height D, 1.5 m long, with 1.5 m of ground between.
+            // A policy trained only on platforms spanning the lane climbs a
+            // 4 m wide 0.55 m table and falls off the course's 1.2 m wide one
+            // (policy_models/paper_cpu/README.md): tables teach it the narrow top.
             let mut x = FIRST_OBSTACLE;
+            let mut k = 0;
             while x + 1.5 <= LAST_OBSTACLE {
-                shapes.push(slab(x, x + 1.5, d, HALF_WIDTH));
+                let half_width = match options.step_table_widths {
+                    Some([narrow, wide]) if k % 2 == 0 => rng.random_range(narrow..=wide) / 2.0,
+                    _ => HALF_WIDTH,
+                };
+                shapes.push(slab(x, x + 1.5, d, half_width));
                 x += 3.0;
+                k += 1;
             }
         }
         Category::Boxes => {
@@ -246,6 +271,28 @@ mod tests {
         assert!((difficulty(Category::Steps, 10) - 0.45).abs() < 1e-12);
         assert!((difficulty(Category::Steps, 19) - (0.1 + 19.0 * 0.7 / 20.0)).abs() < 1e-12);
         assert!((difficulty(Category::Slopes, 19).to_degrees() - 29.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn step_tables_alternate_with_platforms_that_span_the_lane() {
+        let plain = build_lane(Category::Steps, 13, 5);
+        assert_eq!(plain, build_lane_with(Category::Steps, 13, 5, &LaneOptions::default()), "the default is the lanes as before");
+        let tables = build_lane_with(Category::Steps, 13, 5, &LaneOptions { step_table_widths: Some([1.2, 2.0]) });
+        assert_eq!(tables.terrain.shapes.len(), plain.terrain.shapes.len());
+        let half_widths: Vec<f64> = tables.terrain.shapes.iter().map(|s| if let Shape::Box { half_extents, .. } = s { half_extents[1] } else { panic!("{s:?}") }).collect();
+        for (k, half) in half_widths.iter().enumerate() {
+            if k % 2 == 0 {
+                assert!((0.6..=1.0).contains(half), "platform {k} is a table: {half}");
+            } else {
+                assert_eq!(*half, HALF_WIDTH, "platform {k} spans the lane");
+            }
+        }
+        assert!(half_widths.len() >= 4);
+        // On a table's top, and beside it on the ground.
+        let first = &tables.terrain.shapes[0];
+        let Shape::Box { center, half_extents, .. } = first else { unreachable!() };
+        assert!((tables.terrain.height_at(center[0], 0.0) - tables.difficulty).abs() < 1e-9);
+        assert_eq!(tables.terrain.height_at(center[0], half_extents[1] + 0.2), 0.0);
     }
 
     #[test]

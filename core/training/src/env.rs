@@ -11,7 +11,7 @@ use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
 use acro_physics::{Engine, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
-use acro_terrain::lanes::{Category, LEVELS, Lane, build_lane};
+use acro_terrain::lanes::{Category, LANE_WIDTH, LEVELS, Lane, LaneOptions, build_lane_with};
 use acro_terrain::scan::HeightSource;
 use acro_terrain::{HeightIndex, Terrain};
 use rand::{Rng, SeedableRng};
@@ -65,9 +65,38 @@ pub struct EnvConfig {
     pub rewards: RewardConfig,
     /// The terrain curriculum.
     pub curriculum: CurriculumConfig,
+    /// How the lanes are shaped beyond category and level.
+    pub lanes: LanesConfig,
     /// The physics engine: rapier trains; the evaluations may check a
     /// policy on MuJoCo as well (sim-to-sim).
     pub engine: Engine,
+}
+
+/// The `[env.lanes]` section (`acro_terrain::lanes::LaneOptions`).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LanesConfig {
+    /// Every second step platform, the first included, is a table of a width
+    /// drawn from this [narrow, wide] range \[m\] instead of spanning the
+    /// 4 m lane (the Barkour course's tables are 1.2 m wide). Absent: every
+    /// platform spans the lane.
+    pub step_table_widths: Option<[f64; 2]>,
+}
+
+impl LanesConfig {
+    /// The lane builder's options.
+    pub fn options(&self) -> LaneOptions {
+        LaneOptions { step_table_widths: self.step_table_widths }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if let Some([narrow, wide]) = self.step_table_widths
+            && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
+        {
+            return Err(ConfigError::new("env.lanes.step_table_widths", format!("[{narrow}, {wide}]: a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
+        }
+        Ok(())
+    }
 }
 
 /// Ranges from legged_gym's ANYmal C configuration.
@@ -117,6 +146,7 @@ impl Default for EnvConfig {
             mask: Vec::new(),
             rewards: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
+            lanes: LanesConfig::default(),
             engine: Engine::Rapier,
         }
     }
@@ -160,6 +190,7 @@ impl EnvConfig {
         }
         Layout::standard().with_masked(&self.mask).map_err(|e| ConfigError::new("env.mask", e.to_string()))?;
         self.rewards.validate()?;
+        self.lanes.validate()?;
         self.curriculum.validate()
     }
 
@@ -188,11 +219,11 @@ impl HeightSource for TileHeights<'_> {
     }
 }
 
-fn grid(seed: u64) -> Vec<Tile> {
+fn grid(seed: u64, options: &LaneOptions) -> Vec<Tile> {
     let mut tiles = Vec::with_capacity(Category::ALL.len() * LEVELS as usize);
     for (c, category) in Category::ALL.iter().enumerate() {
         for level in 0..LEVELS {
-            let lane = build_lane(*category, level, seed);
+            let lane = build_lane_with(*category, level, seed, options);
             let heights = HeightIndex::new(&lane.terrain);
             tiles.push(Tile { lane, offset: [level as f64 * TILE_X, c as f64 * TILE_Y], heights });
         }
@@ -323,7 +354,7 @@ impl VecEnv {
     pub fn new(config: EnvConfig) -> Result<VecEnv, EnvError> {
         config.validate()?;
         let model = RobotModel::anymal_c();
-        let tiles = Arc::new(grid(config.seed));
+        let tiles = Arc::new(grid(config.seed, &config.lanes.options()));
         let terrain = grid_terrain(&tiles);
         // The masked blocks travel in the layout: the builders zero them, and
         // the exported model carries them to whoever runs it.
@@ -393,6 +424,11 @@ impl VecEnv {
     /// Whether every agent is on flat ground for pretraining.
     pub fn pretraining(&self) -> bool {
         self.pretraining
+    }
+
+    /// The lane agents on `category` at `level` train on.
+    pub fn lane(&self, category: Category, level: u32) -> &Lane {
+        &self.tiles[tile_index(category, level)].lane
     }
 
     /// Every agent's curriculum level, in agent order (saved in checkpoints).

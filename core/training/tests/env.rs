@@ -213,3 +213,24 @@ fn an_agent_on_a_lane_away_from_the_grid_origin_sees_its_own_lanes_obstacles() {
     assert!(raised >= acro_terrain::scan::SCAN_LATERAL_POINTS, "{raised} scan points see the platform");
     assert!(flat.iter().all(|h| (h - flat[0]).abs() < 1e-3), "flat ground reads flat");
 }
+
+#[test]
+fn step_tables_reach_the_lanes_the_agents_train_on_and_bad_widths_are_refused() {
+    use acro_terrain::lanes::Category;
+    let first_platform_side = |widths: Option<[f64; 2]>| {
+        let mut config = quiet(1, &["steps"]);
+        config.lanes.step_table_widths = widths;
+        let env = VecEnv::new(config).unwrap();
+        // Level 13: 0.555 m, the course's table height. The first platform
+        // stands at x 2.0-3.5 m; 0.9 m beside the lane's line is off a 1.2 m table.
+        let lane = env.lane(Category::Steps, 13);
+        (lane.terrain.height_at(2.75, 0.0), lane.terrain.height_at(2.75, 0.9))
+    };
+    assert_eq!(first_platform_side(None), (0.555, 0.555), "a platform across the lane");
+    let (top, beside) = first_platform_side(Some([1.2, 1.2]));
+    assert!((top - 0.555).abs() < 1e-9 && beside == 0.0, "a 1.2 m table: {top} {beside}");
+    let mut config = quiet(1, &["steps"]);
+    config.lanes.step_table_widths = Some([2.0, 1.2]);
+    let refused = VecEnv::new(config).err().expect("refused").to_string();
+    assert!(refused.contains("env.lanes.step_table_widths"), "{refused}");
+}
