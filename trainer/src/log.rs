@@ -107,7 +107,7 @@ impl TrainLog {
         }
         let fresh = !resume || !path.exists();
         let file = std::fs::OpenOptions::new().create(true).append(!fresh).write(true).truncate(fresh).open(&path).with_context(|| format!("cannot open {}", path.display()))?;
-        Ok(TrainLog { file, rows, columns: columns.filter(|_| !fresh) })
+        Ok(TrainLog { file, rows, columns })
     }
 
     pub fn append(&mut self, row: &Row) -> Result<()> {
