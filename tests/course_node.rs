@@ -97,20 +97,61 @@ fn a_robot_through_every_gate_completes_and_is_scored_by_its_time() {
     }
 }
 
-#[test]
-fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
-    let domain = 60;
-    let out = scratch_dir("course_eval");
+/// `runs` of `model` twice: live (sim, policy and course node as processes
+/// on DDS, lock-step) into the first folder, and with `acro eval` (no DDS)
+/// into the second; and the course node's output.
+fn live_and_in_process(domain: u16, model: &str, label: &str, runs: u32, timeout_factor: f64) -> (std::path::PathBuf, std::path::PathBuf, String) {
+    let model = repo_root().join(model);
+    let out = scratch_dir(&format!("course_eval_{label}"));
     let mut sim = command_in_domain(acro(), domain);
     sim.args(["sim", "--mode", "lockstep", "--course", course_file().to_str().unwrap()]);
     let _sim = ChildGuard::spawn("acro sim", sim);
     let mut policy = command_in_domain(acro(), domain);
-    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap()]);
+    policy.args(["policy", "--mode", "lockstep", "--model", model.to_str().unwrap()]);
     let _policy = ChildGuard::spawn("acro policy", policy);
+    let (runs, timeout_factor) = (runs.to_string(), timeout_factor.to_string());
     let mut course = command_in_domain(acro(), domain);
-    course.args(["course", "--course", course_file().to_str().unwrap(), "--runs", "3", "--timeout-factor", "0.1", "--output-dir", out.to_str().unwrap(), "--label", "stand_still"]);
+    course.args(["course", "--course", course_file().to_str().unwrap(), "--runs", &runs, "--timeout-factor", &timeout_factor, "--output-dir", out.to_str().unwrap(), "--label", label]);
+    let stdout = run_ok("acro course", course, Duration::from_secs(120));
+    let eval_out = scratch_dir(&format!("course_eval_{label}_inprocess"));
+    let mut eval = Command::new(acro());
+    eval.args(["eval", "--model", model.to_str().unwrap(), "--course", course_file().to_str().unwrap()]);
+    eval.args(["--runs", &runs, "--timeout-factor", &timeout_factor, "--output-dir", eval_out.to_str().unwrap(), "--label", label]);
+    run_ok("acro eval", eval, Duration::from_secs(120));
+    (out, eval_out, stdout)
+}
+
+fn csv_rows(dir: &std::path::Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(dir.join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect()
+}
+
+/// The live runs are `acro eval`'s, run by run: the same seeds and speeds
+/// give the same gates, trips and end, to one 5 ms step.
+fn assert_same_runs(live: &std::path::Path, in_process: &std::path::Path) {
+    let (dds, direct) = (csv_rows(live), csv_rows(in_process));
+    assert_eq!(dds.len(), direct.len());
+    for (a, b) in dds.iter().zip(&direct) {
+        // run, completed, score, (run_time), expected_time, commanded_speed, gates, gates_total, obstacles, failed, trips, ..., end_reason
+        for column in [0, 1, 2, 4, 5, 6, 7, 8, 9, 10, 13] {
+            assert_eq!(a[column], b[column], "column {column}: DDS {a:?} vs eval {b:?}");
+        }
+        let close = |column: usize, tolerance: f64| {
+            let (x, y): (f64, f64) = (a[column].parse().unwrap(), b[column].parse().unwrap());
+            assert!((x - y).abs() <= tolerance * x.abs().max(1.0), "column {column}: DDS {x} vs eval {y}");
+        };
+        close(3, 0.002); // run time (one 5 ms step)
+        // Mean torque squared: the DDS path pairs each odometry with the
+        // joint state of the same step; only a lost best-effort sample can
+        // move it.
+        close(11, 0.01);
+        close(12, 0.05); // trajectory length (best-effort samples may be missed)
+    }
+}
+
+#[test]
+fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
     let started = Instant::now();
-    let stdout = run_ok("acro course --runs 3", course, Duration::from_secs(120));
+    let (out, eval_out, stdout) = live_and_in_process(60, "policy_models/stand_still.onnx", "stand_still", 3, 0.1);
     assert!(stdout.contains("stand_still") && stdout.contains("0.00"), "{stdout}");
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["runs"], 3);
@@ -125,33 +166,20 @@ fn an_evaluation_of_the_stand_still_policy_on_the_sim_scores_zero() {
         assert!((0.4..=0.8).contains(&speed), "run {k}: {line}");
         assert!(line.contains("timeout"), "run {k}: {line}");
     }
-    assert!(started.elapsed() < Duration::from_secs(120));
-
+    assert!(started.elapsed() < Duration::from_secs(240));
     // acro eval (no DDS) gives the same metrics for the same seed.
-    let eval_out = scratch_dir("course_eval_inprocess");
-    let mut eval = Command::new(acro());
-    eval.args(["eval", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap(), "--course", course_file().to_str().unwrap()]);
-    eval.args(["--runs", "3", "--timeout-factor", "0.1", "--output-dir", eval_out.to_str().unwrap(), "--label", "stand_still"]);
-    run_ok("acro eval", eval, Duration::from_secs(120));
-    let rows = |dir: &std::path::Path| -> Vec<Vec<String>> { std::fs::read_to_string(dir.join("runs.csv")).unwrap().lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect() };
-    let (dds, direct) = (rows(&out), rows(&eval_out));
-    assert_eq!(dds.len(), direct.len());
-    for (a, b) in dds.iter().zip(&direct) {
-        // run, completed, score, (run_time), expected_time, commanded_speed, gates, gates_total, obstacles, failed, trips
-        for column in [0, 1, 2, 4, 5, 6, 7, 8, 9, 10] {
-            assert_eq!(a[column], b[column], "column {column}: DDS {a:?} vs eval {b:?}");
-        }
-        let close = |column: usize, tolerance: f64| {
-            let (x, y): (f64, f64) = (a[column].parse().unwrap(), b[column].parse().unwrap());
-            assert!((x - y).abs() <= tolerance * x.abs().max(1.0), "column {column}: DDS {x} vs eval {y}");
-        };
-        close(3, 0.002); // run time (one 5 ms step)
-        // Mean torque squared: the DDS path pairs each odometry with the
-        // joint state of the same step; only a lost best-effort sample can
-        // move it.
-        close(11, 0.01);
-        close(12, 0.05); // trajectory length (best-effort samples may be missed)
-    }
+    assert_same_runs(&out, &eval_out);
+}
+
+/// A walking actor's runs after the first as well: each starts as `acro
+/// eval`'s do, with no history or action of the run before, no targets
+/// answering its last state, and its own speed and goals from the first step.
+#[test]
+fn a_walking_actors_live_runs_are_acro_evals_run_by_run() {
+    let (out, eval_out, _) = live_and_in_process(65, "policy_models/cpu_small/policy.onnx", "cpu_small", 4, 0.3);
+    let rows = csv_rows(&out);
+    assert!(rows.iter().any(|r| r[13].contains("fell")), "the walking actor falls at the table: {rows:?}");
+    assert_same_runs(&out, &eval_out);
 }
 
 #[test]

@@ -28,6 +28,11 @@ impl GoalTracker {
         self.next
     }
 
+    /// Back to the first goal (the robot starts the course again).
+    pub fn restart(&mut self) {
+        self.next = 0;
+    }
+
     /// Whether every goal was reached.
     pub fn finished(&self) -> bool {
         self.next >= self.goals.len()

@@ -57,6 +57,16 @@ impl<A: Actor> PolicyStep<A> {
         self.goals = GoalTracker::new(goals);
     }
 
+    /// A new episode on the same goals: the history, the previous action and
+    /// the progress along the goals start again, as in a fresh step. What
+    /// the node calls when the sim restarts (`acro eval` starts each run
+    /// with a fresh step), so that a run does not begin with the history of
+    /// the one before.
+    pub fn restart(&mut self) {
+        self.builder.reset();
+        self.goals.restart();
+    }
+
     /// One control step: the observation of `robot` over the ground `heights`
     /// knows, the actor's actions, and the joint targets they give.
     pub fn act<H: HeightSource + ?Sized>(&mut self, robot: &RobotInput, heights: &H) -> Result<[f64; 12], RuntimeError> {
@@ -148,6 +158,29 @@ mod tests {
         for (i, t) in first.iter().enumerate() {
             assert!(*t >= info.joint_limits[i][0] && *t <= info.joint_limits[i][1], "joint {i}: {t}");
         }
+    }
+
+    #[test]
+    fn a_restarted_step_feeds_what_a_fresh_step_feeds() {
+        let info = ModelInfo::standard();
+        let flat = Terrain { shapes: vec![] };
+        let mut goals = vec![[1.0, 0.0, 0.0], [2.0, 1.0, 0.0]];
+        let mut walked = PolicyStep::new(Fixed { info: info.clone(), action: 0.7, fed: vec![] });
+        walked.set_goals(goals.clone());
+        let mut moved = standing();
+        moved.base_position = [1.1, 0.1, 0.6];
+        moved.joint_positions[2] += 0.3;
+        for _ in 0..5 {
+            walked.act(&moved, &flat).unwrap();
+        }
+        assert_eq!(walked.goals.next_index(), 1, "the first goal was reached");
+        walked.restart();
+        walked.act(&standing(), &flat).unwrap();
+        let mut fresh = PolicyStep::new(Fixed { info: info.clone(), action: 0.7, fed: vec![] });
+        fresh.set_goals(std::mem::take(&mut goals));
+        fresh.act(&standing(), &flat).unwrap();
+        assert_eq!(walked.observation(), fresh.observation(), "history, previous action and heading to the first goal as new");
+        assert_eq!(walked.steps, 6, "the counters go on");
     }
 
     #[test]

@@ -92,6 +92,13 @@ pub struct CourseRun {
 impl CourseRun {
     /// Starts the run at `now`: the first reset request goes into `out`.
     pub fn start(course: Course, plan: RunPlan, now: Instant, out: &mut Vec<CourseOutput>) -> CourseRun {
+        // The run's goals and speed before the reset: a lock-step policy
+        // acts on the restarted sim's first state at once, before the restart
+        // reaches this node, and would take that step at the last run's speed
+        // or, in the first run, with no goals (`acro eval` runs every step
+        // with the run's own).
+        out.push(CourseOutput::Goals(goals_message(&course)));
+        out.push(cmd_vel(plan.speed));
         out.push(CourseOutput::Reset(StringMsg { data: plan.seed.to_string() }));
         CourseRun { course, plan, phase: Phase::Resetting { since: now, last_request: now }, feet: Aligned::default(), joints: Aligned::default() }
     }
@@ -151,7 +158,6 @@ impl CourseRun {
         let scoring = ScoringConfig { timeout_factor: self.plan.timeout_factor, ..Default::default() };
         let scorer = RunScorer::starting_at(self.course.clone(), self.plan.speed, scoring, 0.0);
         out.push(CourseOutput::Event(event_message(self.plan.run, &Event::Start { time: 0.0 }, Time::ZERO, self.course.start)));
-        out.push(CourseOutput::Goals(goals_message(&self.course)));
         out.push(cmd_vel(self.plan.speed));
         self.phase = Phase::Running { scorer: Box::new(scorer), last_command: now, last_input: now };
     }

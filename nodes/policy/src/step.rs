@@ -117,11 +117,15 @@ pub struct PolicyCore {
     goals_generation: u64,
     /// Ticks without targets because an input was stale.
     pub skipped_stale: u64,
+    /// The odometry stamp of the last step: one earlier than it is a sim restart.
+    last_stamp: Option<i64>,
+    /// Sim restarts seen (the odometry's stamp went back).
+    pub restarts: u64,
 }
 
 impl PolicyCore {
     pub fn new(runtime: PolicyRuntime) -> PolicyCore {
-        PolicyCore { step: PolicyStep::new(runtime), goals_generation: 0, skipped_stale: 0 }
+        PolicyCore { step: PolicyStep::new(runtime), goals_generation: 0, skipped_stale: 0, last_stamp: None, restarts: 0 }
     }
 
     /// One control step on the newest inputs: observation → actions → targets.
@@ -133,6 +137,19 @@ impl PolicyCore {
             self.step.set_goals(sensors.goals.to_vec());
             self.goals_generation = sensors.goals_generation;
         }
+        let stamp = sensors.inputs.odometry.as_ref().map(|o| o.stamp.to_nanos());
+        if let (Some(now), Some(before)) = (stamp, self.last_stamp)
+            && now < before
+        {
+            // The sim was reset (`/sim/reset`, a bag played again): a new
+            // episode, which `acro eval` starts with a fresh step. Carrying
+            // the last run's history and action into it made the live
+            // evaluation's runs after the first differ from `acro eval`'s.
+            self.step.restart();
+            self.restarts += 1;
+            tracing::info!("the odometry's stamp went back ({:.3} s to {:.3} s): a sim restart, the history starts again", before as f64 * 1e-9, now as f64 * 1e-9);
+        }
+        self.last_stamp = stamp;
         Ok(self.step.act(&robot, &GridHeightsRef(&grid.value))?)
     }
 

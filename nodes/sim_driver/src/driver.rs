@@ -364,6 +364,8 @@ fn controller_targets(message: &Float64MultiArray, order: &[usize]) -> Result<Jo
 
 /// Target values clamped into the joint limits (reported at the end).
 static CLIPPED_TARGETS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+/// Lock-step targets skipped because they answered a state from before a reset.
+static STALE_TARGETS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 fn handle_target(world: &mut World, stats: &acro_node::SubscriptionStats, message: &JointState) {
     let report = world.set_targets_from(message);
@@ -395,6 +397,16 @@ enum Flow {
 /// frames it makes public, in order (the loop publishes them).
 fn lockstep_step(world: &mut World, divisors: &Divisors, target_stats: &acro_node::SubscriptionStats, event: SimEvent, frames: &mut Vec<Frame>) -> Flow {
     match event {
+        SimEvent::Targets(message) if message.header.stamp.to_nanos() > world.time().to_nanos() => {
+            // Targets for a state this world never had: the policy's answer
+            // to the last run's state, in flight when a reset came. Stepping
+            // on them would start the run one period behind the policy, so
+            // that every step after took the targets of the state before the
+            // last (the live evaluation's runs after the first then differed
+            // from `acro eval`'s). Scripted targets stamped 0 still step.
+            STALE_TARGETS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            tracing::debug!("skipped targets stamped {:.3} s, after the world's {:.3} s (sent before a reset)", message.header.stamp.as_secs_f64(), world.time().as_secs_f64());
+        }
         SimEvent::Targets(message) => {
             handle_target(world, target_stats, &message);
             // One policy period. Every stream (the elevation map too) ends it
@@ -489,6 +501,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
     tracing::info!("sim stopped at {sim_time:.2} s sim time after {steps} steps; inputs {stats:?}");
     tracing::info!("published {}", outputs.counts());
     tracing::info!("{} target values clamped into the joint limits", CLIPPED_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
+    tracing::info!("{} lock-step target messages from before a reset skipped", STALE_TARGETS.load(std::sync::atomic::Ordering::Relaxed));
     // Endpoints leave before the node and its participant.
     drop(outputs);
     drop(inputs);
@@ -609,6 +622,28 @@ mod tests {
         frames.clear();
         assert_eq!(lockstep_step(&mut world, &divisors, &stats, SimEvent::Shutdown, &mut frames), Flow::Stop);
         assert!(frames.is_empty());
+    }
+
+    #[test]
+    fn targets_answering_a_state_from_before_a_reset_do_not_step_the_new_world() {
+        let (mut world, divisors) = world();
+        let stats = acro_node::SubscriptionStats::default();
+        let mut frames = Vec::new();
+        for _ in 0..3 {
+            lockstep_step(&mut world, &divisors, &stats, targets(&acro_robot::JOINT_NAMES, 0.1), &mut frames);
+        }
+        lockstep_step(&mut world, &divisors, &stats, SimEvent::Reset(StringMsg { data: "7".into() }), &mut frames);
+        frames.clear();
+        // The policy's answer to the old world's 60 ms state arrives after the reset.
+        let SimEvent::Targets(mut late) = targets(&acro_robot::JOINT_NAMES, 0.3) else { unreachable!() };
+        late.header.stamp = Time::from_nanos(60_000_000);
+        lockstep_step(&mut world, &divisors, &stats, SimEvent::Targets(late), &mut frames);
+        assert_eq!((world.steps, frames.len()), (0, 0), "no step on them");
+        // The answer to the restarted state (stamped 0) steps it.
+        lockstep_step(&mut world, &divisors, &stats, targets(&acro_robot::JOINT_NAMES, 0.2), &mut frames);
+        assert_eq!(world.steps, acro_robot::DECIMATION as u64);
+        assert_eq!(world.sim.targets(), [0.2; 12]);
+        assert_eq!(stats.snapshot().dropped, 0, "not a malformed message");
     }
 
     #[test]

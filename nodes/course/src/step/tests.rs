@@ -51,12 +51,17 @@ fn running(t0: Instant, out: &mut Vec<CourseOutput>) -> CourseRun {
 }
 
 #[test]
-fn resets_until_the_sim_restarts_then_starts_with_goals_and_speed() {
+fn sends_goals_and_speed_then_resets_until_the_sim_restarts() {
     let c = course();
     let t0 = Instant::now();
     let mut out = Vec::new();
     let mut run = CourseRun::start(c.clone(), plan(), t0, &mut out);
-    assert_eq!(out, vec![CourseOutput::Reset(StringMsg { data: "42".into() })]);
+    // The goals and the speed go out before the reset, so that the policy's first step of the run has them.
+    assert_eq!(kinds(&out), ["goals", "cmd_vel", "reset"]);
+    let CourseOutput::Goals(goals) = &out[0] else { unreachable!() };
+    assert_eq!(goals.poses.len(), c.goals.len());
+    assert_eq!(out[1], CourseOutput::CmdVel(Twist { linear: Vector3 { x: 0.5, y: 0.0, z: 0.0 }, angular: Vector3::default() }));
+    assert_eq!(out[2], CourseOutput::Reset(StringMsg { data: "42".into() }));
     out.clear();
     // Samples from before the reset (a late clock) do not start the run.
     assert!(run.step(odometry(&c, 7_000_000_000), t0 + Duration::from_millis(300), &mut out).is_none());
@@ -66,12 +71,10 @@ fn resets_until_the_sim_restarts_then_starts_with_goals_and_speed() {
     assert_eq!(kinds(&out), ["reset"]);
     out.clear();
     assert!(run.step(odometry(&c, 0), t0 + Duration::from_millis(1100), &mut out).is_none());
-    assert_eq!(kinds(&out), ["event", "goals", "cmd_vel"]);
+    assert_eq!(kinds(&out), ["event", "cmd_vel"]);
     let CourseOutput::Event(start) = &out[0] else { unreachable!() };
     assert_eq!((start.kind, start.run_index), (CourseEvent::START, 3));
-    let CourseOutput::Goals(goals) = &out[1] else { unreachable!() };
-    assert_eq!(goals.poses.len(), c.goals.len());
-    assert_eq!(out[2], CourseOutput::CmdVel(Twist { linear: Vector3 { x: 0.5, y: 0.0, z: 0.0 }, angular: Vector3::default() }));
+    assert_eq!(out[1], CourseOutput::CmdVel(Twist { linear: Vector3 { x: 0.5, y: 0.0, z: 0.0 }, angular: Vector3::default() }));
     // The speed is repeated every half second while the run goes on.
     out.clear();
     run.step(CourseInput::Tick, t0 + Duration::from_millis(1400), &mut out);
