@@ -135,6 +135,9 @@ impl CourseRun {
                     return Some(Err(RunFailed::SimDidNotRestart(input_timeout)));
                 }
                 if now.duration_since(*last_request) >= RESET_EVERY {
+                    // With the speed again: the first may have gone out before
+                    // the policy's reader was matched, as the first reset did.
+                    out.push(cmd_vel(self.plan.speed));
                     out.push(CourseOutput::Reset(StringMsg { data: self.plan.seed.to_string() }));
                     *last_request = now;
                 }

@@ -66,9 +66,9 @@ fn sends_goals_and_speed_then_resets_until_the_sim_restarts() {
     // Samples from before the reset (a late clock) do not start the run.
     assert!(run.step(odometry(&c, 7_000_000_000), t0 + Duration::from_millis(300), &mut out).is_none());
     assert!(out.is_empty());
-    // The reset is asked again each second until the sim restarts.
+    // The reset is asked again each second until the sim restarts, the speed with it.
     assert!(run.step(CourseInput::Tick, t0 + Duration::from_millis(1000), &mut out).is_none());
-    assert_eq!(kinds(&out), ["reset"]);
+    assert_eq!(kinds(&out), ["cmd_vel", "reset"]);
     out.clear();
     assert!(run.step(odometry(&c, 0), t0 + Duration::from_millis(1100), &mut out).is_none());
     assert_eq!(kinds(&out), ["event", "cmd_vel"]);
