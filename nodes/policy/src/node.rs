@@ -286,7 +286,7 @@ async fn run_on_one_thread(config: &PolicyConfig, node: &AcroNode, subs: &Subscr
             last_status = Instant::now();
         }
     }
-    tracing::info!("{} steps ({} skipped on stale inputs)", state.core.step.steps, state.core.skipped_stale);
+    tracing::info!("{} steps ({} skipped on stale inputs), {} sim restarts", state.core.step.steps, state.core.skipped_stale, state.core.restarts);
     publishers
 }
 

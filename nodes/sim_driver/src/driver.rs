@@ -77,6 +77,8 @@ pub struct World {
     pub steps: u64,
     targets: [f64; 12],
     last_target_time: Option<f64>,
+    /// The time the world before the last reset had reached \[ns\].
+    time_before_reset: Option<i64>,
 }
 
 impl World {
@@ -94,7 +96,7 @@ impl World {
             None => RobotModel::anymal_c(),
         };
         let (arena, sim, imu) = World::build(config, &model, seed)?;
-        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None })
+        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None, time_before_reset: None })
     }
 
     /// The arena, the robot at its start pose, and the IMU model for `seed`.
@@ -123,9 +125,18 @@ impl World {
         std::mem::swap(&mut self.sim, &mut rebuilt.sim);
         std::mem::swap(&mut self.imu, &mut rebuilt.imu);
         std::mem::swap(&mut self.seed, &mut rebuilt.seed);
+        self.time_before_reset = Some(self.time().to_nanos());
         self.steps = 0;
         self.targets = DEFAULT_JOINT_POSITIONS;
         self.last_target_time = None;
+    }
+
+    /// Whether targets stamped `stamp` answer a state of the world before
+    /// the last reset: one that world had reached and this one has not. An
+    /// unstamped (0) or wall-clock stamp is not such an answer.
+    pub fn answers_the_world_before_reset(&self, stamp: Time) -> bool {
+        let stamp = stamp.to_nanos();
+        self.time_before_reset.is_some_and(|end| stamp > self.time().to_nanos() && stamp <= end)
     }
 
     /// The settings the world was built with.
@@ -397,13 +408,13 @@ enum Flow {
 /// frames it makes public, in order (the loop publishes them).
 fn lockstep_step(world: &mut World, divisors: &Divisors, target_stats: &acro_node::SubscriptionStats, event: SimEvent, frames: &mut Vec<Frame>) -> Flow {
     match event {
-        SimEvent::Targets(message) if message.header.stamp.to_nanos() > world.time().to_nanos() => {
+        SimEvent::Targets(message) if world.answers_the_world_before_reset(message.header.stamp) => {
             // Targets for a state this world never had: the policy's answer
             // to the last run's state, in flight when a reset came. Stepping
             // on them would start the run one period behind the policy, so
             // that every step after took the targets of the state before the
             // last (the live evaluation's runs after the first then differed
-            // from `acro eval`'s). Scripted targets stamped 0 still step.
+            // from `acro eval`'s).
             STALE_TARGETS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             tracing::debug!("skipped targets stamped {:.3} s, after the world's {:.3} s (sent before a reset)", message.header.stamp.as_secs_f64(), world.time().as_secs_f64());
         }
@@ -644,6 +655,11 @@ mod tests {
         assert_eq!(world.steps, acro_robot::DECIMATION as u64);
         assert_eq!(world.sim.targets(), [0.2; 12]);
         assert_eq!(stats.snapshot().dropped, 0, "not a malformed message");
+        // Targets stamped from a wall clock (an rclpy node's `now()`) step as ever.
+        let SimEvent::Targets(mut wall) = targets(&acro_robot::JOINT_NAMES, 0.25) else { unreachable!() };
+        wall.header.stamp = Time::from_nanos(1_765_000_000_000_000_000);
+        lockstep_step(&mut world, &divisors, &stats, SimEvent::Targets(wall), &mut frames);
+        assert_eq!(world.steps, 2 * acro_robot::DECIMATION as u64);
     }
 
     #[test]
