@@ -110,8 +110,10 @@ fn slab(x0: f64, x1: f64, top: f64, y_half: f64) -> Shape {
 }
 
 /// How lanes are shaped beyond their category and level (the training
-/// config's `[env.lanes]`); the default is the lanes as they always were.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+/// config's `[env.lanes]`, read as it is); the default is the lanes as they
+/// always were.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct LaneOptions {
     /// Every second step platform, the first included, is a table of a width
     /// drawn from this range \[m\], centred on the lane's line, as the

@@ -66,37 +66,20 @@ pub struct EnvConfig {
     /// The terrain curriculum.
     pub curriculum: CurriculumConfig,
     /// How the lanes are shaped beyond category and level.
-    pub lanes: LanesConfig,
+    pub lanes: LaneOptions,
     /// The physics engine: rapier trains; the evaluations may check a
     /// policy on MuJoCo as well (sim-to-sim).
     pub engine: Engine,
 }
 
-/// The `[env.lanes]` section (`acro_terrain::lanes::LaneOptions`).
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LanesConfig {
-    /// Every second step platform, the first included, is a table of a width
-    /// drawn from this [narrow, wide] range \[m\] instead of spanning the
-    /// 4 m lane (the Barkour course's tables are 1.2 m wide). Absent: every
-    /// platform spans the lane.
-    pub step_table_widths: Option<[f64; 2]>,
-}
-
-impl LanesConfig {
-    /// The lane builder's options.
-    pub fn options(&self) -> LaneOptions {
-        LaneOptions { step_table_widths: self.step_table_widths }
+/// `[env.lanes]` refused unless its tables fit the lane.
+fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
+    if let Some([narrow, wide]) = lanes.step_table_widths
+        && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
+    {
+        return Err(ConfigError::new("env.lanes.step_table_widths", format!("[{narrow}, {wide}]: a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
     }
-
-    fn validate(&self) -> Result<(), ConfigError> {
-        if let Some([narrow, wide]) = self.step_table_widths
-            && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
-        {
-            return Err(ConfigError::new("env.lanes.step_table_widths", format!("[{narrow}, {wide}]: a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
-        }
-        Ok(())
-    }
+    Ok(())
 }
 
 /// Ranges from legged_gym's ANYmal C configuration.
@@ -146,7 +129,7 @@ impl Default for EnvConfig {
             mask: Vec::new(),
             rewards: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
-            lanes: LanesConfig::default(),
+            lanes: LaneOptions::default(),
             engine: Engine::Rapier,
         }
     }
@@ -190,7 +173,7 @@ impl EnvConfig {
         }
         Layout::standard().with_masked(&self.mask).map_err(|e| ConfigError::new("env.mask", e.to_string()))?;
         self.rewards.validate()?;
-        self.lanes.validate()?;
+        validate_lanes(&self.lanes)?;
         self.curriculum.validate()
     }
 
@@ -354,7 +337,7 @@ impl VecEnv {
     pub fn new(config: EnvConfig) -> Result<VecEnv, EnvError> {
         config.validate()?;
         let model = RobotModel::anymal_c();
-        let tiles = Arc::new(grid(config.seed, &config.lanes.options()));
+        let tiles = Arc::new(grid(config.seed, &config.lanes));
         let terrain = grid_terrain(&tiles);
         // The masked blocks travel in the layout: the builders zero them, and
         // the exported model carries them to whoever runs it.
