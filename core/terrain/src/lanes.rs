@@ -120,6 +120,12 @@ pub struct LaneOptions {
     /// Barkour course's 1.2 m wide tables; the others span the lane. `None`:
     /// every platform spans the lane.
     pub step_table_widths: Option<[f64; 2]>,
+    /// The goal after each table lies this far \[m\] (drawn from the range,
+    /// on a random side) left or right of the lane's line, so that the robot
+    /// leaves the table at an angle, as on the Barkour course, whose first
+    /// weave-pole gate lies 1.6 m past the start table's gate and 1 m to the
+    /// left. `None`: every goal is on the line. Needs `step_table_widths`.
+    pub step_table_exit_offsets: Option<[f64; 2]>,
 }
 
 /// Builds a lane, deterministic for (category, level, seed).
@@ -143,14 +149,27 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
             // (policy_models/paper_cpu/README.md): tables teach it the narrow top.
             let mut x = FIRST_OBSTACLE;
             let mut k = 0;
+            let mut table_ends = Vec::new();
             while x + 1.5 <= LAST_OBSTACLE {
                 let half_width = match options.step_table_widths {
-                    Some([narrow, wide]) if k % 2 == 0 => rng.random_range(narrow..=wide) / 2.0,
+                    Some([narrow, wide]) if k % 2 == 0 => {
+                        table_ends.push(x + 1.5);
+                        rng.random_range(narrow..=wide) / 2.0
+                    }
                     _ => HALF_WIDTH,
                 };
                 shapes.push(slab(x, x + 1.5, d, half_width));
                 x += 3.0;
                 k += 1;
+            }
+            // Drawn after the widths, so that the tables stay as they were without the offsets.
+            if let Some([near, far]) = options.step_table_exit_offsets {
+                for end in table_ends {
+                    if let Some(goal) = goals.iter_mut().find(|g| g[0] > end) {
+                        let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                        goal[1] = side * rng.random_range(near..=far);
+                    }
+                }
             }
         }
         Category::Boxes => {
@@ -279,7 +298,7 @@ mod tests {
     fn step_tables_alternate_with_platforms_that_span_the_lane() {
         let plain = build_lane(Category::Steps, 13, 5);
         assert_eq!(plain, build_lane_with(Category::Steps, 13, 5, &LaneOptions::default()), "the default is the lanes as before");
-        let tables = build_lane_with(Category::Steps, 13, 5, &LaneOptions { step_table_widths: Some([1.2, 2.0]) });
+        let tables = build_lane_with(Category::Steps, 13, 5, &LaneOptions { step_table_widths: Some([1.2, 2.0]), ..Default::default() });
         assert_eq!(tables.terrain.shapes.len(), plain.terrain.shapes.len());
         let half_widths: Vec<f64> = tables.terrain.shapes.iter().map(|s| if let Shape::Box { half_extents, .. } = s { half_extents[1] } else { panic!("{s:?}") }).collect();
         for (k, half) in half_widths.iter().enumerate() {
@@ -295,6 +314,34 @@ mod tests {
         let Shape::Box { center, half_extents, .. } = first else { unreachable!() };
         assert!((tables.terrain.height_at(center[0], 0.0) - tables.difficulty).abs() < 1e-9);
         assert_eq!(tables.terrain.height_at(center[0], half_extents[1] + 0.2), 0.0);
+    }
+
+    #[test]
+    fn the_goal_after_each_table_lies_off_the_line_and_the_tables_stay_as_they_were() {
+        let widths = LaneOptions { step_table_widths: Some([1.0, 1.6]), ..Default::default() };
+        let turns = LaneOptions { step_table_exit_offsets: Some([0.6, 1.2]), ..widths };
+        let mut sides = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let straight = build_lane_with(Category::Steps, 13, seed, &widths);
+            let turning = build_lane_with(Category::Steps, 13, seed, &turns);
+            assert_eq!(straight.terrain, turning.terrain, "seed {seed}: the same tables");
+            let table_ends: Vec<f64> =
+                straight.terrain.shapes.iter().step_by(2).map(|s| if let Shape::Box { center, half_extents, .. } = s { center[0] + half_extents[0] } else { panic!("{s:?}") }).collect();
+            let exits: Vec<usize> = table_ends.iter().map(|end| turning.goals.iter().position(|g| g[0] > *end).unwrap()).collect();
+            assert_eq!(exits.len(), 3, "seed {seed}: {table_ends:?}");
+            for (k, (a, b)) in straight.goals.iter().zip(&turning.goals).enumerate() {
+                assert_eq!(a[0], b[0]);
+                if exits.contains(&k) {
+                    assert!((0.6..=1.2).contains(&b[1].abs()), "seed {seed} goal {k}: {b:?}");
+                    sides.insert(b[1] > 0.0);
+                    // The goal is on the terrain: its z is the ground's there.
+                    assert_eq!(b[2], turning.terrain.height_at(b[0], b[1]));
+                } else {
+                    assert_eq!(a, b, "seed {seed} goal {k} stays on the line");
+                }
+            }
+        }
+        assert_eq!(sides.len(), 2, "both sides are drawn");
     }
 
     #[test]

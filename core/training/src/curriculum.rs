@@ -3,6 +3,9 @@
 //! After an episode, the distance it covered against the expected
 //! v_cmd · 20 s moves it: above 80 % one level up, below 40 % one down; an
 //! agent that passes the last level goes to a random level of its category.
+//! `revisit_share` sends a share of episodes to a random lower level of the
+//! agent's category and back, so that obstacles every agent has climbed past
+//! stay in the batch.
 //! `weights` share the agents out unevenly (legged_gym's `terrain_proportions`).
 
 use crate::ConfigError;
@@ -30,6 +33,12 @@ pub struct CurriculumConfig {
     pub promote_above: f64,
     /// An episode covering less than this share of it demotes the agent a level.
     pub demote_below: f64,
+    /// The share of episodes (0 ≤ share < 1) an agent spends on a random level
+    /// below its own, which such an episode neither promotes nor demotes. With
+    /// 0 (the default) every agent trains at its own level only, and once all
+    /// of a category's agents have climbed past its low levels nothing trains
+    /// there again: the paper_cpu run lost steps level 0 that way by 5000.
+    pub revisit_share: f64,
 }
 
 impl Default for CurriculumConfig {
@@ -41,6 +50,7 @@ impl Default for CurriculumConfig {
             window: 20.0,
             promote_above: 0.8,
             demote_below: 0.4,
+            revisit_share: 0.0,
         }
     }
 }
@@ -89,6 +99,9 @@ impl CurriculumConfig {
         if !(self.window > 0.0) || !(0.0 <= self.demote_below && self.demote_below < self.promote_above) {
             return Err(ConfigError::new("curriculum", "window must be positive and demote_below < promote_above"));
         }
+        if !(0.0..1.0).contains(&self.revisit_share) {
+            return Err(ConfigError::new("curriculum.revisit_share", format!("{} is not in [0, 1)", self.revisit_share)));
+        }
         Ok(())
     }
 }
@@ -126,6 +139,8 @@ pub enum LevelChange {
     Stayed,
     /// Passed the last level: sent to a random level of its category.
     Recycled,
+    /// A revisit of a lower level (`revisit_share`): the agent's own level is kept.
+    Revisited,
 }
 
 /// The 8 × 20 curriculum: every agent's category and level, promoted and demoted by how far its episodes go.
@@ -133,6 +148,8 @@ pub enum LevelChange {
 pub struct Curriculum {
     config: CurriculumConfig,
     agents: Vec<(Category, u32)>,
+    /// The lower level an agent's current episode revisits, if it does.
+    revisiting: Vec<Option<u32>>,
     /// Pretraining: everyone on flat ground, levels kept for later.
     pretraining: bool,
     /// Evaluation: lanes fixed, no promotion or demotion.
@@ -145,8 +162,9 @@ impl Curriculum {
     pub fn new(config: CurriculumConfig, agents: usize, seed: u64) -> Result<Curriculum, ConfigError> {
         config.validate()?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let agents = config.assign(agents)?.into_iter().map(|c| (c, rng.random_range(0..=config.max_initial_level))).collect();
-        Ok(Curriculum { config, agents, pretraining: false, frozen: false, rng })
+        let agents: Vec<_> = config.assign(agents)?.into_iter().map(|c| (c, rng.random_range(0..=config.max_initial_level))).collect();
+        let revisiting = vec![None; agents.len()];
+        Ok(Curriculum { config, agents, revisiting, pretraining: false, frozen: false, rng })
     }
 
     /// Pretraining on (every agent on flat ground, levels kept) or off.
@@ -158,16 +176,33 @@ impl Curriculum {
     pub fn lane(&self, k: usize) -> (Category, u32, f64) {
         // Pretraining spreads agents over the 20 flat lanes (all flat): robots
         // of the same collision group must not share a start point.
-        let (category, level) = if self.pretraining { (Category::Flat, k as u32 % LEVELS) } else { self.agents[k] };
+        let (category, level) = if self.pretraining {
+            (Category::Flat, k as u32 % LEVELS)
+        } else {
+            let (category, level) = self.agents[k];
+            (category, self.revisiting[k].unwrap_or(level))
+        };
         (category, level, difficulty(category, level))
     }
 
     /// After an episode of agent `k`: `distance` covered toward the goals
-    /// \[m\] with commanded speed `command` [m/s].
+    /// \[m\] with commanded speed `command` [m/s]. With `revisit_share`, it
+    /// also draws whether the next episode revisits a lower level.
     pub fn update(&mut self, k: usize, distance: f64, command: f64) -> LevelChange {
         if self.pretraining || self.frozen {
             return LevelChange::Stayed;
         }
+        let change = if self.revisiting[k].take().is_some() { LevelChange::Revisited } else { self.promote_or_demote(k, distance, command) };
+        let level = self.agents[k].1;
+        // No draw at share 0: runs from before the share replay exactly.
+        if self.config.revisit_share > 0.0 && level > 0 && self.rng.random_bool(self.config.revisit_share) {
+            self.revisiting[k] = Some(self.rng.random_range(0..level));
+        }
+        change
+    }
+
+    /// The promotion rule on the agent's own level.
+    fn promote_or_demote(&mut self, k: usize, distance: f64, command: f64) -> LevelChange {
         let expected = command * self.config.window;
         let level = self.agents[k].1;
         let change = if distance > self.config.promote_above * expected {
@@ -181,7 +216,7 @@ impl Curriculum {
             LevelChange::Promoted => level + 1,
             LevelChange::Demoted => level - 1,
             LevelChange::Recycled => self.rng.random_range(0..LEVELS),
-            LevelChange::Stayed => level,
+            LevelChange::Stayed | LevelChange::Revisited => level,
         };
         change
     }
@@ -201,15 +236,17 @@ impl Curriculum {
     /// Puts agent `k` on a lane and keeps it there (the skills evaluation).
     pub fn fix_lane(&mut self, k: usize, category: Category, level: u32) {
         self.agents[k] = (category, level.min(LEVELS - 1));
+        self.revisiting[k] = None;
         self.frozen = true;
     }
 
     /// Restores a level (resuming a run from a checkpoint).
     pub fn set_level(&mut self, k: usize, level: u32) {
         self.agents[k].1 = level.min(LEVELS - 1);
+        self.revisiting[k] = None;
     }
 
-    /// Every agent's (category, level), in agent order.
+    /// Every agent's (category, own level), in agent order: a revisit does not show here.
     pub fn agents(&self) -> &[(Category, u32)] {
         &self.agents
     }
@@ -255,6 +292,44 @@ mod tests {
             seen.insert(level);
         }
         assert!(seen.len() > 5, "random levels: {seen:?}");
+    }
+
+    #[test]
+    fn a_share_of_episodes_revisits_a_lower_level_and_leaves_the_own_level_alone() {
+        let config = CurriculumConfig { categories: vec!["steps".into()], revisit_share: 0.25, ..Default::default() };
+        let mut c = Curriculum::new(config, 1, 3).unwrap();
+        c.set_level(0, 10);
+        let (mut revisits, mut seen) = (0, std::collections::BTreeSet::new());
+        for episode in 0..4000 {
+            let (category, level, _) = c.lane(0);
+            assert_eq!(category, Category::Steps);
+            // Revisits pass or fall at random; the agent's own episodes neither promote nor demote it.
+            let distance = if level < 10 { [0.0, 100.0][episode % 2] } else { 6.0 };
+            let change = c.update(0, distance, 0.5);
+            assert_eq!(change == LevelChange::Revisited, level < 10, "episode {episode} on level {level}: {change:?}");
+            if level < 10 {
+                revisits += 1;
+                seen.insert(level);
+            }
+            assert_eq!(c.agents()[0].1, 10, "the own level is kept");
+        }
+        assert!((850..1150).contains(&revisits), "{revisits} of 4000 episodes revisited");
+        assert_eq!(seen.len(), 10, "every lower level is revisited: {seen:?}");
+        // Level 0 has nothing below it; share 0 never revisits.
+        for (share, level) in [(0.25, 0), (0.0, 10)] {
+            let mut c = Curriculum::new(CurriculumConfig { revisit_share: share, ..Default::default() }, 1, 3).unwrap();
+            c.set_level(0, level);
+            assert!((0..200).all(|_| c.update(0, 6.0, 0.5) == LevelChange::Stayed && c.lane(0).1 == level));
+        }
+    }
+
+    #[test]
+    fn a_revisit_share_outside_0_to_1_is_refused() {
+        for share in [-0.1, 1.0, f64::NAN] {
+            let e = CurriculumConfig { revisit_share: share, ..Default::default() }.validate().unwrap_err().to_string();
+            assert!(e.contains("revisit_share"), "{share}: {e}");
+        }
+        assert!(CurriculumConfig { revisit_share: 0.1, ..Default::default() }.validate().is_ok());
     }
 
     #[test]

@@ -72,12 +72,22 @@ pub struct EnvConfig {
     pub engine: Engine,
 }
 
-/// `[env.lanes]` refused unless its tables fit the lane.
+/// `[env.lanes]` refused unless its tables and their exit goals fit the lane.
 fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
     if let Some([narrow, wide]) = lanes.step_table_widths
         && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
     {
         return Err(ConfigError::new("env.lanes.step_table_widths", format!("[{narrow}, {wide}]: a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
+    }
+    if let Some([near, far]) = lanes.step_table_exit_offsets {
+        if lanes.step_table_widths.is_none() {
+            return Err(ConfigError::new("env.lanes.step_table_exit_offsets", "there are no tables: set step_table_widths too"));
+        }
+        // A goal must stay inside the lane, 0.3 m from its edge.
+        let most = LANE_WIDTH / 2.0 - 0.3;
+        if !(0.0 <= near && near <= far && far <= most) {
+            return Err(ConfigError::new("env.lanes.step_table_exit_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
+        }
     }
     Ok(())
 }

@@ -233,4 +233,18 @@ fn step_tables_reach_the_lanes_the_agents_train_on_and_bad_widths_are_refused() 
     config.lanes.step_table_widths = Some([2.0, 1.2]);
     let refused = VecEnv::new(config).err().expect("refused").to_string();
     assert!(refused.contains("env.lanes.step_table_widths"), "{refused}");
+    // The exit offsets reach the lanes too: the goal after the first table (x 5 m) is off the line.
+    let mut config = quiet(1, &["steps"]);
+    config.lanes.step_table_widths = Some([1.2, 1.2]);
+    config.lanes.step_table_exit_offsets = Some([0.8, 0.8]);
+    let env = VecEnv::new(config).unwrap();
+    let goal = env.lane(Category::Steps, 13).goals[1];
+    assert!(goal[0] == 5.0 && (goal[1].abs() - 0.8).abs() < 1e-9, "{goal:?}");
+    for (widths, offsets, reason) in [(None, [0.6, 1.2], "no tables"), (Some([1.0, 1.6]), [1.2, 0.6], "near end first"), (Some([1.0, 1.6]), [0.6, 1.9], "0 to 1.7")] {
+        let mut config = quiet(1, &["steps"]);
+        config.lanes.step_table_widths = widths;
+        config.lanes.step_table_exit_offsets = Some(offsets);
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains("env.lanes.step_table_exit_offsets") && refused.contains(reason), "{refused}");
+    }
 }
