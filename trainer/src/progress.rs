@@ -2,7 +2,8 @@
 //! each evaluated snapshot of a run (`<run>/progress/<iteration>/`, written
 //! by `scripts/campaign`: `acro eval`'s runs CSV and summary, and the skills
 //! CSV) joined with the training log's row of that iteration, as
-//! `progress.csv` and `progress.png` in the run directory.
+//! `progress.csv` and `progress.png` in the run directory. The plot adds the
+//! held-out completion of the checkpoints `scripts/snapshots` keeps.
 
 use acro_terrain::lanes::Category;
 use anyhow::{Context, Result};
@@ -110,6 +111,19 @@ pub fn collect(run: &Path) -> Result<Vec<Point>> {
     Ok(points)
 }
 
+/// The held-out completion of the checkpoints `scripts/snapshots` keeps
+/// (`<run>/snapshots/validation.csv`), as (iteration, completion %): the
+/// rows of the file's first seed, the one it picks on (others confirm a
+/// pick). Empty where the run has none.
+pub fn held_out(run: &Path) -> Vec<(f64, f64)> {
+    let Ok(rows) = read_csv(&run.join("snapshots/validation.csv")) else { return Vec::new() };
+    let seed = rows.first().and_then(|r| r.get("seed").cloned());
+    let mut points: Vec<(f64, f64)> =
+        rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (number(r, "iteration"), number(r, "completion_percent"))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    points
+}
+
 pub fn csv(points: &[Point]) -> String {
     let mut out = String::from("iteration,steps,runs,completion_percent,mean_score,mean_gates_passed,max_gates_passed,mean_path_length_m,beyond_clip");
     for c in Category::ALL {
@@ -139,7 +153,7 @@ pub fn write(run: &Path) -> Result<()> {
     let points = collect(run)?;
     std::fs::write(run.join("progress.csv"), csv(&points))?;
     let log = read_csv(&run.join("log.csv")).unwrap_or_default();
-    plot(run, &points, &log)?;
+    plot(run, &points, &log, &held_out(run))?;
     match points.last() {
         Some(p) => println!(
             "{} snapshots; the last, iteration {}: completion {:.0} %, score {:.3}, gates {:.1} (max {}), path {:.1} m; progress.csv and progress.png in {}",
@@ -159,7 +173,7 @@ pub fn write(run: &Path) -> Result<()> {
 
 /// The snapshots' figures; from the training log (every iteration) the
 /// share beyond the clip and the levels.
-fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>]) -> Result<()> {
+fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out: &[(f64, f64)]) -> Result<()> {
     use plotters::prelude::*;
     if points.is_empty() || !crate::log::font_available() {
         return Ok(());
@@ -170,7 +184,8 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>]) -> Resul
     let areas = root.split_evenly((5, 1));
     let first = points[0].iteration as f64;
     let last_log = log.last().map(|r| number(r, "iteration")).filter(|v| v.is_finite()).unwrap_or(0.0);
-    let last = (points[points.len() - 1].iteration as f64).max(last_log).max(first + 1.0);
+    let last_held_out = held_out.last().map(|p| p.0).unwrap_or(0.0);
+    let last = (points[points.len() - 1].iteration as f64).max(last_log).max(last_held_out).max(first + 1.0);
     let from_log = |key: &str, factor: f64| -> Vec<(f64, f64)> { log.iter().map(|r| (number(r, "iteration"), number(r, key) * factor)).filter(|(x, y)| x.is_finite() && y.is_finite()).collect() };
     let x = |p: &Point| p.iteration as f64;
     type Series = Vec<(String, Vec<(f64, f64)>)>;
@@ -178,7 +193,11 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>]) -> Resul
         (
             "the course (acro eval): completion % and score x 100",
             100.0,
-            vec![("completion %".into(), points.iter().map(|p| (x(p), p.completion_percent)).collect()), ("score x 100".into(), points.iter().map(|p| (x(p), p.mean_score * 100.0)).collect())],
+            vec![
+                ("completion %".into(), points.iter().map(|p| (x(p), p.completion_percent)).collect()),
+                ("score x 100".into(), points.iter().map(|p| (x(p), p.mean_score * 100.0)).collect()),
+                ("completion %, kept checkpoints on held-out seeds (scripts/snapshots)".into(), held_out.to_vec()),
+            ],
         ),
         ("gates passed (of 11)", 11.0, vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())]),
         ("mean path length on the course [m]", points.iter().map(|p| p.mean_path_length).fold(1.0, f64::max) * 1.1, vec![("path".into(), points.iter().map(|p| (x(p), p.mean_path_length)).collect())]),
@@ -242,6 +261,23 @@ mod tests {
         assert_eq!(p.skills, vec![(Category::Steps, 0.75)]);
         let text = csv(&points);
         assert!(text.lines().nth(1).unwrap().starts_with("250,6144000,2,50.0,0.4000,7.00,11,11.00,0.2500"), "{text}");
+        std::fs::remove_dir_all(&run).unwrap();
+    }
+
+    #[test]
+    fn held_out_completion_is_read_for_the_picking_seed_in_iteration_order() {
+        let run = std::env::temp_dir().join(format!("acro_held_out_{}", std::process::id()));
+        assert!(held_out(&run).is_empty(), "no snapshots/ yet");
+        std::fs::create_dir_all(run.join("snapshots")).unwrap();
+        std::fs::write(
+            run.join("snapshots/validation.csv"),
+            "iteration,seed,runs,completed,completion_percent,mean_gates,onto_start_table,mean_trips,mean_score\n\
+             5840,1001,30,13,43.3,6.83,29,8.57,0.0000\n\
+             5820,1001,30,8,26.7,4.80,30,6.73,0.0000\n\
+             5840,2001,30,11,36.7,6.70,30,8.07,0.0060\n",
+        )
+        .unwrap();
+        assert_eq!(held_out(&run), vec![(5820.0, 26.7), (5840.0, 43.3)]);
         std::fs::remove_dir_all(&run).unwrap();
     }
 }
