@@ -45,6 +45,12 @@ enum Command {
         /// Stop after this many iterations in this invocation (the run's total is in the config).
         #[arg(long)]
         max_iterations: Option<usize>,
+        /// With --resume: replace the checkpoint's actor with this exported
+        /// one (ONNX) and keep the rest of the checkpoint (critic, std,
+        /// curriculum, counters). Forks a run from a picked snapshot whose
+        /// weights were not kept; edit the copied run's config.toml first.
+        #[arg(long, requires = "resume")]
+        actor: Option<PathBuf>,
     },
     /// Check a config and print it with what it extends merged in (keys not shown take their defaults).
     Config { config: PathBuf },
@@ -137,7 +143,7 @@ fn export(vs: &nn::VarStore, config: &TrainConfig, path: &Path) -> Result<()> {
     write_atomic(path, &acro_train::export_bytes(vs, &config.env.mask)?)
 }
 
-fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iterations: Option<usize>) -> Result<()> {
+fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iterations: Option<usize>, actor: Option<PathBuf>) -> Result<()> {
     std::fs::create_dir_all(&run).with_context(|| format!("cannot create {}", run.display()))?;
     let saved_config = run.join("config.toml");
     let config = match (&config_path, resume) {
@@ -153,6 +159,10 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     tch::manual_seed(config.run.seed as i64);
     tracing::info!("PPO update precision: {:?} (ppo.precision = {:?}; native bf16 on this CPU: {})", config.ppo.precision.resolve(), config.ppo.precision, acro_train::autocast::cpu_has_native_bf16());
     let mut runner = Runner::open(config, &run, resume)?;
+    if let Some(path) = &actor {
+        acro_train::net::load_actor_file(&runner.vs, path).context("--actor")?;
+        tracing::info!("actor replaced by {} (critic, std and curriculum from the checkpoint at {})", path.display(), runner.state.iteration);
+    }
     let total = runner.config.run.iterations;
     let stop_at = max_iterations.map(|m| (runner.state.iteration + m).min(total)).unwrap_or(total);
     let bar = indicatif::ProgressBar::new(total as u64);
@@ -321,7 +331,7 @@ fn main() -> Result<()> {
         tracing::warn!("transparent huge pages are off in this kernel: libtorch's big tensors page-fault per 4 KB and the PPO update runs slower");
     }
     match Cli::parse().command {
-        Command::Train { config, run, resume, max_iterations } => train(config, run, resume, max_iterations),
+        Command::Train { config, run, resume, max_iterations, actor } => train(config, run, resume, max_iterations, actor),
         Command::Export { run, output } => {
             let (config, vs, _) = acro_train::load_run(&run)?;
             export(&vs, &config, &output)?;

@@ -183,6 +183,40 @@ fn a_run_can_start_from_an_exported_actor_and_warm_up_its_critic_first() {
     let _ = std::fs::remove_dir_all(&run);
 }
 
+#[test]
+fn a_resumed_run_can_be_forked_onto_an_exported_actor() {
+    let dir = std::env::temp_dir().join(format!("acro_train_fork_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let run = dir.join("run");
+    let config = repo().join("trainer/configs/smoke.toml");
+    let out = train(&["train", "--config", config.to_str().unwrap(), "--run", run.to_str().unwrap(), "--max-iterations", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let picked = acro_model::ActorWeights::random(23);
+    let picked_file = dir.join("picked.onnx");
+    acro_model::writer::save(&picked, &acro_model::ModelInfo::standard(), &picked_file).unwrap();
+    let run_arg = run.to_str().unwrap();
+    // Without --resume there is no checkpoint to fork: refused.
+    let out = train(&["train", "--config", config.to_str().unwrap(), "--run", dir.join("other").to_str().unwrap(), "--actor", picked_file.to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&out.stderr));
+    // Forked and checkpointed at once: the run's actor is the picked one, its counters the checkpoint's.
+    let out = train(&["train", "--run", run_arg, "--resume", "--actor", picked_file.to_str().unwrap(), "--max-iterations", "0"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(state_iteration(&run), 2);
+    assert_eq!(acro_model::read_weights(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap(), picked);
+    // ... and it trains on from there.
+    let out = train(&["train", "--run", run_arg, "--resume", "--max-iterations", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(state_iteration(&run), 3);
+    assert_ne!(acro_model::read_weights(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap(), picked);
+    // A missing file is refused by name.
+    let out = train(&["train", "--run", run_arg, "--resume", "--actor", "no/such.onnx", "--max-iterations", "0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such.onnx"), "{}", String::from_utf8_lossy(&out.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 unsafe extern "C" {
     fn kill(pid: i32, signal: i32) -> i32;
 }

@@ -63,6 +63,11 @@ pub struct RewardConfig {
     pub feet_air_time: f64,
     /// Clip the step's total at zero (legged_gym's only_positive_rewards).
     pub only_positive: bool,
+    /// Keep the collision term out of that clip: the clip is taken on the
+    /// other terms, and the collision term is added after it. Clipped, a
+    /// contact costs at most the step's positive reward (about 0.1), however
+    /// many bodies touch; unclipped, each body costs its full weight × dt.
+    pub collision_unclipped: bool,
 }
 
 impl Default for RewardConfig {
@@ -88,6 +93,7 @@ impl Default for RewardConfig {
             all_feet_in_air: -10.0,
             feet_air_time: 0.0,
             only_positive: true,
+            collision_unclipped: false,
         }
     }
 }
@@ -229,6 +235,9 @@ pub const TERM_TABLE: [Term; TERMS] = [
     Term { name: "feet_air_time", weight: |c| c.feet_air_time, value: |d, _| d.first_contact_air_time.iter().filter(|t| **t > 0.0).map(|t| t - 0.5).sum() },
 ];
 
+/// Where the collision term sits in [`TERM_TABLE`].
+const COLLISION: usize = 8;
+
 /// The unweighted value of every term, in [`TERM_TABLE`] order.
 pub fn raw_terms(d: &StepData, config: &RewardConfig) -> [f64; TERMS] {
     std::array::from_fn(|k| (TERM_TABLE[k].value)(d, config))
@@ -241,8 +250,9 @@ pub fn compute(config: &RewardConfig, d: &StepData) -> RewardTerms {
         let weight = (TERM_TABLE[k].weight)(config);
         if weight == 0.0 { 0.0 } else { weight * (TERM_TABLE[k].value)(d, config) * d.dt }
     });
-    let sum: f64 = terms.iter().sum();
-    RewardTerms { terms, total: if config.only_positive { sum.max(0.0) } else { sum } }
+    let outside_clip = if config.collision_unclipped { terms[COLLISION] } else { 0.0 };
+    let sum: f64 = terms.iter().sum::<f64>() - outside_clip;
+    RewardTerms { terms, total: if config.only_positive { sum.max(0.0) } else { sum } + outside_clip }
 }
 
 #[cfg(test)]
@@ -381,6 +391,33 @@ mod tests {
         d.yaw_error = 3.0;
         assert_eq!(compute(&RewardConfig::default(), &d).total, 0.0);
         assert!(compute(&RewardConfig { only_positive: false, ..Default::default() }, &d).total < 0.0);
+    }
+
+    #[test]
+    fn an_unclipped_collision_costs_its_full_weight_for_every_body() {
+        assert_eq!(TERM_TABLE[COLLISION].name, "collision");
+        let mut d = standing();
+        d.base_linear_velocity_world = [0.6, 0.0, 0.0];
+        let clipped = RewardConfig::default();
+        let unclipped = RewardConfig { collision_unclipped: true, ..Default::default() };
+        let free = compute(&unclipped, &d).total;
+        assert!(free > 0.0);
+        assert_eq!(free, compute(&clipped, &d).total, "no contact: the same reward either way");
+        d.collisions = 1;
+        let one = compute(&unclipped, &d).total;
+        d.collisions = 3;
+        let three = compute(&unclipped, &d).total;
+        // Clipped, one body or three cost the same: the total stops at 0.
+        assert_eq!(compute(&clipped, &d).total, 0.0);
+        // Unclipped, each body costs 10 × 0.02 below the contact-free total.
+        assert!((one - (free - 0.2)).abs() < 1e-12, "{one} vs {free}");
+        assert!((three - (free - 0.6)).abs() < 1e-12, "{three} vs {free}");
+        // The other negative terms are still clipped: a tilted, contact-free step stays at 0.
+        d.collisions = 0;
+        d.base_linear_velocity_world = [0.0; 3];
+        d.projected_gravity = [0.7, 0.0, -0.7];
+        d.yaw_error = 3.0;
+        assert_eq!(compute(&unclipped, &d).total, 0.0);
     }
 
     #[test]
