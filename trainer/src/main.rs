@@ -48,7 +48,8 @@ enum Command {
         /// With --resume: replace the checkpoint's actor with this exported
         /// one (ONNX) and keep the rest of the checkpoint (critic, std,
         /// curriculum, counters). Forks a run from a picked snapshot whose
-        /// weights were not kept; edit the copied run's config.toml first.
+        /// weights were not kept; write the copied run's new config.toml
+        /// first (acro-train config NEW.toml > RUN/config.toml).
         #[arg(long, requires = "resume")]
         actor: Option<PathBuf>,
     },
