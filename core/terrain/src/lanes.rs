@@ -126,6 +126,12 @@ pub struct LaneOptions {
     /// weave-pole gate lies 1.6 m past the start table's gate and 1 m to the
     /// left. `None`: every goal is on the line. Needs `step_table_widths`.
     pub step_table_exit_offsets: Option<[f64; 2]>,
+    /// The weave poles' distance along the lane \[m\], drawn per lane from
+    /// this range. `None`: 1.5 m, as the lanes always were. The Barkour
+    /// course's poles are 1.0 m apart, a sharper slalom than any level of
+    /// 1.5 m lanes: `paper_cpu_6070` touched them 4.0 times a run through
+    /// the poles, and 2.0 times on a copy of the course with 1.5 m.
+    pub weave_pole_spacings: Option<[f64; 2]>,
 }
 
 /// Builds a lane, deterministic for (category, level, seed).
@@ -263,16 +269,22 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
             }
         }
         Category::WeavePoles => {
-            // Poles every 1.5 m, alternately D left and right of the centre
-            // line; the goals pass each pole on its outer side (a slalom).
+            // Poles every 1.5 m (or a spacing drawn from the options' range),
+            // alternately D left and right of the centre line; the goals pass
+            // each pole on its outer side (a slalom).
             goals.clear();
+            let spacing = match options.weave_pole_spacings {
+                Some([near, far]) if near < far => rng.random_range(near..=far),
+                Some([near, _]) => near,
+                None => 1.5,
+            };
             let mut x = FIRST_OBSTACLE + 1.0;
             let mut sign = 1.0;
             while x <= LAST_OBSTACLE {
                 shapes.push(Shape::Cylinder { center: [x, sign * d, 0.6], radius: 0.05, half_height: 0.6 });
                 goals.push([x, sign * (d + 0.45)]);
                 sign = -sign;
-                x += 1.5;
+                x += spacing;
             }
             goals.push([LANE_LENGTH - 0.5, 0.0]);
         }
@@ -342,6 +354,34 @@ mod tests {
             }
         }
         assert_eq!(sides.len(), 2, "both sides are drawn");
+    }
+
+    #[test]
+    fn weave_poles_stand_as_far_apart_as_drawn_and_every_pole_has_its_goal() {
+        let pole_xs = |lane: &Lane| -> Vec<f64> { lane.terrain.shapes.iter().map(|s| if let Shape::Cylinder { center, .. } = s { center[0] } else { panic!("{s:?}") }).collect() };
+        let plain = build_lane(Category::WeavePoles, 13, 5);
+        assert!(pole_xs(&plain).windows(2).all(|w| (w[1] - w[0] - 1.5).abs() < 1e-9), "1.5 m without the option");
+        assert_eq!(plain, build_lane_with(Category::WeavePoles, 13, 5, &LaneOptions { step_table_widths: Some([1.0, 1.6]), ..Default::default() }), "other options leave the poles alone");
+        let course = build_lane_with(Category::WeavePoles, 13, 5, &LaneOptions { weave_pole_spacings: Some([1.0, 1.0]), ..Default::default() });
+        let xs = pole_xs(&course);
+        assert!(xs.windows(2).all(|w| (w[1] - w[0] - 1.0).abs() < 1e-9), "{xs:?}");
+        assert!(xs.len() > pole_xs(&plain).len(), "more poles in the same lane");
+        // One goal outside each pole, then the lane's end.
+        assert_eq!(course.goals.len(), xs.len() + 1);
+        for (goal, x) in course.goals.iter().zip(&xs) {
+            assert_eq!(goal[0], *x);
+            assert!((goal[1].abs() - (course.difficulty + 0.45)).abs() < 1e-9);
+        }
+        let mut spacings = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let lane = build_lane_with(Category::WeavePoles, 13, seed, &LaneOptions { weave_pole_spacings: Some([1.0, 1.5]), ..Default::default() });
+            let xs = pole_xs(&lane);
+            let spacing = xs[1] - xs[0];
+            assert!((1.0..=1.5).contains(&spacing), "seed {seed}: {spacing}");
+            assert!(xs.windows(2).all(|w| (w[1] - w[0] - spacing).abs() < 1e-9), "one spacing a lane");
+            spacings.insert((spacing * 1000.0).round() as i64);
+        }
+        assert!(spacings.len() > 10, "drawn per lane: {spacings:?}");
     }
 
     #[test]

@@ -89,6 +89,12 @@ fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
             return Err(ConfigError::new("env.lanes.step_table_exit_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
         }
     }
+    // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
+    if let Some([near, far]) = lanes.weave_pole_spacings
+        && !(0.5 <= near && near <= far && far <= 3.0)
+    {
+        return Err(ConfigError::new("env.lanes.weave_pole_spacings", format!("[{near}, {far}]: poles are 0.5 to 3.0 m apart, the near end first")));
+    }
     Ok(())
 }
 

@@ -248,3 +248,24 @@ fn step_tables_reach_the_lanes_the_agents_train_on_and_bad_widths_are_refused() 
         assert!(refused.contains("env.lanes.step_table_exit_offsets") && refused.contains(reason), "{refused}");
     }
 }
+
+#[test]
+fn weave_pole_spacings_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
+    use acro_terrain::Shape;
+    use acro_terrain::lanes::Category;
+    let pole_xs = |spacings: Option<[f64; 2]>| -> Vec<f64> {
+        let mut config = quiet(1, &["weave_poles"]);
+        config.lanes.weave_pole_spacings = spacings;
+        let env = VecEnv::new(config).unwrap();
+        env.lane(Category::WeavePoles, 13).terrain.shapes.iter().filter_map(|s| if let Shape::Cylinder { center, .. } = s { Some(center[0]) } else { None }).collect()
+    };
+    let gaps = |xs: &[f64]| -> Vec<f64> { xs.windows(2).map(|w| ((w[1] - w[0]) * 1e6).round() / 1e6).collect() };
+    assert!(gaps(&pole_xs(None)).iter().all(|g| *g == 1.5), "1.5 m by default");
+    assert!(gaps(&pole_xs(Some([1.0, 1.0]))).iter().all(|g| *g == 1.0), "the course's 1.0 m");
+    for (spacings, reason) in [([1.5, 1.0], "near end first"), ([0.3, 1.0], "0.5 to 3.0"), ([1.0, 4.0], "0.5 to 3.0")] {
+        let mut config = quiet(1, &["weave_poles"]);
+        config.lanes.weave_pole_spacings = Some(spacings);
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains("env.lanes.weave_pole_spacings") && refused.contains(reason), "{refused}");
+    }
+}
