@@ -111,15 +111,15 @@ pub fn collect(run: &Path) -> Result<Vec<Point>> {
     Ok(points)
 }
 
-/// The held-out completion of the checkpoints `scripts/snapshots` keeps
-/// (`<run>/snapshots/validation.csv`), as (iteration, completion %): the
+/// A held-out figure of the checkpoints `scripts/snapshots` keeps
+/// (`<run>/snapshots/validation.csv`), as (iteration, `column`'s value): the
 /// rows of the file's first seed, the one it picks on (others confirm a
-/// pick). Empty where the run has none.
-pub fn held_out(run: &Path) -> Vec<(f64, f64)> {
+/// pick), where the value is a number. Empty where the run has none.
+pub fn held_out(run: &Path, column: &str) -> Vec<(f64, f64)> {
     let Ok(rows) = read_csv(&run.join("snapshots/validation.csv")) else { return Vec::new() };
     let seed = rows.first().and_then(|r| r.get("seed").cloned());
     let mut points: Vec<(f64, f64)> =
-        rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (number(r, "iteration"), number(r, "completion_percent"))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+        rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (number(r, "iteration"), number(r, column))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     points
 }
@@ -153,7 +153,7 @@ pub fn write(run: &Path) -> Result<()> {
     let points = collect(run)?;
     std::fs::write(run.join("progress.csv"), csv(&points))?;
     let log = read_csv(&run.join("log.csv")).unwrap_or_default();
-    plot(run, &points, &log, &held_out(run))?;
+    plot(run, &points, &log, &held_out(run, "completion_percent"), &held_out(run, "completed_trips"))?;
     match points.last() {
         Some(p) => println!(
             "{} snapshots; the last, iteration {}: completion {:.0} %, score {:.3}, gates {:.1} (max {}), path {:.1} m; progress.csv and progress.png in {}",
@@ -172,16 +172,17 @@ pub fn write(run: &Path) -> Result<()> {
 }
 
 /// The snapshots' figures; from the training log (every iteration) the
-/// share beyond the clip and the levels.
-fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out: &[(f64, f64)]) -> Result<()> {
+/// share beyond the clip and the levels; the held-out completion and trips
+/// per completed run of the kept checkpoints.
+fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out: &[(f64, f64)], held_out_trips: &[(f64, f64)]) -> Result<()> {
     use plotters::prelude::*;
     if points.is_empty() || !crate::log::font_available() {
         return Ok(());
     }
     let path = run.join("progress.png");
-    let root = BitMapBackend::new(&path, (1200, 1300)).into_drawing_area();
+    let root = BitMapBackend::new(&path, (1200, 1560)).into_drawing_area();
     root.fill(&WHITE)?;
-    let areas = root.split_evenly((5, 1));
+    let areas = root.split_evenly((6, 1));
     let first = points[0].iteration as f64;
     let last_log = log.last().map(|r| number(r, "iteration")).filter(|v| v.is_finite()).unwrap_or(0.0);
     let last_held_out = held_out.last().map(|p| p.0).unwrap_or(0.0);
@@ -189,7 +190,7 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
     let from_log = |key: &str, factor: f64| -> Vec<(f64, f64)> { log.iter().map(|r| (number(r, "iteration"), number(r, key) * factor)).filter(|(x, y)| x.is_finite() && y.is_finite()).collect() };
     let x = |p: &Point| p.iteration as f64;
     type Series = Vec<(String, Vec<(f64, f64)>)>;
-    let panels: [(&str, f64, Series); 4] = [
+    let panels: [(&str, f64, Series); 5] = [
         (
             "the course (acro eval): completion % and score x 100",
             100.0,
@@ -201,6 +202,12 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
         ),
         ("gates passed (of 11)", 11.0, vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())]),
         ("mean path length on the course [m]", points.iter().map(|p| p.mean_path_length).fold(1.0, f64::max) * 1.1, vec![("path".into(), points.iter().map(|p| (x(p), p.mean_path_length)).collect())]),
+        (
+            // Each trip costs 0.1 of a completed run's score, so above 10 it is 0.
+            "trips per completed run, kept checkpoints on held-out seeds (scripts/snapshots)",
+            held_out_trips.iter().map(|p| p.1).fold(15.0, f64::max),
+            vec![("mean trips of the completed runs".into(), held_out_trips.to_vec())],
+        ),
         ("raw mean actions beyond the clip [% of values], every iteration (training log)", 100.0, vec![("beyond clip".into(), from_log("beyond_clip", 100.0))]),
     ];
     for (area, (title, top, series)) in areas.iter().zip(panels) {
@@ -215,7 +222,7 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
         }
         chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     }
-    let mut chart = ChartBuilder::on(&areas[4])
+    let mut chart = ChartBuilder::on(&areas[5])
         .caption("mean curriculum level per category, every iteration (training log)", ("sans-serif", 20))
         .margin(8)
         .x_label_area_size(28)
@@ -267,17 +274,19 @@ mod tests {
     #[test]
     fn held_out_completion_is_read_for_the_picking_seed_in_iteration_order() {
         let run = std::env::temp_dir().join(format!("acro_held_out_{}", std::process::id()));
-        assert!(held_out(&run).is_empty(), "no snapshots/ yet");
+        assert!(held_out(&run, "completion_percent").is_empty(), "no snapshots/ yet");
         std::fs::create_dir_all(run.join("snapshots")).unwrap();
         std::fs::write(
             run.join("snapshots/validation.csv"),
-            "iteration,seed,runs,completed,completion_percent,mean_gates,onto_start_table,mean_trips,mean_score\n\
-             5840,1001,30,13,43.3,6.83,29,8.57,0.0000\n\
-             5820,1001,30,8,26.7,4.80,30,6.73,0.0000\n\
-             5840,2001,30,11,36.7,6.70,30,8.07,0.0060\n",
+            "iteration,seed,runs,completed,completion_percent,mean_gates,onto_start_table,mean_trips,mean_score,completed_trips\n\
+             5840,1001,30,13,43.3,6.83,29,8.57,0.0000,11.50\n\
+             5820,1001,30,8,26.7,4.80,30,6.73,0.0000,\n\
+             5840,2001,30,11,36.7,6.70,30,8.07,0.0060,10.25\n",
         )
         .unwrap();
-        assert_eq!(held_out(&run), vec![(5820.0, 26.7), (5840.0, 43.3)]);
+        assert_eq!(held_out(&run, "completion_percent"), vec![(5820.0, 26.7), (5840.0, 43.3)]);
+        // A row without completed runs has no trips figure.
+        assert_eq!(held_out(&run, "completed_trips"), vec![(5840.0, 11.5)]);
         std::fs::remove_dir_all(&run).unwrap();
     }
 }
