@@ -10,6 +10,7 @@ use futures::StreamExt;
 use ros2_client::{Context, ContextOptions, MessageInfo, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue, QosProfile};
 use std::collections::BTreeMap;
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -199,7 +200,6 @@ impl AcroNode {
         self.stats.lock().unwrap_or_else(|p| p.into_inner()).iter().map(|(t, s)| (t.clone(), s.snapshot())).collect()
     }
 
-    /// The absolute name of `topic` under this node's namespace.
     /// The absolute name of `topic` under this node's namespace, after remaps.
     pub fn resolve(&self, topic: &str) -> Result<String, NodeError> {
         let full = absolute_topic(topic, &self.settings.namespace);
@@ -312,6 +312,14 @@ impl<M: RosMessage> Pub<M> {
     /// Subscriptions discovered on this topic (other processes' included).
     pub fn subscription_count(&self, node: &AcroNode) -> usize {
         node.ros().subscription_count(&self.resolved)
+    }
+
+    /// Waits, at most `timeout`, until every matched reliable subscription
+    /// has acknowledged everything published so far: what a request that
+    /// must arrive before the next one (the course's speed before its
+    /// reset) waits on. False on a timeout.
+    pub async fn wait_for_acknowledgments(&self, timeout: Duration) -> bool {
+        matches!(tokio::time::timeout(timeout, self.inner.wait_for_acknowledgments()).await, Ok(Ok(true)))
     }
 }
 

@@ -402,12 +402,18 @@ mod tests {
         })
         .unwrap();
         let report = rt.report.clone();
+        let counters = rt.counters.clone();
         rt.join();
         let stamps = stamps.lock().unwrap();
-        assert_eq!(stamps.len(), 40);
-        // Absolute deadlines: tick 40 is 195 ms after tick 1, whatever the scheduling.
-        let span = stamps[39].1 - stamps[0].1;
-        assert!(span >= Duration::from_millis(190) && span < Duration::from_millis(400), "40 ticks of 5 ms spanned {span:?}");
+        // A tick that found its deadline past is skipped and counted, not
+        // run late (a loaded machine skips some even under SCHED_FIFO).
+        let (first, last) = (stamps[0], *stamps.last().unwrap());
+        assert!((40..45).contains(&last.0), "the loop ends on the first tick from 40 on: {}", last.0);
+        assert!(stamps.windows(2).all(|w| w[1].0 > w[0].0), "tick indices only grow");
+        assert_eq!(stamps.len() as u64 + counters.skipped.load(std::sync::atomic::Ordering::Relaxed), last.0, "every tick run or counted as skipped");
+        // Absolute deadlines: tick n is 5 (n - 1) ms after tick 1, whatever the scheduling.
+        let (span, expected) = (last.1 - first.1, Duration::from_millis(5 * (last.0 - first.0)));
+        assert!(span + Duration::from_millis(5) >= expected && span < expected + Duration::from_millis(200), "{} ticks of 5 ms spanned {span:?}", last.0 - first.0);
         // What the thread reports is what the kernel says it has.
         let (policy, priority) = stamps[0].2;
         if report.is_realtime() {

@@ -29,14 +29,70 @@ struct Io {
     joints: Sub<JointState>,
 }
 
+/// How long a run's goals and speed may take to reach every matched reader
+/// before its reset goes out anyway.
+const ACK_TIMEOUT: Duration = Duration::from_secs(2);
+/// Before the first run: the graph counts as settled when what discovery
+/// has seen has not changed for this long.
+const SETTLED_AFTER: Duration = Duration::from_millis(500);
+/// ...and waits at most this long for every policy's speed reader.
+const POLICY_WAIT: Duration = Duration::from_secs(3);
+
 impl Io {
-    fn publish(&self, output: CourseOutput) {
+    async fn publish(&self, output: CourseOutput) {
         match output {
-            CourseOutput::Reset(m) => self.reset.publish(m),
+            CourseOutput::Reset(m) => {
+                // The run's goals and speed must be in the policy before the
+                // restarted sim's first state is: a lock-step policy acts on
+                // that state at once, and DDS orders nothing across writers
+                // (a lost sample comes again only on the next heartbeat). A
+                // first step at the last run's speed, or at the default one
+                // before the first run's speed came, made the live run
+                // differ from `acro eval`'s.
+                for (topic, acknowledged) in [("/course/goals", self.goals.wait_for_acknowledgments(ACK_TIMEOUT).await), ("cmd_vel", self.cmd_vel.wait_for_acknowledgments(ACK_TIMEOUT).await)] {
+                    if !acknowledged {
+                        tracing::warn!("{topic}: not acknowledged by every reader within {} s; resetting the sim anyway", ACK_TIMEOUT.as_secs_f64());
+                    }
+                }
+                self.reset.publish(m)
+            }
             CourseOutput::Goals(m) => self.goals.publish(m),
             CourseOutput::CmdVel(m) => self.cmd_vel.publish(m),
             CourseOutput::Event(m) => self.events.publish(m),
             CourseOutput::Score(m) => self.score.publish(m),
+        }
+    }
+
+    /// Before the first reset: waits until the sim's reset reader is
+    /// discovered, every policy (a /joint_targets publisher) has its speed
+    /// and goals readers discovered (at most [`POLICY_WAIT`]: a peer may not
+    /// read them), and discovery has settled; at most `timeout` in all. A
+    /// volatile speed published before its reader matched is lost, and the
+    /// policy would take the first run's first steps at its default speed.
+    async fn wait_for_listeners(&self, node: &AcroNode, timeout: Duration) {
+        let started = Instant::now();
+        let policies_topic = node.resolve(topics::JOINT_TARGETS.name).unwrap_or_else(|_| topics::JOINT_TARGETS.name.to_string());
+        let matches = || {
+            let policies = node.endpoints(&policies_topic).iter().filter(|e| e.kind == acro_node::graph::EndpointKind::Publisher).count();
+            (self.reset.subscription_count(node), self.cmd_vel.subscription_count(node), self.goals.subscription_count(node), policies)
+        };
+        let (mut last, mut since) = (matches(), Instant::now());
+        loop {
+            let now = matches();
+            if now != last {
+                (last, since) = (now, Instant::now());
+            }
+            let (resets, speeds, goals, policies) = now;
+            let policies_heard = (speeds >= policies && goals >= policies) || started.elapsed() >= POLICY_WAIT;
+            if resets > 0 && policies_heard && since.elapsed() >= SETTLED_AFTER {
+                tracing::info!("listeners: {resets} sim(s), {policies} policy(ies); speed readers {speeds}, goal readers {goals} ({:.2} s)", started.elapsed().as_secs_f64());
+                return;
+            }
+            if started.elapsed() >= timeout || acro_node::shutdown_requested() {
+                tracing::warn!("listeners not settled after {:.1} s (reset readers {resets}, speed readers {speeds} of {policies} policies): starting anyway", timeout.as_secs_f64());
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
         }
     }
 }
@@ -56,12 +112,12 @@ async fn one_run(io: &Io, course: &Course, config: &CourseConfig, run: u32, seed
     let mut course_run = CourseRun::start(course.clone(), plan, Instant::now(), &mut out);
     loop {
         for output in out.drain(..) {
-            io.publish(output);
+            io.publish(output).await;
         }
         let input = events.next().await.event;
         if let Some(done) = course_run.step(input, Instant::now(), &mut out) {
             for output in out.drain(..) {
-                io.publish(output);
+                io.publish(output).await;
             }
             return Ok(done?);
         }
@@ -83,6 +139,7 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
         feet: node.subscribe_to(&topics::FOOT_CONTACTS)?,
         joints: node.subscribe_to(&topics::JOINT_STATES)?,
     };
+    io.wait_for_listeners(&node, Duration::from_secs_f64(config.input_timeout)).await;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
     let progress = progress_bar(config.runs, &course.name);
     let mut records = Vec::new();

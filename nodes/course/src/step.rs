@@ -76,6 +76,8 @@ enum Phase {
         scorer: Box<RunScorer>,
         last_command: Instant,
         last_input: Instant,
+        /// The newest odometry stamp of the run \[ns\].
+        last_stamp: i64,
     },
     Over,
 }
@@ -114,14 +116,26 @@ impl CourseRun {
             CourseInput::Shutdown => return self.fail(RunFailed::Interrupted(run), "interrupted"),
             CourseInput::Tick => {}
             CourseInput::Odometry(odometry) => {
-                if let Phase::Resetting { last_request, .. } = self.phase {
+                let stamp = odometry.header.stamp.to_nanos();
+                match &self.phase {
                     // What was published before the reset took effect is skipped.
-                    if odometry.header.stamp.to_nanos() <= RESTARTED_STAMP_NS && now.duration_since(last_request) < RESET_EVERY {
-                        self.begin(now, out);
+                    Phase::Resetting { last_request, .. } if stamp <= RESTARTED_STAMP_NS && now.duration_since(*last_request) < RESET_EVERY => self.begin(now, out),
+                    // The world went back to its start after the run began:
+                    // the run began on the first steps of the world before
+                    // the reset (a lock-step sim and policy already running
+                    // when the reset went out, their first 50 ms alike by
+                    // stamp to the restart's). Scoring starts again on the
+                    // restarted world, whose samples were otherwise dropped
+                    // as repeats until they passed the old world's time.
+                    Phase::Running { last_stamp, .. } if stamp <= RESTARTED_STAMP_NS && stamp < *last_stamp => {
+                        tracing::debug!("run {run}: the sim restarted at {:.3} s after the run began: scoring from its restart", *last_stamp as f64 * 1e-9);
+                        self.phase = self.running_phase(now);
                     }
+                    _ => {}
                 }
-                if let Phase::Running { last_input, .. } = &mut self.phase {
+                if let Phase::Running { last_input, last_stamp, .. } = &mut self.phase {
                     *last_input = now;
+                    *last_stamp = stamp;
                     if let Some(done) = self.score(&odometry, out) {
                         return Some(Ok(done));
                     }
@@ -158,11 +172,16 @@ impl CourseRun {
 
     /// The sim restarted: the run starts at sim time 0.
     fn begin(&mut self, now: Instant, out: &mut Vec<CourseOutput>) {
-        let scoring = ScoringConfig { timeout_factor: self.plan.timeout_factor, ..Default::default() };
-        let scorer = RunScorer::starting_at(self.course.clone(), self.plan.speed, scoring, 0.0);
         out.push(CourseOutput::Event(event_message(self.plan.run, &Event::Start { time: 0.0 }, Time::ZERO, self.course.start)));
         out.push(cmd_vel(self.plan.speed));
-        self.phase = Phase::Running { scorer: Box::new(scorer), last_command: now, last_input: now };
+        self.phase = self.running_phase(now);
+    }
+
+    /// A run scored from sim time 0, with nothing scored yet.
+    fn running_phase(&self, now: Instant) -> Phase {
+        let scoring = ScoringConfig { timeout_factor: self.plan.timeout_factor, ..Default::default() };
+        let scorer = RunScorer::starting_at(self.course.clone(), self.plan.speed, scoring, 0.0);
+        Phase::Running { scorer: Box::new(scorer), last_command: now, last_input: now, last_stamp: 0 }
     }
 
     /// Scores one odometry sample with the contacts and torques of its step;

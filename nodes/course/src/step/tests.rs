@@ -152,3 +152,40 @@ fn silence_or_a_shutdown_during_a_run_fails_it() {
     let done = run.step(CourseInput::Shutdown, t0, &mut out);
     assert_eq!(done.map(|r| r.map(|_| ())), Some(Err(RunFailed::Interrupted(3))));
 }
+
+/// The robot at the start, `dx` metres along x, `nanos` into the run.
+fn odometry_at(course: &Course, nanos: i64, dx: f64) -> CourseInput {
+    let CourseInput::Odometry(mut o) = odometry(course, nanos) else { unreachable!() };
+    o.pose.pose.position.x += dx;
+    CourseInput::Odometry(o)
+}
+
+#[test]
+fn a_run_begun_on_the_world_before_the_reset_is_scored_again_from_the_restart() {
+    let c = course();
+    let t0 = Instant::now();
+    let mut out = Vec::new();
+    let mut run = CourseRun::start(c.clone(), plan(), t0, &mut out);
+    // A sim and policy already stepping when the reset goes out: their
+    // world's first steps look like the restart's and begin the run...
+    for k in 1..=60 {
+        run.step(odometry_at(&c, k * 5_000_000, 0.002 * k as f64), t0, &mut out);
+    }
+    out.clear();
+    // ...until the reset takes effect: the world is back at the start, at time 0.
+    let limit = 2.5 * c.length / 0.5;
+    let mut record = None;
+    for k in 0..=((limit / 0.005) as i64 + 10) {
+        if let Some(done) = run.step(odometry(&c, k * 5_000_000), t0, &mut out) {
+            record = Some(done.expect("scored"));
+            break;
+        }
+    }
+    let record = record.expect("the run ends at the time-out");
+    // Scored on the restarted world alone: it stood still all along. Without
+    // the restart the 0.12 m walked before the reset counted, and the
+    // restarted world's first 300 ms were dropped as repeats.
+    assert_eq!(record.metrics.trajectory_length, 0.0, "{:?}", record.metrics);
+    assert!((record.metrics.run_time - limit).abs() < 0.01, "{}", record.metrics.run_time);
+    assert_eq!(out.iter().filter(|o| matches!(o, CourseOutput::Event(e) if e.kind == CourseEvent::START)).count(), 0, "one start event a run (sent at the first begin)");
+}
