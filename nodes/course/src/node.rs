@@ -49,7 +49,8 @@ impl Io {
                 // first step at the last run's speed, or at the default one
                 // before the first run's speed came, made the live run
                 // differ from `acro eval`'s.
-                for (topic, acknowledged) in [("/course/goals", self.goals.wait_for_acknowledgments(ACK_TIMEOUT).await), ("cmd_vel", self.cmd_vel.wait_for_acknowledgments(ACK_TIMEOUT).await)] {
+                let (goals, speed) = tokio::join!(self.goals.wait_for_acknowledgments(ACK_TIMEOUT), self.cmd_vel.wait_for_acknowledgments(ACK_TIMEOUT));
+                for (topic, acknowledged) in [("/course/goals", goals), ("cmd_vel", speed)] {
                     if !acknowledged {
                         tracing::warn!("{topic}: not acknowledged by every reader within {} s; resetting the sim anyway", ACK_TIMEOUT.as_secs_f64());
                     }

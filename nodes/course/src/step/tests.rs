@@ -112,6 +112,13 @@ fn contacts_of_the_same_step_make_a_trip_and_later_ones_do_not() {
     assert!(!out.iter().any(|o| matches!(o, CourseOutput::Event(e) if e.detail.contains("RH_SHANK"))), "{out:?}");
 }
 
+/// Steps a robot standing at the start, one sample every `step_ns` of sim
+/// time from sample `first`, until the run ends at its time-out; its record.
+fn stand_until_timeout(run: &mut CourseRun, course: &Course, first: i64, step_ns: i64, now: Instant, out: &mut Vec<CourseOutput>) -> RunRecord {
+    let limit_ns = (plan().timeout_factor * course.length / plan().speed * 1e9) as i64;
+    (first..=limit_ns / step_ns + 10).find_map(|k| run.step(odometry(course, k * step_ns), now, out)).expect("the run ends at the time-out").expect("a timed-out run is scored")
+}
+
 #[test]
 fn a_robot_that_stands_still_times_out_with_a_score() {
     let c = course();
@@ -119,15 +126,8 @@ fn a_robot_that_stands_still_times_out_with_a_score() {
     let mut out = Vec::new();
     let mut run = running(t0, &mut out);
     let limit = 2.5 * c.length / 0.5;
-    let mut record = None;
     // 20 ms steps of sim time; wall time barely moves (a fast sim).
-    for k in 1..=((limit / 0.02) as i64 + 10) {
-        if let Some(done) = run.step(odometry(&c, k * 20_000_000), t0, &mut out) {
-            record = Some(done.expect("a timed-out run is scored"));
-            break;
-        }
-    }
-    let record = record.expect("the run ends at the time-out");
+    let record = stand_until_timeout(&mut run, &c, 1, 20_000_000, t0, &mut out);
     assert!(!record.metrics.completed);
     assert!((record.metrics.run_time - limit).abs() < 0.05, "{} vs {limit}", record.metrics.run_time);
     assert_eq!((record.run, record.seed), (3, 42));
@@ -174,14 +174,7 @@ fn a_run_begun_on_the_world_before_the_reset_is_scored_again_from_the_restart() 
     out.clear();
     // ...until the reset takes effect: the world is back at the start, at time 0.
     let limit = 2.5 * c.length / 0.5;
-    let mut record = None;
-    for k in 0..=((limit / 0.005) as i64 + 10) {
-        if let Some(done) = run.step(odometry(&c, k * 5_000_000), t0, &mut out) {
-            record = Some(done.expect("scored"));
-            break;
-        }
-    }
-    let record = record.expect("the run ends at the time-out");
+    let record = stand_until_timeout(&mut run, &c, 0, 5_000_000, t0, &mut out);
     // Scored on the restarted world alone: it stood still all along. Without
     // the restart the 0.12 m walked before the reset counted, and the
     // restarted world's first 300 ms were dropped as repeats.
