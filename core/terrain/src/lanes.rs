@@ -132,6 +132,19 @@ pub struct LaneOptions {
     /// 1.5 m lanes: `paper_cpu_6070` touched them 4.0 times a run through
     /// the poles, and 2.0 times on a copy of the course with 1.5 m.
     pub weave_pole_spacings: Option<[f64; 2]>,
+    /// Every second ramp of the slopes lanes, the first included, is this
+    /// wide \[m\] (drawn per ramp), centred on the lane's line, as the
+    /// Barkour course's 1.2 m wide A-frame; the others span the lane, so
+    /// that walking around cannot pass a level. `None`: every ramp spans the
+    /// lane, and a policy never meets a ramp's side edge.
+    pub slope_ramp_widths: Option<[f64; 2]>,
+    /// A goal this far \[m\] (drawn, on a random side) left or right of the
+    /// line, 0.6 m before each narrow ramp's foot, so that the robot meets
+    /// the ramp at an angle, as on the course, whose last weave-pole goal
+    /// lies 1.3 m to the side and 0.6 m before the A-frame. The line's goals
+    /// in the 1.5 m before the foot give way to it. `None`: every goal is on
+    /// the line. Needs `slope_ramp_widths`.
+    pub slope_entry_offsets: Option<[f64; 2]>,
 }
 
 /// Builds a lane, deterministic for (category, level, seed).
@@ -254,7 +267,16 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
             let rise = 0.6f64.min(3.0 * d.tan());
             let run = rise / d.tan();
             let mut x = FIRST_OBSTACLE;
+            let mut k = 0;
+            let mut narrow_feet = Vec::new();
             while x + 2.0 * run + 2.0 <= LAST_OBSTACLE {
+                let half_width = match options.slope_ramp_widths {
+                    Some([narrow, wide]) if k % 2 == 0 => {
+                        narrow_feet.push(x);
+                        rng.random_range(narrow..=wide) / 2.0
+                    }
+                    _ => HALF_WIDTH,
+                };
                 let thickness = 0.2;
                 let slope_length = (run * run + rise * rise).sqrt();
                 // A tilted slab whose top face runs from (x, 0) to (x + run, rise).
@@ -262,10 +284,20 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
                     let cx = x0 + run / 2.0 + up * thickness / 2.0 * d.sin();
                     [cx, 0.0, rise / 2.0 - thickness / 2.0 * d.cos()]
                 };
-                shapes.push(Shape::Box { center: mid(x, 1.0), half_extents: [slope_length / 2.0, HALF_WIDTH, thickness / 2.0], rpy: [0.0, -d, 0.0] });
-                shapes.push(slab(x + run, x + run + 2.0, rise, HALF_WIDTH));
-                shapes.push(Shape::Box { center: mid(x + run + 2.0, -1.0), half_extents: [slope_length / 2.0, HALF_WIDTH, thickness / 2.0], rpy: [0.0, d, 0.0] });
+                shapes.push(Shape::Box { center: mid(x, 1.0), half_extents: [slope_length / 2.0, half_width, thickness / 2.0], rpy: [0.0, -d, 0.0] });
+                shapes.push(slab(x + run, x + run + 2.0, rise, half_width));
+                shapes.push(Shape::Box { center: mid(x + run + 2.0, -1.0), half_extents: [slope_length / 2.0, half_width, thickness / 2.0], rpy: [0.0, d, 0.0] });
                 x += 2.0 * run + 3.0;
+                k += 1;
+            }
+            // Drawn after the widths, so that the ramps stay as they were without the offsets.
+            if let Some([near, far]) = options.slope_entry_offsets {
+                for foot in narrow_feet {
+                    goals.retain(|g| !(foot - 1.5..foot).contains(&g[0]));
+                    let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                    goals.push([foot - 0.6, side * rng.random_range(near..=far)]);
+                }
+                goals.sort_by(|a, b| a[0].total_cmp(&b[0]));
             }
         }
         Category::WeavePoles => {
@@ -382,6 +414,47 @@ mod tests {
             spacings.insert((spacing * 1000.0).round() as i64);
         }
         assert!(spacings.len() > 10, "drawn per lane: {spacings:?}");
+    }
+
+    #[test]
+    fn narrow_ramps_alternate_with_ramps_that_span_the_lane_and_are_met_from_the_side() {
+        let plain = build_lane(Category::Slopes, 19, 5);
+        let widths = LaneOptions { slope_ramp_widths: Some([1.0, 1.6]), ..Default::default() };
+        let narrow = build_lane_with(Category::Slopes, 19, 5, &widths);
+        assert_eq!(narrow.terrain.shapes.len(), plain.terrain.shapes.len());
+        assert_eq!(narrow.goals, plain.goals, "the goals stay on the line without the offsets");
+        // Three shapes a ramp (up, top, down), one width each.
+        let half_widths: Vec<f64> = narrow.terrain.shapes.iter().map(|s| if let Shape::Box { half_extents, .. } = s { half_extents[1] } else { panic!("{s:?}") }).collect();
+        let ramps: Vec<&[f64]> = half_widths.chunks(3).collect();
+        assert!(ramps.len() >= 3, "{half_widths:?}");
+        for (k, ramp) in ramps.iter().enumerate() {
+            assert!(ramp.iter().all(|h| *h == ramp[0]), "ramp {k}: {ramp:?}");
+            if k % 2 == 0 {
+                assert!((0.5..=0.8).contains(&ramp[0]), "ramp {k} is narrow: {ramp:?}");
+            } else {
+                assert_eq!(ramp[0], HALF_WIDTH, "ramp {k} spans the lane");
+            }
+        }
+        // On the first ramp's top, and beside it on the ground.
+        let Shape::Box { center, half_extents, .. } = &narrow.terrain.shapes[1] else { unreachable!() };
+        assert!((narrow.terrain.height_at(center[0], 0.0) - 0.6).abs() < 1e-9);
+        assert_eq!(narrow.terrain.height_at(center[0], half_extents[1] + 0.2), 0.0);
+        let foot = FIRST_OBSTACLE;
+        let turns = LaneOptions { slope_entry_offsets: Some([0.6, 1.3]), ..widths };
+        let mut sides = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let straight = build_lane_with(Category::Slopes, 19, seed, &widths);
+            let turning = build_lane_with(Category::Slopes, 19, seed, &turns);
+            assert_eq!(straight.terrain, turning.terrain, "seed {seed}: the same ramps");
+            let entry = turning.goals[0];
+            assert!((entry[0] - (foot - 0.6)).abs() < 1e-9 && (0.6..=1.3).contains(&entry[1].abs()), "seed {seed}: {entry:?}");
+            assert_eq!(entry[2], 0.0, "on the ground before the ramp");
+            sides.insert(entry[1] > 0.0);
+            assert!(turning.goals.windows(2).all(|w| w[0][0] < w[1][0]), "goals in order along the lane");
+            // The next goal is on the line, up the ramp.
+            assert!(turning.goals[1][1] == 0.0 && turning.goals[1][2] > 0.0, "{:?}", turning.goals[1]);
+        }
+        assert_eq!(sides.len(), 2, "both sides are drawn");
     }
 
     #[test]

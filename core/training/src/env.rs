@@ -89,6 +89,20 @@ fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
             return Err(ConfigError::new("env.lanes.step_table_exit_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
         }
     }
+    if let Some([narrow, wide]) = lanes.slope_ramp_widths
+        && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
+    {
+        return Err(ConfigError::new("env.lanes.slope_ramp_widths", format!("[{narrow}, {wide}]: a ramp is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
+    }
+    if let Some([near, far]) = lanes.slope_entry_offsets {
+        if lanes.slope_ramp_widths.is_none() {
+            return Err(ConfigError::new("env.lanes.slope_entry_offsets", "every ramp spans the lane: set slope_ramp_widths too"));
+        }
+        let most = LANE_WIDTH / 2.0 - 0.3;
+        if !(0.0 <= near && near <= far && far <= most) {
+            return Err(ConfigError::new("env.lanes.slope_entry_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
+        }
+    }
     // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
     if let Some([near, far]) = lanes.weave_pole_spacings
         && !(0.5 <= near && near <= far && far <= 3.0)

@@ -269,3 +269,35 @@ fn weave_pole_spacings_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_re
         assert!(refused.contains("env.lanes.weave_pole_spacings") && refused.contains(reason), "{refused}");
     }
 }
+
+#[test]
+fn narrow_ramps_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
+    use acro_terrain::lanes::Category;
+    let first_ramp = |widths: Option<[f64; 2]>, offsets: Option<[f64; 2]>| {
+        let mut config = quiet(1, &["slopes"]);
+        config.lanes.slope_ramp_widths = widths;
+        config.lanes.slope_entry_offsets = offsets;
+        let env = VecEnv::new(config).unwrap();
+        // Level 19: 29 degrees, a 0.6 m top from x 3.08 m; 0.9 m beside the line is off a 1.2 m ramp.
+        let lane = env.lane(Category::Slopes, 19);
+        (lane.terrain.height_at(3.5, 0.0), lane.terrain.height_at(3.5, 0.9), lane.goals[0])
+    };
+    let (top, beside, goal) = first_ramp(None, None);
+    assert!((top - 0.6).abs() < 1e-9 && (beside - 0.6).abs() < 1e-9 && goal[1] == 0.0, "a ramp across the lane, goals on the line");
+    let (top, beside, _) = first_ramp(Some([1.2, 1.2]), None);
+    assert!((top - 0.6).abs() < 1e-9 && beside == 0.0, "a 1.2 m ramp: {top} {beside}");
+    let (_, _, goal) = first_ramp(Some([1.2, 1.2]), Some([1.0, 1.0]));
+    assert!((goal[0] - 1.4).abs() < 1e-9 && (goal[1].abs() - 1.0).abs() < 1e-9, "the goal before the ramp is off the line: {goal:?}");
+    for (widths, offsets, key, reason) in [
+        (Some([1.6, 1.0]), None, "slope_ramp_widths", "narrow end first"),
+        (Some([0.2, 1.0]), None, "slope_ramp_widths", "0.5 m to"),
+        (None, Some([0.6, 1.3]), "slope_entry_offsets", "set slope_ramp_widths"),
+        (Some([1.0, 1.6]), Some([0.6, 1.9]), "slope_entry_offsets", "0 to 1.7"),
+    ] {
+        let mut config = quiet(1, &["slopes"]);
+        config.lanes.slope_ramp_widths = widths;
+        config.lanes.slope_entry_offsets = offsets;
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains(&format!("env.lanes.{key}")) && refused.contains(reason), "{refused}");
+    }
+}
