@@ -145,6 +145,14 @@ pub struct LaneOptions {
     /// in the 1.5 m before the foot give way to it. `None`: every goal is on
     /// the line. Needs `slope_ramp_widths`.
     pub slope_entry_offsets: Option<[f64; 2]>,
+    /// Half the gaps lanes (drawn per lane) are the Barkour course's broad
+    /// jump, repeated: from the ground up onto a 1.0 m board of a height
+    /// drawn per lane from this range \[m\], across the gap D to a 1.0 m
+    /// landing board, down to the ground and 1.0-1.6 m on to the next. The
+    /// others are the 0.5 m walkway, which starts on top and never asks for
+    /// the step up onto a take-off board that is shorter than the robot.
+    /// `None`: every gaps lane is the walkway.
+    pub gap_broad_jump_heights: Option<[f64; 2]>,
 }
 
 /// Builds a lane, deterministic for (category, level, seed).
@@ -230,23 +238,32 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
                 x = landing + 1.0 + flight + 1.0;
             }
         }
-        Category::Gaps => {
-            // A 0.5 m high walkway broken by gaps of width D.
-            let height = 0.5;
-            start_height = height;
-            let mut x = 0.0;
-            let mut first = true;
-            while x < LANE_LENGTH {
-                let length = if first { FIRST_OBSTACLE + 0.5 } else { rng.random_range(1.0..1.6) };
-                let end = (x + length).min(LANE_LENGTH);
-                shapes.push(slab(x, end, height, HALF_WIDTH));
-                x = end + d;
-                first = false;
+        Category::Gaps => match options.gap_broad_jump_heights {
+            Some([low, high]) if rng.random_bool(0.5) => {
+                // Broad jumps: take-off board, gap D, landing board, ground.
+                let height = rng.random_range(low..=high);
+                let mut x = FIRST_OBSTACLE;
+                while x + 2.0 + d <= LAST_OBSTACLE {
+                    shapes.push(slab(x, x + 1.0, height, HALF_WIDTH));
+                    shapes.push(slab(x + 1.0 + d, x + 2.0 + d, height, HALF_WIDTH));
+                    x += 2.0 + d + rng.random_range(1.0..1.6);
+                }
             }
-            for g in &mut goals {
-                g[1] = 0.0;
+            _ => {
+                // A 0.5 m high walkway broken by gaps of width D.
+                let height = 0.5;
+                start_height = height;
+                let mut x = 0.0;
+                let mut first = true;
+                while x < LANE_LENGTH {
+                    let length = if first { FIRST_OBSTACLE + 0.5 } else { rng.random_range(1.0..1.6) };
+                    let end = (x + length).min(LANE_LENGTH);
+                    shapes.push(slab(x, end, height, HALF_WIDTH));
+                    x = end + d;
+                    first = false;
+                }
             }
-        }
+        },
         Category::InclinedBoxes => {
             // Stepping stones tilted alternately left and right by D.
             let length = by_level(level, 1.8, 0.9);
@@ -455,6 +472,40 @@ mod tests {
             assert!(turning.goals[1][1] == 0.0 && turning.goals[1][2] > 0.0, "{:?}", turning.goals[1]);
         }
         assert_eq!(sides.len(), 2, "both sides are drawn");
+    }
+
+    #[test]
+    fn half_the_gaps_lanes_are_broad_jumps_from_the_ground_when_asked() {
+        let plain = build_lane(Category::Gaps, 14, 5);
+        assert_eq!(plain.start[2], 0.5, "the walkway starts on top");
+        let jumps = LaneOptions { gap_broad_jump_heights: Some([0.2, 0.4]), ..Default::default() };
+        let (mut boards, mut walkways) = (0, 0);
+        for seed in 0..20 {
+            let lane = build_lane_with(Category::Gaps, 14, seed, &jumps);
+            let first = &lane.terrain.shapes[0];
+            let Shape::Box { center, half_extents, .. } = first else { panic!("{first:?}") };
+            if center[0] - half_extents[0] > 0.0 {
+                boards += 1;
+                assert_eq!(lane.start[2], 0.0, "seed {seed}: a broad-jump lane starts on the ground");
+                let height = 2.0 * half_extents[2];
+                assert!((0.2..=0.4).contains(&height), "seed {seed}: {height}");
+                // Take-off board, gap D, landing board: pairs of 1 m boards D apart, the gap's floor the ground.
+                assert!(lane.terrain.shapes.len() >= 6 && lane.terrain.shapes.len() % 2 == 0, "seed {seed}");
+                for pair in lane.terrain.shapes.chunks(2) {
+                    let [Shape::Box { center: a, half_extents: ha, .. }, Shape::Box { center: b, half_extents: hb, .. }] = pair else { panic!("{pair:?}") };
+                    assert!((ha[0] - 0.5).abs() < 1e-9 && (hb[0] - 0.5).abs() < 1e-9 && ha[2] == hb[2]);
+                    let gap = (b[0] - hb[0]) - (a[0] + ha[0]);
+                    assert!((gap - lane.difficulty).abs() < 1e-9, "seed {seed}: gap {gap}");
+                    assert_eq!(lane.terrain.height_at(a[0] + ha[0] + gap / 2.0, 0.0), 0.0);
+                    assert!((lane.terrain.height_at(a[0], 0.0) - height).abs() < 1e-9);
+                }
+            } else {
+                walkways += 1;
+                assert_eq!(lane.start[2], 0.5, "seed {seed}: the walkway, started on top");
+                assert!(lane.terrain.shapes.iter().all(|s| matches!(s, Shape::Box { half_extents, .. } if half_extents[2] == 0.25)), "seed {seed}");
+            }
+        }
+        assert!(boards >= 5 && walkways >= 5, "both kinds: {boards} broad jumps, {walkways} walkways");
     }
 
     #[test]

@@ -103,6 +103,11 @@ fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
             return Err(ConfigError::new("env.lanes.slope_entry_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
         }
     }
+    if let Some([low, high]) = lanes.gap_broad_jump_heights
+        && !(0.1 <= low && low <= high && high <= 0.5)
+    {
+        return Err(ConfigError::new("env.lanes.gap_broad_jump_heights", format!("[{low}, {high}]: a board is 0.1 to 0.5 m high, the low end first")));
+    }
     // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
     if let Some([near, far]) = lanes.weave_pole_spacings
         && !(0.5 <= near && near <= far && far <= 3.0)

@@ -301,3 +301,23 @@ fn narrow_ramps_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused()
         assert!(refused.contains(&format!("env.lanes.{key}")) && refused.contains(reason), "{refused}");
     }
 }
+
+#[test]
+fn broad_jump_boards_reach_the_lanes_the_agents_train_on_and_bad_heights_are_refused() {
+    use acro_terrain::lanes::Category;
+    let starts = |heights: Option<[f64; 2]>| -> Vec<f64> {
+        let mut config = quiet(1, &["gaps"]);
+        config.lanes.gap_broad_jump_heights = heights;
+        let env = VecEnv::new(config).unwrap();
+        (0..20).map(|level| env.lane(Category::Gaps, level).start[2]).collect()
+    };
+    assert!(starts(None).iter().all(|z| *z == 0.5), "every lane the walkway");
+    let with_boards = starts(Some([0.3, 0.3]));
+    assert!(with_boards.contains(&0.0) && with_boards.contains(&0.5), "broad jumps from the ground beside walkways: {with_boards:?}");
+    for heights in [[0.4, 0.2], [0.05, 0.3], [0.3, 0.6]] {
+        let mut config = quiet(1, &["gaps"]);
+        config.lanes.gap_broad_jump_heights = Some(heights);
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains("env.lanes.gap_broad_jump_heights") && refused.contains("0.1 to 0.5"), "{refused}");
+    }
+}
