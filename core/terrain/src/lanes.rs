@@ -490,7 +490,7 @@ mod tests {
                 let height = 2.0 * half_extents[2];
                 assert!((0.2..=0.4).contains(&height), "seed {seed}: {height}");
                 // Take-off board, gap D, landing board: pairs of 1 m boards D apart, the gap's floor the ground.
-                assert!(lane.terrain.shapes.len() >= 6 && lane.terrain.shapes.len() % 2 == 0, "seed {seed}");
+                assert!(lane.terrain.shapes.len() >= 6 && lane.terrain.shapes.len().is_multiple_of(2), "seed {seed}");
                 for pair in lane.terrain.shapes.chunks(2) {
                     let [Shape::Box { center: a, half_extents: ha, .. }, Shape::Box { center: b, half_extents: hb, .. }] = pair else { panic!("{pair:?}") };
                     assert!((ha[0] - 0.5).abs() < 1e-9 && (hb[0] - 0.5).abs() < 1e-9 && ha[2] == hb[2]);
