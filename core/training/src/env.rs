@@ -72,49 +72,33 @@ pub struct EnvConfig {
     pub engine: Engine,
 }
 
-/// `[env.lanes]` refused unless its tables and their exit goals fit the lane.
+/// `[env.lanes]` refused unless its tables, ramps, boards and goals fit the lane.
 fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
-    if let Some([narrow, wide]) = lanes.step_table_widths
-        && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
-    {
-        return Err(ConfigError::new("env.lanes.step_table_widths", format!("[{narrow}, {wide}]: a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
-    }
-    if let Some([near, far]) = lanes.step_table_exit_offsets {
-        if lanes.step_table_widths.is_none() {
-            return Err(ConfigError::new("env.lanes.step_table_exit_offsets", "there are no tables: set step_table_widths too"));
-        }
-        // A goal must stay inside the lane, 0.3 m from its edge.
-        let most = LANE_WIDTH / 2.0 - 0.3;
-        if !(0.0 <= near && near <= far && far <= most) {
-            return Err(ConfigError::new("env.lanes.step_table_exit_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
-        }
-    }
-    if let Some([narrow, wide]) = lanes.slope_ramp_widths
-        && !(0.5 <= narrow && narrow <= wide && wide <= LANE_WIDTH)
-    {
-        return Err(ConfigError::new("env.lanes.slope_ramp_widths", format!("[{narrow}, {wide}]: a ramp is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first")));
-    }
-    if let Some([near, far]) = lanes.slope_entry_offsets {
-        if lanes.slope_ramp_widths.is_none() {
-            return Err(ConfigError::new("env.lanes.slope_entry_offsets", "every ramp spans the lane: set slope_ramp_widths too"));
-        }
-        let most = LANE_WIDTH / 2.0 - 0.3;
-        if !(0.0 <= near && near <= far && far <= most) {
-            return Err(ConfigError::new("env.lanes.slope_entry_offsets", format!("[{near}, {far}]: an offset is 0 to {most} m, the near end first")));
-        }
-    }
-    if let Some([low, high]) = lanes.gap_broad_jump_heights
-        && !(0.1 <= low && low <= high && high <= 0.5)
-    {
-        return Err(ConfigError::new("env.lanes.gap_broad_jump_heights", format!("[{low}, {high}]: a board is 0.1 to 0.5 m high, the low end first")));
-    }
+    // A goal must stay inside the lane, 0.3 m from its edge.
+    let most = LANE_WIDTH / 2.0 - 0.3;
+    let offsets = format!("an offset is 0 to {most} m, the near end first");
+    within("env.lanes.step_table_widths", lanes.step_table_widths, 0.5, LANE_WIDTH, &format!("a table is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first"))?;
+    needs("env.lanes.step_table_exit_offsets", lanes.step_table_exit_offsets, lanes.step_table_widths, "there are no tables: set step_table_widths too")?;
+    within("env.lanes.step_table_exit_offsets", lanes.step_table_exit_offsets, 0.0, most, &offsets)?;
+    within("env.lanes.slope_ramp_widths", lanes.slope_ramp_widths, 0.5, LANE_WIDTH, &format!("a ramp is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first"))?;
+    needs("env.lanes.slope_entry_offsets", lanes.slope_entry_offsets, lanes.slope_ramp_widths, "every ramp spans the lane: set slope_ramp_widths too")?;
+    within("env.lanes.slope_entry_offsets", lanes.slope_entry_offsets, 0.0, most, &offsets)?;
+    within("env.lanes.gap_broad_jump_heights", lanes.gap_broad_jump_heights, 0.1, 0.5, "a board is 0.1 to 0.5 m high, the low end first")?;
     // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
-    if let Some([near, far]) = lanes.weave_pole_spacings
-        && !(0.5 <= near && near <= far && far <= 3.0)
-    {
-        return Err(ConfigError::new("env.lanes.weave_pole_spacings", format!("[{near}, {far}]: poles are 0.5 to 3.0 m apart, the near end first")));
+    within("env.lanes.weave_pole_spacings", lanes.weave_pole_spacings, 0.5, 3.0, "poles are 0.5 to 3.0 m apart, the near end first")
+}
+
+/// `range`, where set, refused unless `low <= range[0] <= range[1] <= high`.
+fn within(key: &str, range: Option<[f64; 2]>, low: f64, high: f64, rule: &str) -> Result<(), ConfigError> {
+    match range {
+        Some([a, b]) if !(low <= a && a <= b && b <= high) => Err(ConfigError::new(key, format!("[{a}, {b}]: {rule}"))),
+        _ => Ok(()),
     }
-    Ok(())
+}
+
+/// `option`, where set, refused unless the option it builds on is set too.
+fn needs(key: &str, option: Option<[f64; 2]>, base: Option<[f64; 2]>, reason: &str) -> Result<(), ConfigError> {
+    if option.is_some() && base.is_none() { Err(ConfigError::new(key, reason)) } else { Ok(()) }
 }
 
 /// Ranges from legged_gym's ANYmal C configuration.
