@@ -83,7 +83,9 @@ fn every_launch_config_starts_runs_and_shuts_down_with_exit_code_0() {
             eprintln!("{name}: exit {code:?}{}", if interrupted { " after Ctrl-C at 8 s" } else { " (ran to its end)" });
             if code != Some(0) {
                 failures.push(format!("{name}: exit {code:?}\n{output}"));
-            } else if interrupted && !output.contains("interrupted: stopping the nodes") {
+            } else if interrupted && !output.contains("interrupted: stopping the nodes") && !output.contains("exited with 0: stopping the others") {
+                // A run that ends on its own just as the 8 s run out is
+                // stopping already when the Ctrl-C comes: that is orderly too.
                 failures.push(format!("{name}: no orderly stop\n{output}"));
             }
         }
