@@ -132,6 +132,14 @@ pub struct LaneOptions {
     /// 1.5 m lanes: `paper_cpu_6070` touched them 4.0 times a run through
     /// the poles, and 2.0 times on a copy of the course with 1.5 m.
     pub weave_pole_spacings: Option<[f64; 2]>,
+    /// Each weave lane's goals lie this far \[m\] outside their poles'
+    /// centres, drawn per lane from this range. `None`: 0.45 m, as the lanes
+    /// always were. The Barkour course's goals are its gates' centres,
+    /// 0.77 m outside its poles (halfway from the pole to the 4 m course's
+    /// edge), a wider slalom than any lane: `paper_cpu_7400` completed 12 of
+    /// 20 runs on the course and 17 of 20 on a copy 2.9 m wide, whose goals
+    /// lie 0.49 m outside the poles.
+    pub weave_goal_offsets: Option<[f64; 2]>,
     /// Every second ramp of the slopes lanes, the first included, is this
     /// wide \[m\] (drawn per ramp), centred on the lane's line, as the
     /// Barkour course's 1.2 m wide A-frame; the others span the lane, so
@@ -327,11 +335,16 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
                 Some([near, _]) => near,
                 None => 1.5,
             };
+            let outside = match options.weave_goal_offsets {
+                Some([near, far]) if near < far => rng.random_range(near..=far),
+                Some([near, _]) => near,
+                None => 0.45,
+            };
             let mut x = FIRST_OBSTACLE + 1.0;
             let mut sign = 1.0;
             while x <= LAST_OBSTACLE {
                 shapes.push(Shape::Cylinder { center: [x, sign * d, 0.6], radius: 0.05, half_height: 0.6 });
-                goals.push([x, sign * (d + 0.45)]);
+                goals.push([x, sign * (d + outside)]);
                 sign = -sign;
                 x += spacing;
             }
@@ -431,6 +444,28 @@ mod tests {
             spacings.insert((spacing * 1000.0).round() as i64);
         }
         assert!(spacings.len() > 10, "drawn per lane: {spacings:?}");
+    }
+
+    #[test]
+    fn weave_goals_lie_as_far_outside_their_poles_as_drawn() {
+        let offsets = |lane: &Lane| -> Vec<f64> {
+            let poles = lane.terrain.shapes.iter().map(|s| if let Shape::Cylinder { center, .. } = s { center[1] } else { panic!("{s:?}") });
+            poles.zip(&lane.goals).map(|(y, goal)| ((goal[1] - y) * y.signum() * 1e9).round() / 1e9).collect()
+        };
+        let plain = build_lane(Category::WeavePoles, 13, 5);
+        assert!(offsets(&plain).iter().all(|o| *o == 0.45), "0.45 m without the option: {:?}", offsets(&plain));
+        let spacing = LaneOptions { weave_pole_spacings: Some([1.0, 1.5]), ..Default::default() };
+        let wide = LaneOptions { weave_goal_offsets: Some([0.45, 0.8]), ..spacing };
+        let mut drawn = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let (narrow, lane) = (build_lane_with(Category::WeavePoles, 13, seed, &spacing), build_lane_with(Category::WeavePoles, 13, seed, &wide));
+            assert_eq!(narrow.terrain, lane.terrain, "seed {seed}: the same poles");
+            let o = offsets(&lane);
+            assert!((0.45..=0.8).contains(&o[0]) && o.iter().all(|x| *x == o[0]), "seed {seed}: one offset a lane, in range: {o:?}");
+            assert!(lane.goals.iter().all(|g| g[1].abs() < HALF_WIDTH), "seed {seed}: inside the lane");
+            drawn.insert((o[0] * 1000.0).round() as i64);
+        }
+        assert!(drawn.len() > 10, "drawn per lane: {drawn:?}");
     }
 
     #[test]

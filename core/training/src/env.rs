@@ -11,7 +11,7 @@ use crate::rewards::{self, RewardConfig, StepData};
 use acro_obs::{GoalTracker, Layout, ObservationBuilder};
 use acro_physics::{Engine, PhysicsEngine, RobotStart, SimConfig, build_engine};
 use acro_robot::{ACTION_SCALE, DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
-use acro_terrain::lanes::{Category, LANE_WIDTH, LEVELS, Lane, LaneOptions, build_lane_with};
+use acro_terrain::lanes::{Category, LANE_WIDTH, LEVELS, Lane, LaneOptions, build_lane_with, difficulty};
 use acro_terrain::scan::HeightSource;
 use acro_terrain::{HeightIndex, Terrain};
 use rand::{Rng, SeedableRng};
@@ -85,7 +85,11 @@ fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
     within("env.lanes.slope_entry_offsets", lanes.slope_entry_offsets, 0.0, most, &offsets)?;
     within("env.lanes.gap_broad_jump_heights", lanes.gap_broad_jump_heights, 0.1, 0.5, "a board is 0.1 to 0.5 m high, the low end first")?;
     // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
-    within("env.lanes.weave_pole_spacings", lanes.weave_pole_spacings, 0.5, 3.0, "poles are 0.5 to 3.0 m apart, the near end first")
+    within("env.lanes.weave_pole_spacings", lanes.weave_pole_spacings, 0.5, 3.0, "poles are 0.5 to 3.0 m apart, the near end first")?;
+    // Past 0.35 m the robot (about 0.5 m wide) clears the pole; the hardest
+    // level's poles stand 0.67 m off the line, and its goals must stay in `most`.
+    let outermost = most - difficulty(Category::WeavePoles, LEVELS - 1);
+    within("env.lanes.weave_goal_offsets", lanes.weave_goal_offsets, 0.35, outermost, &format!("a goal lies 0.35 to {outermost:.2} m outside its pole, the near end first"))
 }
 
 /// `range`, where set, refused unless `low <= range[0] <= range[1] <= high`.

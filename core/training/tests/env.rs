@@ -271,6 +271,28 @@ fn weave_pole_spacings_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_re
 }
 
 #[test]
+fn weave_goal_offsets_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
+    use acro_terrain::Shape;
+    use acro_terrain::lanes::Category;
+    let first_offset = |offsets: Option<[f64; 2]>| -> f64 {
+        let mut config = quiet(1, &["weave_poles"]);
+        config.lanes.weave_goal_offsets = offsets;
+        let env = VecEnv::new(config).unwrap();
+        let lane = env.lane(Category::WeavePoles, 13);
+        let Some(Shape::Cylinder { center, .. }) = lane.terrain.shapes.first() else { panic!("{:?}", lane.terrain.shapes) };
+        ((lane.goals[0][1] - center[1]) * center[1].signum() * 1e6).round() / 1e6
+    };
+    assert_eq!(first_offset(None), 0.45, "0.45 m by default");
+    assert_eq!(first_offset(Some([0.77, 0.77])), 0.77, "the course's 0.77 m");
+    for (offsets, reason) in [([0.8, 0.5], "near end first"), ([0.2, 0.8], "0.35 to 1.03"), ([0.5, 1.2], "0.35 to 1.03")] {
+        let mut config = quiet(1, &["weave_poles"]);
+        config.lanes.weave_goal_offsets = Some(offsets);
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains("env.lanes.weave_goal_offsets") && refused.contains(reason), "{refused}");
+    }
+}
+
+#[test]
 fn narrow_ramps_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
     use acro_terrain::lanes::Category;
     let first_ramp = |widths: Option<[f64; 2]>, offsets: Option<[f64; 2]>| {
