@@ -161,6 +161,12 @@ pub struct LaneOptions {
     /// the step up onto a take-off board that is shorter than the robot.
     /// `None`: every gaps lane is the walkway.
     pub gap_broad_jump_heights: Option<[f64; 2]>,
+    /// In the steps lanes, the base starts this far \[m\] before the first
+    /// platform (drawn per lane) instead of 1.3 m. The Barkour course's base
+    /// starts 0.7 m before its start table: `paper_cpu_7400` failed to get
+    /// onto it in 3 of 30 runs (seeds 1-30) and in 0 of 30 with a 2.2 m
+    /// run-up (`launch_configs/courses/barkour_runup.toml`).
+    pub step_start_distances: Option<[f64; 2]>,
 }
 
 /// Builds a lane, deterministic for (category, level, seed).
@@ -175,6 +181,7 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
     let mut shapes = Vec::new();
     let mut goals: Vec<[f64; 2]> = (1..=8).map(|k| [k as f64 * 2.0 + 1.0, 0.0]).collect();
     let mut start_height = 0.0;
+    let mut start_x = 0.7;
     match category {
         Category::Flat => {}
         Category::Steps => {
@@ -205,6 +212,10 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
                         goal[1] = side * rng.random_range(near..=far);
                     }
                 }
+            }
+            // Drawn last, so that the platforms and goals stay as they were without it.
+            if let Some([near, far]) = options.step_start_distances {
+                start_x = FIRST_OBSTACLE - if near < far { rng.random_range(near..=far) } else { near };
             }
         }
         Category::Boxes => {
@@ -353,7 +364,7 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
     }
     let terrain = Terrain { shapes };
     let goals = goals.into_iter().map(|[x, y]| [x, y, terrain.height_at(x, y)]).collect();
-    Lane { category, level, difficulty: d, start: [0.7, 0.0, start_height.max(terrain.height_at(0.7, 0.0))], terrain, goals }
+    Lane { category, level, difficulty: d, start: [start_x, 0.0, start_height.max(terrain.height_at(start_x, 0.0))], terrain, goals }
 }
 
 #[cfg(test)]
@@ -444,6 +455,25 @@ mod tests {
             spacings.insert((spacing * 1000.0).round() as i64);
         }
         assert!(spacings.len() > 10, "drawn per lane: {spacings:?}");
+    }
+
+    #[test]
+    fn steps_lanes_start_as_far_before_their_first_platform_as_drawn() {
+        let tables = LaneOptions { step_table_widths: Some([1.0, 1.6]), step_table_exit_offsets: Some([0.6, 1.5]), ..Default::default() };
+        let close = LaneOptions { step_start_distances: Some([0.6, 1.3]), ..tables };
+        let mut drawn = std::collections::BTreeSet::new();
+        for seed in 0..20 {
+            let (far, lane) = (build_lane_with(Category::Steps, 12, seed, &tables), build_lane_with(Category::Steps, 12, seed, &close));
+            assert_eq!(far.start[0], 0.7, "1.3 m before the first platform without the option");
+            assert_eq!((&far.terrain, &far.goals), (&lane.terrain, &lane.goals), "seed {seed}: the same platforms and goals");
+            let distance = FIRST_OBSTACLE - lane.start[0];
+            assert!((0.6..=1.3).contains(&distance), "seed {seed}: {distance}");
+            assert_eq!(lane.start[2], 0.0, "on the ground");
+            drawn.insert((distance * 1000.0).round() as i64);
+        }
+        assert!(drawn.len() > 10, "drawn per lane: {drawn:?}");
+        let other = build_lane_with(Category::Gaps, 12, 3, &close);
+        assert_eq!(other.start[0], build_lane_with(Category::Gaps, 12, 3, &tables).start[0], "other categories start where they did");
     }
 
     #[test]

@@ -83,6 +83,9 @@ fn validate_lanes(lanes: &LaneOptions) -> Result<(), ConfigError> {
     within("env.lanes.slope_ramp_widths", lanes.slope_ramp_widths, 0.5, LANE_WIDTH, &format!("a ramp is 0.5 m to the lane's {LANE_WIDTH} m wide, the narrow end first"))?;
     needs("env.lanes.slope_entry_offsets", lanes.slope_entry_offsets, lanes.slope_ramp_widths, "every ramp spans the lane: set slope_ramp_widths too")?;
     within("env.lanes.slope_entry_offsets", lanes.slope_entry_offsets, 0.0, most, &offsets)?;
+    // Nearer than 0.5 m the front feet (0.35 m ahead of the base) stand at the
+    // platform's edge; farther than 1.6 m the hind legs leave the lane's start.
+    within("env.lanes.step_start_distances", lanes.step_start_distances, 0.5, 1.6, "the base starts 0.5 to 1.6 m before the first platform, the near end first")?;
     within("env.lanes.gap_broad_jump_heights", lanes.gap_broad_jump_heights, 0.1, 0.5, "a board is 0.1 to 0.5 m high, the low end first")?;
     // Closer than 0.5 m the robot (about 1 m long) cannot turn between two poles.
     within("env.lanes.weave_pole_spacings", lanes.weave_pole_spacings, 0.5, 3.0, "poles are 0.5 to 3.0 m apart, the near end first")?;

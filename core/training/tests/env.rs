@@ -271,6 +271,24 @@ fn weave_pole_spacings_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_re
 }
 
 #[test]
+fn step_start_distances_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
+    use acro_terrain::lanes::Category;
+    let start = |distances: Option<[f64; 2]>| -> f64 {
+        let mut config = quiet(1, &["steps"]);
+        config.lanes.step_start_distances = distances;
+        VecEnv::new(config).unwrap().lane(Category::Steps, 12).start[0]
+    };
+    assert_eq!(start(None), 0.7, "1.3 m before the first platform by default");
+    assert!((start(Some([0.7, 0.7])) - 1.3).abs() < 1e-12, "the course's 0.7 m");
+    for (distances, reason) in [([1.3, 0.6], "near end first"), ([0.3, 1.0], "0.5 to 1.6"), ([0.6, 1.9], "0.5 to 1.6")] {
+        let mut config = quiet(1, &["steps"]);
+        config.lanes.step_start_distances = Some(distances);
+        let refused = VecEnv::new(config).err().expect("refused").to_string();
+        assert!(refused.contains("env.lanes.step_start_distances") && refused.contains(reason), "{refused}");
+    }
+}
+
+#[test]
 fn weave_goal_offsets_reach_the_lanes_the_agents_train_on_and_bad_ranges_are_refused() {
     use acro_terrain::Shape;
     use acro_terrain::lanes::Category;
