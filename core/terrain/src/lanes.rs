@@ -169,6 +169,22 @@ pub struct LaneOptions {
     pub step_start_distances: Option<[f64; 2]>,
 }
 
+impl Lane {
+    /// The length of the path from the start through every goal, per metre
+    /// of it along x: 1 for goals on the line, more for a slalom.
+    pub fn path_stretch(&self) -> f64 {
+        let mut points = std::iter::once(self.start).chain(self.goals.iter().copied());
+        let Some(first) = points.next() else { return 1.0 };
+        let (mut length, mut last) = (0.0, first);
+        for p in points {
+            length += (p[0] - last[0]).hypot(p[1] - last[1]);
+            last = p;
+        }
+        let along = last[0] - first[0];
+        if along > 0.0 { (length / along).max(1.0) } else { 1.0 }
+    }
+}
+
 /// Builds a lane, deterministic for (category, level, seed).
 pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
     build_lane_with(category, level, seed, &LaneOptions::default())
@@ -455,6 +471,17 @@ mod tests {
             spacings.insert((spacing * 1000.0).round() as i64);
         }
         assert!(spacings.len() > 10, "drawn per lane: {spacings:?}");
+    }
+
+    #[test]
+    fn a_slalom_stretches_the_path_and_a_straight_lane_does_not() {
+        assert_eq!(build_lane(Category::Steps, 12, 3).path_stretch(), 1.0);
+        let wide = LaneOptions { weave_pole_spacings: Some([1.0, 1.0]), weave_goal_offsets: Some([0.77, 0.77]), ..Default::default() };
+        let (low, high) = (build_lane_with(Category::WeavePoles, 0, 3, &wide), build_lane_with(Category::WeavePoles, 13, 3, &wide));
+        // Level 13: goals 1.26 m off the line, 1 m apart (2.7 m of path a
+        // metre), between a straight start and end.
+        assert!((2.3..2.7).contains(&high.path_stretch()), "{}", high.path_stretch());
+        assert!(1.0 < low.path_stretch() && low.path_stretch() < high.path_stretch());
     }
 
     #[test]

@@ -39,6 +39,35 @@ pub struct CurriculumConfig {
     /// of a category's agents have climbed past its low levels nothing trains
     /// there again: the paper_cpu run lost steps level 0 that way by 5000.
     pub revisit_share: f64,
+    /// How an episode's distance is counted.
+    pub progress: Progress,
+}
+
+/// How the distance an episode covered is counted against command × window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Progress {
+    /// Along the lane (x), as legged_gym counts it: in a lane whose goals
+    /// zigzag, even a robot that tracks its command exactly covers only the
+    /// share of the path that runs along x, so the weave-pole lanes can
+    /// neither promote nor demote (paper_cpu: level 12.7-12.9 from 3250 to
+    /// 7700, one net change in 100 iterations).
+    #[default]
+    AlongX,
+    /// Along the path through the lane's goals: the distance along x times
+    /// the goal path's length per metre of x (1 for a straight lane).
+    AlongGoals,
+}
+
+impl Progress {
+    /// The distance the promotion rule counts, from the distance along x and
+    /// the lane's [`path_stretch`](acro_terrain::lanes::Lane::path_stretch).
+    pub fn counted(self, along_x: f64, path_stretch: f64) -> f64 {
+        match self {
+            Progress::AlongX => along_x,
+            Progress::AlongGoals => along_x * path_stretch,
+        }
+    }
 }
 
 impl Default for CurriculumConfig {
@@ -51,6 +80,7 @@ impl Default for CurriculumConfig {
             promote_above: 0.8,
             demote_below: 0.4,
             revisit_share: 0.0,
+            progress: Progress::AlongX,
         }
     }
 }
@@ -255,6 +285,22 @@ impl Curriculum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn along_goals_promotes_an_agent_that_tracks_its_command_through_a_slalom() {
+        let config: CurriculumConfig = toml::from_str("categories = [\"weave_poles\"]\nprogress = \"along_goals\"").unwrap();
+        assert_eq!(config.progress, Progress::AlongGoals);
+        assert!(toml::from_str::<CurriculumConfig>("progress = \"along_path\"").is_err(), "an unknown mode is refused");
+        assert_eq!(CurriculumConfig::default().progress, Progress::AlongX);
+        // 20 s at 0.6 m/s along a path 2.2 m long per metre of x: 5.45 m along x.
+        let (along_x, stretch, command) = (12.0 / 2.2, 2.2, 0.6);
+        let mut c = Curriculum::new(config.clone(), 1, 1).unwrap();
+        let level = c.agents()[0].1;
+        assert_eq!(c.update(0, Progress::AlongGoals.counted(along_x, stretch), command), LevelChange::Promoted);
+        assert_eq!(c.agents()[0].1, level + 1);
+        let mut c = Curriculum::new(config, 1, 1).unwrap();
+        assert_eq!(c.update(0, Progress::AlongX.counted(along_x, stretch), command), LevelChange::Stayed, "along x it neither promotes nor demotes");
+    }
 
     #[test]
     fn agents_spread_over_every_category_with_flat_in_the_mix() {

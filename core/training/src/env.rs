@@ -709,7 +709,8 @@ fn step_world(
             let (length, episode_return, command) = (agent.time, agent.episode_return, agent.command);
             // A shortened first episode says nothing about the level: its distance is short by design.
             let shortened = agent.time_limit < config.episode_length;
-            let change = if pretraining || shortened { LevelChange::Stayed } else { world.curriculum.update(k, distance, command) };
+            let progress = config.curriculum.progress.counted(distance, tile.lane.path_stretch());
+            let change = if pretraining || shortened { LevelChange::Stayed } else { world.curriculum.update(k, progress, command) };
             episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout: timeout && !fell, finished: finished && !fell, change });
             dones[k] = true;
             timeouts[k] = timeout && !fell;

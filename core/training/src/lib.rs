@@ -9,7 +9,7 @@ pub mod curriculum;
 pub mod env;
 pub mod rewards;
 
-pub use curriculum::{Curriculum, CurriculumConfig, LevelChange};
+pub use curriculum::{Curriculum, CurriculumConfig, LevelChange, Progress};
 pub use env::{EnvConfig, EnvError, Episode, StepResult, VecEnv};
 pub use rewards::{RewardConfig, RewardTerms, StepData};
 
