@@ -47,7 +47,7 @@ pub struct CurriculumConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Progress {
-    /// Along the lane (x), as legged_gym counts it: in a lane whose goals
+    /// Along the lane (x), from the start: in a lane whose goals
     /// zigzag, even a robot that tracks its command exactly covers only the
     /// share of the path that runs along x, so the weave-pole lanes can
     /// neither promote nor demote (paper_cpu: level 12.7-12.9 from 3250 to
