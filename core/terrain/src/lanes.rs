@@ -185,6 +185,12 @@ impl Lane {
     }
 }
 
+/// A value from an option's range; a range of one value takes no draw, so
+/// that the lanes after it stay as they were.
+fn draw(rng: &mut ChaCha8Rng, [near, far]: [f64; 2]) -> f64 {
+    if near < far { rng.random_range(near..=far) } else { near }
+}
+
 /// Builds a lane, deterministic for (category, level, seed).
 pub fn build_lane(category: Category, level: u32, seed: u64) -> Lane {
     build_lane_with(category, level, seed, &LaneOptions::default())
@@ -230,8 +236,8 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
                 }
             }
             // Drawn last, so that the platforms and goals stay as they were without it.
-            if let Some([near, far]) = options.step_start_distances {
-                start_x = FIRST_OBSTACLE - if near < far { rng.random_range(near..=far) } else { near };
+            if let Some(range) = options.step_start_distances {
+                start_x = FIRST_OBSTACLE - draw(&mut rng, range);
             }
         }
         Category::Boxes => {
@@ -357,16 +363,8 @@ pub fn build_lane_with(category: Category, level: u32, seed: u64, options: &Lane
             // alternately D left and right of the centre line; the goals pass
             // each pole on its outer side (a slalom).
             goals.clear();
-            let spacing = match options.weave_pole_spacings {
-                Some([near, far]) if near < far => rng.random_range(near..=far),
-                Some([near, _]) => near,
-                None => 1.5,
-            };
-            let outside = match options.weave_goal_offsets {
-                Some([near, far]) if near < far => rng.random_range(near..=far),
-                Some([near, _]) => near,
-                None => 0.45,
-            };
+            let spacing = options.weave_pole_spacings.map_or(1.5, |range| draw(&mut rng, range));
+            let outside = options.weave_goal_offsets.map_or(0.45, |range| draw(&mut rng, range));
             let mut x = FIRST_OBSTACLE + 1.0;
             let mut sign = 1.0;
             while x <= LAST_OBSTACLE {
