@@ -68,6 +68,53 @@ fn writer_output_passes_onnx_checker_and_three_runtimes_agree() {
 }
 
 #[test]
+fn acro_model_average_writes_the_element_wise_mean_and_refuses_another_contract() {
+    let dir = scratch_dir("model_average");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    for (name, seed, mask) in [("a.onnx", "5", None), ("b.onnx", "6", None), ("masked.onnx", "7", Some("history"))] {
+        let mut write = Command::new(acro());
+        write.args(["model", "random", "--seed", seed, "-o", &path(name)]);
+        if let Some(mask) = mask {
+            write.args(["--mask", mask]);
+        }
+        run_ok("acro model random", write, Duration::from_secs(30));
+    }
+    let mut average = Command::new(acro());
+    average.args(["model", "average", &path("a.onnx"), &path("b.onnx"), "-o", &path("mean.onnx")]);
+    run_ok("acro model average", average, Duration::from_secs(30));
+    // The onnx package reads all three files on its own: every initializer
+    // of the mean is the mean of the two, the metadata is the inputs', and
+    // the file passes the checker.
+    let script = r#"
+import sys, onnx, numpy as np
+from onnx import numpy_helper
+a, b, m = (onnx.load(p) for p in sys.argv[1:4])
+onnx.checker.check_model(m)
+arrays = lambda model: {t.name: numpy_helper.to_array(t) for t in model.graph.initializer}
+a, b, m, props = arrays(a), arrays(b), arrays(m), [{p.key: p.value for p in x.metadata_props} for x in (a, m)]
+assert props[0] == props[1], "metadata differs"
+assert sorted(a) == sorted(m), "initializers differ"
+floats = [k for k in a if a[k].dtype == np.float32]
+worst = max(float(np.abs(m[k] - (a[k] + b[k]) / 2).max()) for k in floats)
+spread = max(float(np.abs(a[k] - b[k]).max()) for k in floats)
+print(len(floats), worst, spread)
+"#;
+    let mut check = Command::new(python());
+    check.args(["-c", script, &path("a.onnx"), &path("b.onnx"), &path("mean.onnx")]);
+    let out = run_ok("numpy check of the mean", check, Duration::from_secs(60));
+    let fields: Vec<f64> = out.split_whitespace().map(|v| v.parse().unwrap()).collect();
+    assert_eq!(fields[0] as usize, ActorWeights::expected_shapes().len(), "{out}");
+    assert!(fields[1] < 1e-6 && fields[2] > 0.1, "mean off by {} (the inputs differ by up to {})", fields[1], fields[2]);
+    // The mean runs in the policy node's runtime.
+    PolicyRuntime::load(&dir.join("mean.onnx"), &ModelInfo::standard()).unwrap();
+
+    let refused = Command::new(acro()).args(["model", "average", &path("a.onnx"), &path("masked.onnx"), "-o", &path("bad.onnx")]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success() && stderr.contains("another contract") && stderr.contains("acrobotics.observation_layout"), "{stderr}");
+    assert!(!dir.join("bad.onnx").exists());
+}
+
+#[test]
 fn shipped_stand_still_model_outputs_zero_actions() {
     let path = repo_root().join("policy_models/stand_still.onnx");
     let mut runtime = PolicyRuntime::load(&path, &ModelInfo::standard()).unwrap();

@@ -8,6 +8,7 @@
 
 #![warn(missing_docs)]
 
+pub mod average;
 pub mod metadata;
 pub mod network;
 pub mod reader;
@@ -19,6 +20,7 @@ pub mod onnx {
     include!(concat!(env!("OUT_DIR"), "/onnx.rs"));
 }
 
+pub use average::{AverageError, average};
 pub use metadata::{MetadataError, ModelInfo};
 pub use network::{ActorWeights, Tensor};
 pub use reader::read_weights;

@@ -36,6 +36,15 @@ pub enum ModelCommand {
         #[arg(long, default_value_t = 0.6)]
         speed: f64,
     },
+    /// The element-wise mean of several models' weights (checkpoint averaging):
+    /// models of one contract, e.g. snapshots of one training run.
+    Average {
+        /// Two or more models (ONNX) with the same metadata.
+        #[arg(required = true, num_args = 2..)]
+        models: Vec<std::path::PathBuf>,
+        #[arg(short, long)]
+        output: std::path::PathBuf,
+    },
     /// Run a model on observations (one per line, comma-separated) and print the actions.
     Run {
         model: std::path::PathBuf,
@@ -82,6 +91,19 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             if let Some(bag) = bag {
                 println!("{}", crate::saturation::from_bag(model, bag, *speed)?.describe());
             }
+            Ok(())
+        }
+        ModelCommand::Average { models, output } => {
+            let read = |path: &std::path::PathBuf| -> Result<(ActorWeights, ModelInfo)> {
+                let bytes = std::fs::read(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+                let weights = acro_model::read_weights(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let info = ModelInfo::from_props(&acro_model::writer::read_metadata(&bytes)?).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                Ok((weights, info))
+            };
+            let inputs = models.iter().map(read).collect::<Result<Vec<_>>>()?;
+            let (mean, info) = acro_model::average(&inputs).map_err(|e| anyhow::anyhow!("{e} (models: {})", models.iter().map(|m| m.display().to_string()).collect::<Vec<_>>().join(", ")))?;
+            acro_model::writer::save(&mean, &info, output)?;
+            println!("wrote {}: the mean of {} models ({} parameters each)", output.display(), models.len(), mean.parameter_count());
             Ok(())
         }
         ModelCommand::Run { model, input } => {
