@@ -1,7 +1,8 @@
 //! The skills evaluation, like the paper's fundamental-skills figure: for
 //! every terrain category and level, episodes at one commanded speed (0.6 m/s) with the policy's
 //! mean action; success is reaching the lane's last goal, or covering 80 %
-//! of v_cmd · 20 s (the curriculum's promotion distance), without falling.
+//! of v_cmd · 20 s (the curriculum's promotion distance, counted as the
+//! run's `curriculum.progress` counts it), without falling.
 //! Falls are counted on their own (a robot that stops short of the distance
 //! fails without falling). Tables on stdout, skills.csv and skills.png in the
 //! run directory.
@@ -61,7 +62,9 @@ pub fn evaluate(run: &Path, episodes: usize, level_step: u32, speed: f64, engine
             let key = (Category::ALL.iter().position(|c| *c == e.category).unwrap_or(0), e.level);
             let entry = results.entry(key).or_default();
             if entry.len() < episodes {
-                entry.push((e.finished || (e.timeout && e.distance >= expected), e.is_fall()));
+                // Counted as the run's promotion rule counts it: along x, a slalom
+                // tracked exactly covers 0.4-0.6 of the distance and never succeeds.
+                entry.push((e.finished || (e.timeout && e.progress >= expected), e.is_fall()));
                 progress.inc(1);
             }
         }

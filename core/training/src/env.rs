@@ -307,6 +307,9 @@ pub struct Episode {
     pub episode_return: f64,
     /// Distance covered toward the goals \[m\].
     pub distance: f64,
+    /// The distance the promotion rule counts (`curriculum.progress`:
+    /// along x, or along the goals' path) \[m\].
+    pub progress: f64,
     /// Ended by the time limit or the last goal, not by a fall.
     pub timeout: bool,
     /// Reached the lane's last goal.
@@ -711,7 +714,7 @@ fn step_world(
             let shortened = agent.time_limit < config.episode_length;
             let progress = config.curriculum.progress.counted(distance, tile.lane.path_stretch());
             let change = if pretraining || shortened { LevelChange::Stayed } else { world.curriculum.update(k, progress, command) };
-            episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, timeout: timeout && !fell, finished: finished && !fell, change });
+            episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, progress, timeout: timeout && !fell, finished: finished && !fell, change });
             dones[k] = true;
             timeouts[k] = timeout && !fell;
             reset_in_world(world, k, tiles, config);

@@ -361,3 +361,28 @@ fn broad_jump_boards_reach_the_lanes_the_agents_train_on_and_bad_heights_are_ref
         assert!(refused.contains("env.lanes.gap_broad_jump_heights") && refused.contains("0.1 to 0.5"), "{refused}");
     }
 }
+
+#[test]
+fn an_episodes_progress_is_counted_as_the_promotion_rule_counts_it() {
+    // Weave-pole lanes zigzag: along the goals an episode's progress is its
+    // distance along x times the lane's path stretch (> 1); along x, the distance.
+    let ratios = |progress: acro_training::Progress| {
+        let mut config = quiet(4, &["weave_poles"]);
+        config.episode_length = 1.0;
+        config.curriculum.progress = progress;
+        let mut env = VecEnv::new(config).unwrap();
+        env.set_levels(&[10; 4], None).unwrap();
+        // A crouch and a shove forward: the base moves, so the distance is not 0.
+        let actions: Vec<f32> = (0..4 * 12).map(|j| if j % 3 == 1 { -1.0 } else { 0.3 }).collect();
+        let mut ratios = Vec::new();
+        for _ in 0..60 {
+            ratios.extend(env.step(&actions).episodes.iter().filter(|e| e.distance.abs() > 1e-3).map(|e| e.progress / e.distance));
+        }
+        assert!(!ratios.is_empty(), "no episode moved");
+        ratios
+    };
+    use acro_training::Progress;
+    assert!(ratios(Progress::AlongX).iter().all(|r| (r - 1.0).abs() < 1e-12));
+    let along_goals = ratios(Progress::AlongGoals);
+    assert!(along_goals.iter().all(|r| *r > 1.01), "{along_goals:?}");
+}
