@@ -124,6 +124,19 @@ pub fn held_out(run: &Path, column: &str) -> Vec<(f64, f64)> {
     points
 }
 
+/// The same figure of the checkpoint averages `scripts/snapshots` evaluates
+/// (`<run>/snapshots/averages.csv`, WINDOWS and WITH), each at the iteration
+/// of its newest checkpoint: the last of the `+`-joined labels in `models`
+/// (`paper_cpu_7400+8320` → 8320).
+pub fn held_out_averages(run: &Path, column: &str) -> Vec<(f64, f64)> {
+    let Ok(rows) = read_csv(&run.join("snapshots/averages.csv")) else { return Vec::new() };
+    let seed = rows.first().and_then(|r| r.get("seed").cloned());
+    let newest = |r: &BTreeMap<String, String>| r.get("models").and_then(|m| m.rsplit('+').next()).and_then(|n| n.parse::<f64>().ok()).unwrap_or(f64::NAN);
+    let mut points: Vec<(f64, f64)> = rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (newest(r), number(r, column))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    points
+}
+
 pub fn csv(points: &[Point]) -> String {
     let mut out = String::from("iteration,steps,runs,completion_percent,mean_score,mean_gates_passed,max_gates_passed,mean_path_length_m,beyond_clip");
     for c in Category::ALL {
@@ -153,7 +166,8 @@ pub fn write(run: &Path) -> Result<()> {
     let points = collect(run)?;
     std::fs::write(run.join("progress.csv"), csv(&points))?;
     let log = read_csv(&run.join("log.csv")).unwrap_or_default();
-    plot(run, &points, &log, &held_out(run, "completion_percent"), &held_out(run, "completed_trips"))?;
+    let held_out = HeldOut { completion: held_out(run, "completion_percent"), trips: held_out(run, "completed_trips"), averages: held_out_averages(run, "completion_percent") };
+    plot(run, &points, &log, &held_out)?;
     match points.last() {
         Some(p) => println!(
             "{} snapshots; the last, iteration {}: completion {:.0} %, score {:.3}, gates {:.1} (max {}), path {:.1} m; progress.csv and progress.png in {}",
@@ -171,10 +185,20 @@ pub fn write(run: &Path) -> Result<()> {
     Ok(())
 }
 
+/// What `scripts/snapshots` measured on held-out seeds, as (iteration, value).
+struct HeldOut {
+    /// Completion % of the kept checkpoints.
+    completion: Vec<(f64, f64)>,
+    /// Trips per completed run of the kept checkpoints.
+    trips: Vec<(f64, f64)>,
+    /// Completion % of the checkpoint averages, at their newest checkpoint.
+    averages: Vec<(f64, f64)>,
+}
+
 /// The snapshots' figures; from the training log (every iteration) the
 /// share beyond the clip and the levels; the held-out completion and trips
-/// per completed run of the kept checkpoints.
-fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out: &[(f64, f64)], held_out_trips: &[(f64, f64)]) -> Result<()> {
+/// per completed run of the kept checkpoints and their averages.
+fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out: &HeldOut) -> Result<()> {
     use plotters::prelude::*;
     if points.is_empty() || !crate::log::font_available() {
         return Ok(());
@@ -185,7 +209,7 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
     let areas = root.split_evenly((6, 1));
     let first = points[0].iteration as f64;
     let last_log = log.last().map(|r| number(r, "iteration")).filter(|v| v.is_finite()).unwrap_or(0.0);
-    let last_held_out = held_out.last().map(|p| p.0).unwrap_or(0.0);
+    let last_held_out = held_out.completion.last().map(|p| p.0).unwrap_or(0.0);
     let last = (points[points.len() - 1].iteration as f64).max(last_log).max(last_held_out).max(first + 1.0);
     let from_log = |key: &str, factor: f64| -> Vec<(f64, f64)> { log.iter().map(|r| (number(r, "iteration"), number(r, key) * factor)).filter(|(x, y)| x.is_finite() && y.is_finite()).collect() };
     let x = |p: &Point| p.iteration as f64;
@@ -197,7 +221,8 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
             vec![
                 ("completion %".into(), points.iter().map(|p| (x(p), p.completion_percent)).collect()),
                 ("score x 100".into(), points.iter().map(|p| (x(p), p.mean_score * 100.0)).collect()),
-                ("completion %, kept checkpoints on held-out seeds (scripts/snapshots)".into(), held_out.to_vec()),
+                ("completion %, kept checkpoints on held-out seeds (scripts/snapshots)".into(), held_out.completion.clone()),
+                ("completion %, checkpoint averages on held-out seeds, at their newest checkpoint".into(), held_out.averages.clone()),
             ],
         ),
         ("gates passed (of 11)", 11.0, vec![("mean".into(), points.iter().map(|p| (x(p), p.mean_gates)).collect()), ("best run".into(), points.iter().map(|p| (x(p), p.max_gates)).collect())]),
@@ -205,8 +230,8 @@ fn plot(run: &Path, points: &[Point], log: &[BTreeMap<String, String>], held_out
         (
             // Each trip costs 0.1 of a completed run's score, so above 10 it is 0.
             "trips per completed run, kept checkpoints on held-out seeds (scripts/snapshots)",
-            held_out_trips.iter().map(|p| p.1).fold(15.0, f64::max),
-            vec![("mean trips of the completed runs".into(), held_out_trips.to_vec())],
+            held_out.trips.iter().map(|p| p.1).fold(15.0, f64::max),
+            vec![("mean trips of the completed runs".into(), held_out.trips.clone())],
         ),
         ("raw mean actions beyond the clip [% of values], every iteration (training log)", 100.0, vec![("beyond clip".into(), from_log("beyond_clip", 100.0))]),
     ];
@@ -287,6 +312,25 @@ mod tests {
         assert_eq!(held_out(&run, "completion_percent"), vec![(5820.0, 26.7), (5840.0, 43.3)]);
         // A row without completed runs has no trips figure.
         assert_eq!(held_out(&run, "completed_trips"), vec![(5840.0, 11.5)]);
+        std::fs::remove_dir_all(&run).unwrap();
+    }
+
+    #[test]
+    fn averages_are_placed_at_their_newest_checkpoint_for_the_picking_seed() {
+        let run = std::env::temp_dir().join(format!("acro_held_out_averages_{}", std::process::id()));
+        assert!(held_out_averages(&run, "completion_percent").is_empty(), "no snapshots/ yet");
+        std::fs::create_dir_all(run.join("snapshots")).unwrap();
+        std::fs::write(
+            run.join("snapshots/averages.csv"),
+            "models,seed,runs,completed,completion_percent
+             paper_cpu_7400+8320,1001,30,28,93.3
+             8200+8240,1001,30,19,63.3
+             paper_cpu_7400+8320,2001,30,25,83.3
+             unlabelled,1001,30,1,3.3
+",
+        )
+        .unwrap();
+        assert_eq!(held_out_averages(&run, "completion_percent"), vec![(8240.0, 63.3), (8320.0, 93.3)]);
         std::fs::remove_dir_all(&run).unwrap();
     }
 }
