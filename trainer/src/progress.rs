@@ -116,10 +116,15 @@ pub fn collect(run: &Path) -> Result<Vec<Point>> {
 /// rows of the file's first seed, the one it picks on (others confirm a
 /// pick), where the value is a number. Empty where the run has none.
 pub fn held_out(run: &Path, column: &str) -> Vec<(f64, f64)> {
-    let Ok(rows) = read_csv(&run.join("snapshots/validation.csv")) else { return Vec::new() };
+    picking_seed_points(&run.join("snapshots/validation.csv"), |r| number(r, "iteration"), column)
+}
+
+/// (x of a row, `column`'s value) for the rows of `file`'s first seed, where
+/// both are numbers, in x order; empty where there is no file.
+fn picking_seed_points(file: &Path, x: impl Fn(&BTreeMap<String, String>) -> f64, column: &str) -> Vec<(f64, f64)> {
+    let Ok(rows) = read_csv(file) else { return Vec::new() };
     let seed = rows.first().and_then(|r| r.get("seed").cloned());
-    let mut points: Vec<(f64, f64)> =
-        rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (number(r, "iteration"), number(r, column))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let mut points: Vec<(f64, f64)> = rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (x(r), number(r, column))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
     points.sort_by(|a, b| a.0.total_cmp(&b.0));
     points
 }
@@ -129,12 +134,8 @@ pub fn held_out(run: &Path, column: &str) -> Vec<(f64, f64)> {
 /// of its newest checkpoint: the last of the `+`-joined labels in `models`
 /// (`paper_cpu_7400+8320` → 8320).
 pub fn held_out_averages(run: &Path, column: &str) -> Vec<(f64, f64)> {
-    let Ok(rows) = read_csv(&run.join("snapshots/averages.csv")) else { return Vec::new() };
-    let seed = rows.first().and_then(|r| r.get("seed").cloned());
     let newest = |r: &BTreeMap<String, String>| r.get("models").and_then(|m| m.rsplit('+').next()).and_then(|n| n.parse::<f64>().ok()).unwrap_or(f64::NAN);
-    let mut points: Vec<(f64, f64)> = rows.iter().filter(|r| r.get("seed") == seed.as_ref()).map(|r| (newest(r), number(r, column))).filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
-    points.sort_by(|a, b| a.0.total_cmp(&b.0));
-    points
+    picking_seed_points(&run.join("snapshots/averages.csv"), newest, column)
 }
 
 pub fn csv(points: &[Point]) -> String {
