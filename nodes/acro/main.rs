@@ -193,6 +193,9 @@ struct CourseArgs {
     output_dir: Option<std::path::PathBuf>,
     #[arg(long)]
     label: Option<String>,
+    /// An earlier evaluation's summary.json of the same model, printed under the table.
+    #[arg(long)]
+    reference: Option<std::path::PathBuf>,
 }
 
 impl CourseArgs {
@@ -221,6 +224,9 @@ impl CourseArgs {
         }
         if let Some(l) = &self.label {
             config.label = l.clone();
+        }
+        if let Some(r) = &self.reference {
+            config.reference = Some(r.clone());
         }
         config.validate()?;
         Ok(config)

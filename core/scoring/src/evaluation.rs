@@ -2,10 +2,11 @@
 //! prediction interval, mean Σ τ² of the successful runs.
 
 use crate::RunMetrics;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The paper's evaluation table over many runs.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EvaluationSummary {
     /// Runs summarised.
     pub runs: usize,
@@ -74,6 +75,18 @@ pub fn comparison_table(rows: &[(String, EvaluationSummary)]) -> String {
         ));
     }
     out
+}
+
+/// One line that puts a few runs beside an earlier, larger evaluation of the
+/// same model (its `summary.json`): one run of a chaotic system says little
+/// alone, and across CPUs it is not the same run (issue 53).
+pub fn against_reference(this: &EvaluationSummary, reference: &EvaluationSummary, reference_name: &str) -> String {
+    let these =
+        if this.runs == 1 { format!("this run: score {:.2}", this.mean_score) } else { format!("these {} runs: completion {:.1} %, score {:.2}", this.runs, this.completion_percent, this.mean_score) };
+    format!(
+        "{these}; the model's {} runs ({reference_name}): completion {:.1} %, score {:.2} [{:.2}, {:.2}] (90 % of runs), {:.1} trips per run",
+        reference.runs, reference.completion_percent, reference.mean_score, reference.score_interval.0, reference.score_interval.1, reference.mean_trips
+    )
 }
 
 /// One CSV row per model.

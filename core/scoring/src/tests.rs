@@ -200,3 +200,19 @@ fn course_gates_sit_over_the_obstacles_they_belong_to() {
         }
     }
 }
+
+#[test]
+fn a_run_is_put_beside_its_models_evaluation() {
+    let reference: crate::evaluation::EvaluationSummary = serde_json::from_str(
+        r#"{"runs": 30, "completion_percent": 86.66666666666667, "mean_score": 0.11973, "score_interval": [-0.06388, 0.30335],
+            "mean_torque_squared": 6884.9, "mean_trips": 7.0, "mean_trajectory_length": 25.9}"#,
+    )
+    .unwrap();
+    let mut this = reference.clone();
+    this.runs = 1;
+    this.mean_score = 0.091;
+    let line = crate::evaluation::against_reference(&this, &reference, "acro eval, seeds 1-30");
+    assert_eq!(line, "this run: score 0.09; the model's 30 runs (acro eval, seeds 1-30): completion 86.7 %, score 0.12 [-0.06, 0.30] (90 % of runs), 7.0 trips per run");
+    // A summary with a field this build does not know is refused, not half read.
+    assert!(serde_json::from_str::<crate::evaluation::EvaluationSummary>(r#"{"runs": 1, "extra": 0}"#).is_err());
+}

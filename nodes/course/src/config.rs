@@ -21,6 +21,9 @@ pub struct CourseConfig {
     pub label: String,
     /// Give up when no /odometry arrives for this long [s of wall time].
     pub input_timeout: f64,
+    /// An earlier evaluation of the same model (its `summary.json`), printed
+    /// under the table so that one run is read against many.
+    pub reference: Option<PathBuf>,
 }
 
 impl Default for CourseConfig {
@@ -34,6 +37,7 @@ impl Default for CourseConfig {
             output_dir: PathBuf::from("results/barkour"),
             label: "policy".into(),
             input_timeout: 15.0,
+            reference: None,
         }
     }
 }
@@ -53,7 +57,19 @@ impl CourseConfig {
         if !(self.input_timeout > 0.0) {
             anyhow::bail!("input_timeout: must be positive");
         }
+        self.reference_summary()?;
         Ok(())
+    }
+
+    /// The reference evaluation, read and checked (None without one).
+    pub fn reference_summary(&self) -> anyhow::Result<Option<acro_scoring::evaluation::EvaluationSummary>> {
+        let Some(path) = &self.reference else { return Ok(None) };
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("reference: cannot read {}: {e}", path.display()))?;
+        let summary: acro_scoring::evaluation::EvaluationSummary = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("reference: {} is not an evaluation summary.json: {e}", path.display()))?;
+        if summary.runs == 0 {
+            anyhow::bail!("reference: {} summarises no runs", path.display());
+        }
+        Ok(Some(summary))
     }
 }
 

@@ -130,7 +130,7 @@ fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: 
         progress.inc(1);
     }
     progress.finish_and_clear();
-    let summary = report(&course, &records, &config.label, &config.output_dir)?;
+    let summary = report(&course, &records, config)?;
     Ok((records, summary))
 }
 

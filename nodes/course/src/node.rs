@@ -177,6 +177,6 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
             return Ok((records, evaluation::summarize(&[])));
         }
     }
-    let summary = report(&course, &records, &config.label, &config.output_dir)?;
+    let summary = report(&course, &records, &config)?;
     Ok((records, summary))
 }

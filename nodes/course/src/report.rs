@@ -2,6 +2,7 @@
 //! (in process) alike: the run line, the progress bar, and the report (the table on stdout; summary.json, runs.csv, run_NNN.json
 //! and trajectories.png).
 
+use crate::config::CourseConfig;
 use crate::record::RunRecord;
 use acro_scoring::RunMetrics;
 use acro_scoring::evaluation::{self, EvaluationSummary};
@@ -34,9 +35,11 @@ pub fn run_line(record: &RunRecord) -> String {
     )
 }
 
-/// The table on stdout; summary.json, runs.csv, run_NNN.json and
-/// trajectories.png in `dir` (shared by `acro course` and `acro eval`).
-pub fn report(course: &Course, records: &[RunRecord], label: &str, dir: &std::path::Path) -> Result<EvaluationSummary> {
+/// The table on stdout (with the configured reference evaluation's line
+/// under it); summary.json, runs.csv, run_NNN.json and trajectories.png in
+/// the output folder (shared by `acro course` and `acro eval`).
+pub fn report(course: &Course, records: &[RunRecord], config: &CourseConfig) -> Result<EvaluationSummary> {
+    let (label, dir) = (&config.label, &config.output_dir);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     for record in records {
         let path = dir.join(format!("run_{:03}.json", record.run));
@@ -45,6 +48,9 @@ pub fn report(course: &Course, records: &[RunRecord], label: &str, dir: &std::pa
     let metrics: Vec<RunMetrics> = records.iter().map(|r| r.metrics.clone()).collect();
     let summary = evaluation::summarize(&metrics);
     println!("{}", evaluation::table(&summary, label));
+    if let (Some(reference), Some(path)) = (config.reference_summary()?, &config.reference) {
+        println!("{}", evaluation::against_reference(&summary, &reference, &path.parent().unwrap_or(path).display().to_string()));
+    }
     std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
     std::fs::write(dir.join("runs.csv"), evaluation::csv(&metrics))?;
     let png = dir.join("trajectories.png");
