@@ -41,7 +41,10 @@ fn percentiles(mut v: Vec<f64>) -> (f64, f64) {
 use rt::spawn;
 
 fn in_process(model: &std::path::Path) {
-    let mut runtime = acro_policy::PolicyRuntime::load(model, &ModelInfo::standard()).unwrap();
+    // The portable engine (the default for this graph) against ONNX Runtime,
+    // the baseline, on the same observations, interleaved in one loop.
+    let mut portable = acro_policy::PolicyRuntime::load_with(model, &ModelInfo::standard(), acro_policy::Inference::Portable).unwrap();
+    let mut onnxruntime = acro_policy::PolicyRuntime::load_with(model, &ModelInfo::standard(), acro_policy::Inference::Onnxruntime).unwrap();
     let terrain = acro_terrain::lanes::build_lane(acro_terrain::lanes::Category::Stairs, 10, 1).terrain;
     let grid = GridHeights { grid: ElevationGrid::sample(&terrain, [2.5, 0.0], 2.5, 0.04) };
     let mut builder = ObservationBuilder::new(Layout::standard());
@@ -55,20 +58,28 @@ fn in_process(model: &std::path::Path) {
         ..Default::default()
     };
     let mut build_us = Vec::new();
-    let mut infer_us = Vec::new();
+    let mut portable_us = Vec::new();
+    let mut ort_us = Vec::new();
     for _ in 0..10_000 {
         let t = Instant::now();
         let obs = builder.build(&robot, &goals, &grid);
         build_us.push(t.elapsed().as_secs_f64() * 1e6);
         let t = Instant::now();
-        let actions = runtime.infer(&obs).unwrap();
-        infer_us.push(t.elapsed().as_secs_f64() * 1e6);
+        let actions = portable.infer(&obs).unwrap();
+        portable_us.push(t.elapsed().as_secs_f64() * 1e6);
+        let t = Instant::now();
+        std::hint::black_box(onnxruntime.infer(&obs).unwrap());
+        ort_us.push(t.elapsed().as_secs_f64() * 1e6);
         builder.set_previous_action(actions);
     }
     let (b50, b99) = percentiles(build_us);
-    let (i50, i99) = percentiles(infer_us);
+    let (p50, p99) = percentiles(portable_us);
+    let (o50, o99) = percentiles(ort_us);
+    let params = ActorWeights::random(1).parameter_count();
     println!("observation build (GridMap heights)      p50 {b50:>7.1} us   p99 {b99:>7.1} us   (10 k)");
-    println!("inference, 1 thread, batch 1 ({} params)  p50 {i50:>7.1} us   p99 {i99:>7.1} us   (10 k)", ActorWeights::random(1).parameter_count());
+    println!("inference, 1 thread, batch 1 ({params} params):");
+    println!("  onnxruntime (baseline)                 p50 {o50:>7.1} us   p99 {o99:>7.1} us   (10 k)");
+    println!("  portable (default: same bits on every CPU) p50 {p50:>7.1} us   p99 {p99:>7.1} us   (10 k; {:.2}x the baseline's median)", p50 / o50);
 }
 
 fn sensor_set(stamp: Time) -> (JointState, Imu, Odometry, FootContacts) {

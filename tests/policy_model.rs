@@ -244,8 +244,43 @@ fn model_info_reports_how_often_the_actions_saturate_the_clip() {
     };
     let (none, steps) = share("policy_models/stand_still.onnx");
     assert_eq!(none, 0.0);
-    assert!(steps >= 400, "{steps} of the bag's 501 sensor sets");
+    assert!(steps >= 700, "{steps} of the bag's 751 sensor sets");
     // The shipped actor saturates (issue 18's diagnosis): most raw values lie past ±1.2.
     let (shipped, _) = share("policy_models/cpu_small/policy.onnx");
     assert!(shipped > 50.0, "{shipped} %");
+}
+
+/// The portable engine (the default for the Acrobotics actor's own graph)
+/// against ONNX Runtime on the same file: the same actions to float32
+/// rounding, on the shipped model and on random weights; any other graph
+/// goes to ONNX Runtime under `auto` and is refused under `portable`.
+#[test]
+fn the_portable_engine_agrees_with_onnx_runtime_and_takes_only_the_actors_graph() {
+    use acro_policy::Inference;
+    let standard = ModelInfo::standard();
+    let random = scratch_dir("portable_engine").join("random.onnx");
+    acro_model::writer::save(&ActorWeights::random(9), &standard, &random).unwrap();
+    for path in [repo_root().join("policy_models/paper_cpu_avg_7400_8000/policy.onnx"), random] {
+        let mut portable = PolicyRuntime::load(&path, &standard).unwrap();
+        assert_eq!(portable.engine(), Inference::Portable, "{}", path.display());
+        let mut ort = PolicyRuntime::load_with(&path, &standard, Inference::Onnxruntime).unwrap();
+        assert_eq!(ort.engine(), Inference::Onnxruntime);
+        let mut worst: f64 = 0.0;
+        let mut largest: f64 = 0.0;
+        for obs in observations(40, 3) {
+            let (a, b) = (portable.infer(&obs).unwrap(), ort.infer(&obs).unwrap());
+            assert_eq!(a, portable.infer(&obs).unwrap(), "the portable engine is not repeatable");
+            for j in 0..12 {
+                worst = worst.max((a[j] - b[j]).abs() / b[j].abs().max(1.0));
+                largest = largest.max(b[j].abs());
+            }
+        }
+        assert!(worst < 1e-5, "{}: portable and ONNX Runtime differ by {worst}", path.display());
+        assert!(largest > 0.05, "the comparison means nothing on near-zero actions");
+    }
+    // A graph other than the actor's: ONNX Runtime under auto, refused with the reason under portable.
+    let other = bad_graphs().join("nan_on_input.onnx");
+    assert_eq!(PolicyRuntime::load(&other, &standard).unwrap().engine(), Inference::Onnxruntime);
+    let err = PolicyRuntime::load_with(&other, &standard, Inference::Portable).err().expect("portable took another graph").to_string();
+    assert!(err.contains("the portable engine runs only the Acrobotics actor's graph") && err.contains("onnxruntime"), "{err}");
 }

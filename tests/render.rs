@@ -31,11 +31,12 @@ fn acro_render_films_a_recorded_run_from_its_odometry_and_joint_states() {
     let mut render = Command::new(acro());
     render.current_dir(repo_root()).args(["render", "--bag", "bags/barkour_lockstep.mcap", "-o", stem.to_str().unwrap()]);
     let stdout = run_ok("acro render", render, Duration::from_secs(180));
-    // 10 s of 200 Hz odometry at 25 frames/s.
-    assert!(stdout.contains("251 frames of 2005 poses at 200 Hz"), "{stdout}");
+    // 15 s of 200 Hz odometry at 25 frames/s.
+    assert!(stdout.contains("376 frames of 3001 poses at 200 Hz"), "{stdout}");
     let (frames, width, height, differing) = decode_gif(&stem.with_extension("gif"));
-    assert_eq!((frames, width, height), (251, 480, 320));
-    assert!(differing > 0, "every frame the same");
+    assert_eq!((frames, width, height), (376, 480, 320));
+    // The bag's robot walks (the shipped model on the course): most frames move.
+    assert!(differing * 2 > frames, "only {differing} of {frames} frames differ from the first");
     assert!(std::fs::metadata(stem.with_extension("png")).unwrap().len() > 1000);
 }
 

@@ -250,6 +250,10 @@ struct EvalArgs {
     /// than the height scan's reach (2.79 m) leaves its front corners unknown.
     #[arg(long, default_value_t = acro_terrain::grid_map::ROBOT_MAP_LENGTH)]
     map_length: f64,
+    /// Which engine computes the network: auto (portable for the Acrobotics
+    /// actor's graph: the same runs on every CPU), portable or onnxruntime.
+    #[arg(long, default_value = "auto")]
+    inference: acro_policy::Inference,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -453,7 +457,7 @@ async fn run() -> Result<()> {
         Command::Render(ref args) => args.run(),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
-            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length };
+            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length, inference: args.inference };
             match args.model.as_slice() {
                 [model] => course_node::eval::evaluate(&config, model, options).map(|_| ()),
                 models => course_node::eval::compare(&config, models, options).map(|_| ()),

@@ -23,5 +23,5 @@ pub mod onnx {
 pub use average::{AverageError, average};
 pub use metadata::{MetadataError, ModelInfo};
 pub use network::{ActorWeights, Tensor};
-pub use reader::read_weights;
+pub use reader::{read_standard_actor, read_weights};
 pub use writer::write_onnx;

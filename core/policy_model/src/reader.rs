@@ -81,6 +81,45 @@ pub fn read_weights(bytes: &[u8]) -> Result<ActorWeights, ReadError> {
     Ok(ActorWeights { tensors })
 }
 
+/// The weights of `bytes` if its graph is exactly the Acrobotics actor that
+/// [`crate::write_onnx`] writes for `info` (the same nodes with the same
+/// inputs, outputs and attributes, the same slice and reshape constants, the
+/// same input and output), so that a runner that computes that network
+/// itself (`acro_policy`'s portable engine) computes what the file says.
+/// Err names the first difference: another graph needs a general runtime.
+pub fn read_standard_actor(bytes: &[u8], info: &crate::ModelInfo) -> Result<ActorWeights, String> {
+    let weights = read_weights(bytes).map_err(|e| e.to_string())?;
+    let ours = crate::write_onnx(&weights, info).map_err(|e| e.to_string())?;
+    let (file, ours) = (ModelProto::decode(bytes).map_err(|e| e.to_string())?, ModelProto::decode(ours.as_slice()).map_err(|e| e.to_string())?);
+    let (file, ours) = (file.graph.unwrap_or_default(), ours.graph.unwrap_or_default());
+    if file.node.len() != ours.node.len() {
+        return Err(format!("the graph has {} nodes, the Acrobotics actor {}", file.node.len(), ours.node.len()));
+    }
+    for (a, b) in file.node.iter().zip(&ours.node) {
+        if (&a.op_type, &a.input, &a.output, &a.attribute, &a.domain) != (&b.op_type, &b.input, &b.output, &b.attribute, &b.domain) {
+            return Err(format!("node {:?} ({}) differs from the Acrobotics actor's {:?}", a.name.as_deref().unwrap_or("?"), a.op_type.as_deref().unwrap_or("?"), b.name.as_deref().unwrap_or("?")));
+        }
+    }
+    // The integer constants (slice bounds, reshape shapes) decide which
+    // values each branch reads.
+    let constants = |g: &crate::onnx::GraphProto| {
+        let mut c: Vec<(Option<String>, Vec<i64>)> = g.initializer.iter().filter(|t| t.data_type == Some(DataType::Int64 as i32)).map(|t| (t.name.clone(), t.int64_data.clone())).collect();
+        c.sort();
+        c
+    };
+    if constants(&file) != constants(&ours) {
+        return Err("its slice or reshape constants differ from the Acrobotics actor's for this layout".into());
+    }
+    if file.initializer.len() != ours.initializer.len() {
+        return Err(format!("it has {} initializers, the Acrobotics actor {}", file.initializer.len(), ours.initializer.len()));
+    }
+    let io = |g: &crate::onnx::GraphProto| (g.input.clone(), g.output.clone());
+    if io(&file) != io(&ours) {
+        return Err("its inputs or outputs differ from the Acrobotics actor's".into());
+    }
+    Ok(weights)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -91,6 +130,27 @@ mod tests {
         let weights = ActorWeights::random(7);
         let bytes = write_onnx(&weights, &ModelInfo::standard()).unwrap();
         assert_eq!(read_weights(&bytes).unwrap(), weights);
+    }
+
+    #[test]
+    fn only_the_actors_own_graph_is_read_as_the_standard_actor() {
+        let weights = ActorWeights::random(3);
+        let info = ModelInfo::standard();
+        let bytes = write_onnx(&weights, &info).unwrap();
+        assert_eq!(read_standard_actor(&bytes, &info).unwrap(), weights);
+        // The same weights in a graph with one activation changed are another network.
+        let mut model = ModelProto::decode(bytes.as_slice()).unwrap();
+        let graph = model.graph.as_mut().unwrap();
+        let elu = graph.node.iter_mut().find(|n| n.op_type.as_deref() == Some("Elu")).unwrap();
+        elu.op_type = Some("Relu".into());
+        let err = read_standard_actor(&model.encode_to_vec(), &info).unwrap_err();
+        assert!(err.contains("differs"), "{err}");
+        // A slice that reads other values is another network too.
+        let mut model = ModelProto::decode(bytes.as_slice()).unwrap();
+        let graph = model.graph.as_mut().unwrap();
+        let bound = graph.initializer.iter_mut().find(|t| t.name.as_deref() == Some("heights.starts")).unwrap();
+        bound.int64_data[0] += 1;
+        assert!(read_standard_actor(&model.encode_to_vec(), &info).unwrap_err().contains("constants"));
     }
 
     #[test]

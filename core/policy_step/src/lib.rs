@@ -10,6 +10,7 @@
 
 #![warn(missing_docs)]
 
+pub mod portable;
 #[cfg(feature = "onnxruntime")]
 pub mod runtime;
 pub mod step;
@@ -19,6 +20,34 @@ pub use runtime::PolicyRuntime;
 pub use step::{Actor, PolicyStep};
 
 use acro_model::ModelInfo;
+
+/// Which code computes the network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Inference {
+    /// The portable engine for the Acrobotics actor's own graph, ONNX
+    /// Runtime for any other graph.
+    #[default]
+    Auto,
+    /// [`portable::PortableActor`]: the same bits on every CPU; only the
+    /// Acrobotics actor's graph (others are refused).
+    Portable,
+    /// ONNX Runtime: any graph, its kernels picked by the CPU's instruction
+    /// set (results differ in the last bits between CPUs).
+    Onnxruntime,
+}
+
+impl std::str::FromStr for Inference {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Inference, String> {
+        match s {
+            "auto" => Ok(Inference::Auto),
+            "portable" => Ok(Inference::Portable),
+            "onnxruntime" => Ok(Inference::Onnxruntime),
+            other => Err(format!("unknown inference engine '{other}' (auto, portable or onnxruntime)")),
+        }
+    }
+}
 
 /// Why a model could not be loaded or run; each names the fix where there is one.
 #[derive(Debug, thiserror::Error)]

@@ -1,7 +1,9 @@
-//! ONNX Runtime, loaded at run time from the library the project's set-up
-//! takes from the PyPI onnxruntime wheel (no download at build time).
+//! A loaded, checked model and the engine that runs it: the portable engine
+//! (`crate::portable`) for the Acrobotics actor's own graph, or ONNX
+//! Runtime, loaded at run time from the library the project's set-up takes
+//! from the PyPI onnxruntime wheel (no download at build time).
 
-use crate::{Actor, RuntimeError, non_finite};
+use crate::{Actor, Inference, RuntimeError, non_finite};
 use acro_model::ModelInfo;
 use ort::AsPointer;
 use ort::memory::Allocator;
@@ -72,10 +74,15 @@ impl BoundTensors {
     }
 }
 
+/// The code that computes the network.
+enum Engine {
+    OnnxRuntime { session: Session, bound: Box<BoundTensors> },
+    Portable(Box<crate::portable::PortableActor>),
+}
+
 /// A loaded, checked model ready to run one observation at a time.
 pub struct PolicyRuntime {
-    session: Session,
-    bound: BoundTensors,
+    engine: Engine,
     /// The model's metadata, checked at load.
     pub info: ModelInfo,
     /// The file it was loaded from.
@@ -87,8 +94,14 @@ pub struct PolicyRuntime {
 
 impl PolicyRuntime {
     /// Loads `path` and refuses it unless its metadata matches `expected`
-    /// (layout, joint names and order, default pose, scale, gains, period).
+    /// (layout, joint names and order, default pose, scale, gains, period),
+    /// with the default engine ([`Inference::Auto`]).
     pub fn load(path: &Path, expected: &ModelInfo) -> Result<PolicyRuntime, RuntimeError> {
+        PolicyRuntime::load_with(path, expected, Inference::Auto)
+    }
+
+    /// [`PolicyRuntime::load`] with the engine `inference`.
+    pub fn load_with(path: &Path, expected: &ModelInfo, inference: Inference) -> Result<PolicyRuntime, RuntimeError> {
         let shown = path.display().to_string();
         let bytes = std::fs::read(path).map_err(|e| RuntimeError::Read { path: shown.clone(), reason: e.to_string() })?;
         let refused = |reason: String| RuntimeError::Refused { path: shown.clone(), reason };
@@ -104,27 +117,21 @@ impl PolicyRuntime {
                 info.conventions.values().collect::<Vec<_>>()
             );
         }
-        let env = environment()?;
-        // One intra-op thread: a thread per core starves the control loop.
-        let session = (|| -> Result<Session, String> {
-            let builder = Session::builder(env).map_err(|e| e.to_string())?;
-            let builder = builder.with_optimization_level(GraphOptimizationLevel::All).map_err(|e| e.to_string())?;
-            let mut builder = builder.with_intra_threads(1).map_err(|e| e.to_string())?;
-            builder.commit_from_memory(&bytes).map_err(|e| e.to_string())
-        })()
-        .map_err(|e| refused(format!("ONNX Runtime cannot load it: {e}")))?;
-        let inputs: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
-        let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
-        if inputs != [acro_model::writer::INPUT] || outputs != [acro_model::writer::OUTPUT] {
-            return Err(refused(format!("inputs {inputs:?} / outputs {outputs:?}, expected [\"obs\"] / [\"actions\"]")));
-        }
-        // The graph itself, not only its metadata: shapes against the layout...
-        check_tensor("input obs", session.inputs()[0].dtype(), info.layout.size).map_err(&refused)?;
-        check_tensor("output actions", session.outputs()[0].dtype(), 12).map_err(&refused)?;
-        let bound = BoundTensors::new(&session, info.layout.size).map_err(|e| refused(format!("ONNX Runtime cannot bind its input and output: {e}")))?;
-        let mut runtime = PolicyRuntime { session, bound, info, path: path.to_path_buf(), last_raw: [0.0; 12] };
-        // ... and one inference on a zero observation, so that a graph that
-        // cannot run, or gives no finite actions, is refused before the first tick.
+        let standard = match inference {
+            Inference::Onnxruntime => None,
+            Inference::Portable => Some(
+                acro_model::read_standard_actor(&bytes, &info)
+                    .map_err(|e| refused(format!("the portable engine runs only the Acrobotics actor's graph, and {e}; run it with inference = \"onnxruntime\"")))?,
+            ),
+            Inference::Auto => acro_model::read_standard_actor(&bytes, &info).inspect_err(|e| tracing::info!("{shown}: not the Acrobotics actor's graph ({e}): ONNX Runtime runs it")).ok(),
+        };
+        let engine = match standard {
+            Some(weights) => Engine::Portable(Box::new(crate::portable::PortableActor::new(&weights, &info).map_err(&refused)?)),
+            None => onnxruntime_engine(&bytes, &info, &refused)?,
+        };
+        let mut runtime = PolicyRuntime { engine, info, path: path.to_path_buf(), last_raw: [0.0; 12] };
+        // One inference on a zero observation, so that a graph that cannot
+        // run, or gives no finite actions, is refused before the first tick.
         let zeros = vec![0.0f32; runtime.info.layout.size];
         let actions = runtime.infer(&zeros).map_err(|e| refused(format!("one inference on a zero observation failed: {e}")))?;
         if let Some(e) = non_finite(&actions) {
@@ -133,25 +140,63 @@ impl PolicyRuntime {
         Ok(runtime)
     }
 
-    /// Actions for one observation. No Rust heap allocation on the way:
-    /// the observation goes into the bound input tensor and the run writes the
-    /// bound output tensor (ONNX Runtime's C++ side keeps its own arena).
+    /// Which engine computes the network: `portable` or `onnxruntime`.
+    pub fn engine(&self) -> Inference {
+        match self.engine {
+            Engine::Portable(_) => Inference::Portable,
+            Engine::OnnxRuntime { .. } => Inference::Onnxruntime,
+        }
+    }
+}
+
+/// An ONNX Runtime session for the graph, checked against the layout.
+fn onnxruntime_engine(bytes: &[u8], info: &ModelInfo, refused: &dyn Fn(String) -> RuntimeError) -> Result<Engine, RuntimeError> {
+    let env = environment()?;
+    // One intra-op thread: a thread per core starves the control loop.
+    let session = (|| -> Result<Session, String> {
+        let builder = Session::builder(env).map_err(|e| e.to_string())?;
+        let builder = builder.with_optimization_level(GraphOptimizationLevel::All).map_err(|e| e.to_string())?;
+        let mut builder = builder.with_intra_threads(1).map_err(|e| e.to_string())?;
+        builder.commit_from_memory(bytes).map_err(|e| e.to_string())
+    })()
+    .map_err(|e| refused(format!("ONNX Runtime cannot load it: {e}")))?;
+    let inputs: Vec<String> = session.inputs().iter().map(|i| i.name().to_string()).collect();
+    let outputs: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
+    if inputs != [acro_model::writer::INPUT] || outputs != [acro_model::writer::OUTPUT] {
+        return Err(refused(format!("inputs {inputs:?} / outputs {outputs:?}, expected [\"obs\"] / [\"actions\"]")));
+    }
+    // The graph itself, not only its metadata: shapes against the layout...
+    check_tensor("input obs", session.inputs()[0].dtype(), info.layout.size).map_err(refused)?;
+    check_tensor("output actions", session.outputs()[0].dtype(), 12).map_err(refused)?;
+    let bound = BoundTensors::new(&session, info.layout.size).map_err(|e| refused(format!("ONNX Runtime cannot bind its input and output: {e}")))?;
+    Ok(Engine::OnnxRuntime { session, bound: Box::new(bound) })
+}
+
+impl PolicyRuntime {
+    /// Actions for one observation. No Rust heap allocation on the way: the
+    /// portable engine's buffers are made at load; for ONNX Runtime the
+    /// observation goes into the bound input tensor and the run writes the
+    /// bound output tensor (its C++ side keeps its own arena).
     pub fn infer(&mut self, obs: &[f32]) -> Result<[f64; 12], RuntimeError> {
         let inference = |e: ort::Error| RuntimeError::Inference(e.to_string());
         if obs.len() != self.info.layout.size {
             return Err(RuntimeError::Inference(format!("observation has {} values, the model takes {}", obs.len(), self.info.layout.size)));
         }
-        let (_, input) = self.bound.obs.try_extract_tensor_mut::<f32>().map_err(inference)?;
+        let (session, bound) = match &mut self.engine {
+            Engine::Portable(actor) => return Ok(actor.infer(obs)),
+            Engine::OnnxRuntime { session, bound } => (session, bound),
+        };
+        let (_, input) = bound.obs.try_extract_tensor_mut::<f32>().map_err(inference)?;
         input.copy_from_slice(obs);
         // `Session::run_binding` would wrap the (already bound) output in a
         // new `SessionOutputs` map each call; the C API's run does not.
         // SAFETY: both pointers come from live objects owned by `self`; the
         // binding's tensors are owned by it and by `self.bound`, and `&mut self`
         // keeps the session from running on another thread meanwhile.
-        let status = unsafe { (ort::api().RunWithBinding)(self.session.ptr().cast_mut(), std::ptr::null(), self.bound.binding.ptr()) };
+        let status = unsafe { (ort::api().RunWithBinding)(session.ptr().cast_mut(), std::ptr::null(), bound.binding.ptr()) };
         // SAFETY: `status` is what ONNX Runtime just returned (null is success).
         unsafe { ort::Error::result_from_status(status) }.map_err(inference)?;
-        let (_, values) = self.bound.actions.try_extract_tensor::<f32>().map_err(inference)?;
+        let (_, values) = bound.actions.try_extract_tensor::<f32>().map_err(inference)?;
         if values.len() != 12 {
             return Err(RuntimeError::Inference(format!("model produced {} actions", values.len())));
         }

@@ -21,7 +21,11 @@ use std::time::Duration;
 #[derive(Debug, Clone, Args)]
 pub struct CheckReplayArgs {
     pub file: std::path::PathBuf,
-    /// Largest allowed difference between replayed and recorded targets (rad).
+    /// Largest allowed difference between replayed and recorded targets
+    /// (rad). The portable engine (the default for the Acrobotics actor)
+    /// replays bit for bit on any CPU; a graph that ONNX Runtime runs gives
+    /// targets up to ~3e-6 rad apart between CPUs with AVX2 and with AVX-512
+    /// (measured, issue 53): give such a bag recorded elsewhere 1e-5.
     #[arg(long, default_value_t = 1e-6)]
     pub tolerance: f64,
     /// The policy's output topic.
@@ -172,7 +176,14 @@ pub async fn check_replay(node: &mut AcroNode, args: CheckReplayArgs) -> Result<
     if report.worst > args.tolerance {
         bail!("replay differs from the recording by {:.3e} rad (> {:.1e})", report.worst, args.tolerance);
     }
-    println!("deterministic: every replayed target matches the recording within {:.1e} rad", args.tolerance);
+    if report.worst == 0.0 {
+        println!("deterministic: every replayed target equals the recording bit for bit");
+    } else {
+        println!(
+            "deterministic within the tolerance, not bit for bit: every replayed target matches the recording within {:.1e} rad (worst {:.3e}; a model run by ONNX Runtime and recorded on another CPU differs so)",
+            args.tolerance, report.worst
+        );
+    }
     Ok(())
 }
 

@@ -33,11 +33,13 @@ pub struct EvalOptions {
     pub render: bool,
     /// Side of the robot-centred elevation map \[m\] (4 cm cells, as the sim's).
     pub map_length: f64,
+    /// Which engine computes the network (the policy node's `inference`).
+    pub inference: acro_policy::Inference,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH }
+        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH, inference: acro_policy::Inference::Auto }
     }
 }
 
@@ -91,7 +93,7 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
 
 /// Every configured run of `model` on `engine`; reports as `acro course` writes them.
 pub fn evaluate(config: &CourseConfig, model: &Path, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
-    let mut runtime = PolicyRuntime::load(model, &ModelInfo::standard())?;
+    let mut runtime = PolicyRuntime::load_with(model, &ModelInfo::standard(), options.inference)?;
     evaluate_loaded(config, &mut runtime, options)
 }
 
@@ -165,7 +167,8 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// first run.
 pub fn compare(config: &CourseConfig, models: &[PathBuf], options: EvalOptions) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
-    let mut runtimes = models.iter().map(|model| PolicyRuntime::load(model, &ModelInfo::standard()).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;
+    let mut runtimes =
+        models.iter().map(|model| PolicyRuntime::load_with(model, &ModelInfo::standard(), options.inference).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
     for ((model, runtime), label) in models.iter().zip(&mut runtimes).zip(model_labels(models)) {
         println!("== {label}: {}", model.display());

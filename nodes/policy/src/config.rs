@@ -50,6 +50,10 @@ pub struct PolicyConfig {
     pub thread_priority: u8,
     /// Lock the process's memory (mlockall) for the periodic loop.
     pub lock_memory: bool,
+    /// Which engine computes the network: `auto` (the portable engine for
+    /// the Acrobotics actor's graph, the same targets on every CPU; ONNX
+    /// Runtime for other graphs), `portable` or `onnxruntime`.
+    pub inference: acro_policy::Inference,
 }
 
 impl Default for PolicyConfig {
@@ -62,6 +66,7 @@ impl Default for PolicyConfig {
             velocity_command: 0.6,
             thread_priority: realtime.thread_priority,
             lock_memory: realtime.lock_memory,
+            inference: acro_policy::Inference::Auto,
         }
     }
 }

@@ -191,8 +191,8 @@ fn log_change(was: &str, now: &str) {
 
 pub async fn run(config: PolicyConfig, settings: NodeSettings) -> Result<()> {
     config.validate()?;
-    let runtime = PolicyRuntime::load(&config.model, &ModelInfo::standard())?;
-    tracing::info!("policy: {} ({} mode, inputs older than {} s stop the targets)", config.model.display(), config.mode, config.max_input_age);
+    let runtime = PolicyRuntime::load_with(&config.model, &ModelInfo::standard(), config.inference)?;
+    tracing::info!("policy: {} ({} mode, inputs older than {} s stop the targets; the {:?} engine computes it)", config.model.display(), config.mode, config.max_input_age, runtime.engine());
     // A real-time loop gets real-time DDS threads (below it); sim-paced loops keep normal ones.
     let realtime_loop = !config.lockstep() && !settings.use_sim_time;
     let dds_priority = if realtime_loop { acro_node::rt::dds_priority(config.thread_priority) } else { 0 };

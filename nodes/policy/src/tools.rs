@@ -51,6 +51,9 @@ pub enum ModelCommand {
         /// File of observations; `-` for standard input.
         #[arg(long, default_value = "-")]
         input: String,
+        /// Which engine computes the network: auto, portable or onnxruntime.
+        #[arg(long, default_value = "auto")]
+        inference: acro_policy::Inference,
     },
 }
 
@@ -84,8 +87,10 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
                 println!("--- contract ---\n{}", info.describe().trim_end());
             }
             match acro_policy::PolicyRuntime::load(model, &ModelInfo::standard()) {
-                Ok(runtime) if !runtime.info.layout.masked.is_empty() => println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation)", runtime.info.layout.masked),
-                Ok(_) => println!("accepted by this policy node"),
+                Ok(runtime) if !runtime.info.layout.masked.is_empty() => {
+                    println!("accepted by this policy node, which feeds it {:?} as zeros (an input ablation); engine: {}", runtime.info.layout.masked, engine_words(runtime.engine()))
+                }
+                Ok(runtime) => println!("accepted by this policy node; engine: {}", engine_words(runtime.engine())),
                 Err(e) => println!("refused: {e}"),
             }
             if let Some(bag) = bag {
@@ -106,9 +111,9 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             println!("wrote {}: the mean of {} models ({} parameters each)", output.display(), models.len(), mean.parameter_count());
             Ok(())
         }
-        ModelCommand::Run { model, input } => {
+        ModelCommand::Run { model, input, inference } => {
             use std::io::BufRead;
-            let mut runtime = acro_policy::PolicyRuntime::load(model, &ModelInfo::standard())?;
+            let mut runtime = acro_policy::PolicyRuntime::load_with(model, &ModelInfo::standard(), *inference)?;
             let reader: Box<dyn BufRead> =
                 if input == "-" { Box::new(std::io::stdin().lock()) } else { Box::new(std::io::BufReader::new(std::fs::File::open(input).map_err(|e| anyhow::anyhow!("cannot read {input}: {e}"))?)) };
             for (n, line) in reader.lines().enumerate() {
@@ -122,5 +127,13 @@ pub fn model_command(command: &ModelCommand) -> Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// What `acro model info` says of the engine `auto` picked.
+fn engine_words(engine: acro_policy::Inference) -> &'static str {
+    match engine {
+        acro_policy::Inference::Portable => "portable (the Acrobotics actor's graph: the same actions on every CPU)",
+        _ => "onnxruntime (not the Acrobotics actor's graph: ONNX Runtime's kernels differ in the last bits between CPUs)",
     }
 }
