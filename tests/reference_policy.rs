@@ -23,7 +23,13 @@ fn record(domain: u16, name: &str, mask: &[&str], seconds: &str) -> (std::path::
     }
     run_ok("acro model random", write, Duration::from_secs(30));
     let config = dir.join("policy.toml");
-    std::fs::write(&config, format!("model = {:?}\nmode = \"lockstep\"\nvelocity_command = 0.5\n", model.to_str().unwrap())).unwrap();
+    // ONNX Runtime on both sides: this test holds the observation and action
+    // conventions to 1e-6, which needs the same arithmetic. With the portable
+    // engine against Python's ONNX Runtime, float32 rounding (1e-7) through
+    // this saturating net's ×40 gain and its previous-action feedback grows
+    // to whole flips of a clipped action (tests/policy_model.rs holds the
+    // portable engine to ONNX Runtime, open loop).
+    std::fs::write(&config, format!("model = {:?}\nmode = \"lockstep\"\nvelocity_command = 0.5\ninference = \"onnxruntime\"\n", model.to_str().unwrap())).unwrap();
     let course = repo_root().join("launch_configs/courses/barkour_adapted.toml");
     record_lockstep_run(domain, &["--duration", seconds, "--course", course.to_str().unwrap()], &["--config", config.to_str().unwrap()], &bag);
     (bag, model)
