@@ -1,7 +1,11 @@
 //! Sim-to-sim as real processes: the sim driver on MuJoCo (`--engine
 //! mujoco`), the policy node in lock-step with the shipped model, over DDS.
 //! The policy cannot tell the engines apart; on flat ground it walks at the
-//! commanded 0.6 m/s without a fall in both.
+//! commanded 0.6 m/s without a fall in both (measured with the portable
+//! engine, the same on every CPU: 0.47 m/s on rapier, 0.52 on MuJoCo).
+//! It ran `cpu_small` until 2026-12-24, whose speed on rapier swung from
+//! 0.44 to 0.52 m/s with the last bits of its arithmetic (the portable
+//! engine against ONNX Runtime): one 10 s walk is one draw.
 
 mod support;
 
@@ -16,7 +20,7 @@ fn walk(domain: u16, engine: &str, seconds: f64) -> Vec<(f64, f64, f64, f64, f64
     sim.args(["sim", "--mode", "lockstep", "--terrain", "flat", "--engine", engine]);
     let _sim = ChildGuard::spawn("acro sim", sim);
     let mut policy = command_in_domain(acro(), domain);
-    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/cpu_small/policy.onnx").to_str().unwrap()]);
+    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/paper_cpu_avg_7400_8000/policy.onnx").to_str().unwrap()]);
     let _policy = ChildGuard::spawn("acro policy", policy);
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async move {
