@@ -254,6 +254,9 @@ struct EvalArgs {
     /// actor's graph: the same runs on every CPU), portable or onnxruntime.
     #[arg(long, default_value = "auto")]
     inference: acro_policy::Inference,
+    /// Actuator model of the sim: pd or anydrive_lstm (legged_gym's ANYdrive network).
+    #[arg(long, default_value = "pd")]
+    actuator: acro_physics::ActuatorModel,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -282,6 +285,9 @@ struct SimArgs {
     /// Physics engine: rapier (default) or mujoco (sim-to-sim).
     #[arg(long)]
     engine: Option<acro_physics::Engine>,
+    /// Actuator model: pd (default) or anydrive_lstm (legged_gym's ANYdrive network).
+    #[arg(long)]
+    actuator: Option<acro_physics::ActuatorModel>,
     /// Stop after this much sim time (s).
     #[arg(long)]
     duration: Option<f64>,
@@ -312,6 +318,9 @@ impl SimArgs {
         }
         if let Some(b) = self.backend {
             config.backend = b;
+        }
+        if let Some(a) = self.actuator {
+            config.actuator = a;
         }
         if let Some(e) = self.engine {
             config.engine = e;
@@ -457,7 +466,7 @@ async fn run() -> Result<()> {
         Command::Render(ref args) => args.run(),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
-            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length, inference: args.inference };
+            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length, inference: args.inference, actuator: args.actuator };
             match args.model.as_slice() {
                 [model] => course_node::eval::evaluate(&config, model, options).map(|_| ()),
                 models => course_node::eval::compare(&config, models, options).map(|_| ()),

@@ -5,7 +5,10 @@ the sample bag's 200 Hz joint states and 50 Hz targets, fed as legged_gym's
 with the hidden and cell states carried step to step, all 12 joints in one
 batch and one joint at a time.
 
-    python actuator_net_check.py BAG ONNX TORCHSCRIPT  -> one JSON line
+    python actuator_net_check.py BAG ONNX TORCHSCRIPT [OURS.csv]  -> one JSON line
+
+OURS.csv: another runner's torques for the same inputs, a row of 12 per
+joint state, compared with torch's too.
 """
 
 import json
@@ -59,7 +62,7 @@ def run_onnx(session, inputs):
     return np.array(out), np.array(states)
 
 
-def main(bag, onnx_path, torchscript_path):
+def main(bag, onnx_path, torchscript_path, ours_path=None):
     inputs = recorded_inputs(bag)
     module = torch.jit.load(torchscript_path)
     session = onnxruntime.InferenceSession(onnx_path, providers=["CPUExecutionProvider"])
@@ -68,9 +71,17 @@ def main(bag, onnx_path, torchscript_path):
     # One joint alone (a batch of one) gives that joint's torques of the batch of twelve.
     one_t, _ = run_torch(module, inputs[:, 4:5, :])
     one_o, _ = run_onnx(session, inputs[:, 4:5, :])
+    extra = {}
+    if ours_path is not None:
+        ours = np.loadtxt(ours_path, delimiter=",", ndmin=2)
+        extra["ours_steps"] = int(ours.shape[0])
+        if ours.shape == tau_t.shape:
+            extra["worst_ours"] = float(np.abs(ours - tau_t).max())
+            extra["worst_ours_relative"] = float((np.abs(ours - tau_t) / np.maximum(np.abs(tau_t), 1.0)).max())
     print(
         json.dumps(
-            {
+            extra
+            | {
                 "steps": int(inputs.shape[0]),
                 "joints": int(inputs.shape[1]),
                 "worst_torque": float(np.abs(tau_t - tau_o).max()),
@@ -86,6 +97,6 @@ def main(bag, onnx_path, torchscript_path):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 4:
+    if len(sys.argv) not in (4, 5):
         sys.exit(__doc__)
     main(*sys.argv[1:])

@@ -139,4 +139,37 @@ fn main() {
     }
     let (rms, worst, z) = backend_difference();
     println!("\nimpulse vs multibody, 5 s of 1 Hz leg swings standing: joint RMS difference {rms:.4} rad, worst {worst:.4} rad, worst base height difference {z:.4} m");
+    actuator_cost(&flat);
+}
+
+/// The actuator model's cost per robot-step: the PD (the baseline) and the
+/// ANYdrive network, the whole step of one standing robot on rapier and
+/// the 12 joints' torques alone, in the same run.
+fn actuator_cost(flat: &Terrain) {
+    use acro_physics::{ActuatorModel, Actuators};
+    println!("\nactuator model (rapier impulse, 1 robot standing on flat ground, 1 thread):");
+    for (model, name) in [(ActuatorModel::Pd, "pd (baseline)"), (ActuatorModel::AnydriveLstm, "anydrive_lstm")] {
+        let start = RobotStart { base_position: [0.0, 0.0, 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
+        let config = SimConfig { actuator: model, ..Default::default() };
+        let mut sims: Vec<Box<dyn PhysicsEngine>> = vec![build_engine(Engine::Rapier, &RobotModel::anymal_c(), flat, config, &[start]).unwrap()];
+        for _ in 0..200 {
+            sims[0].step();
+        }
+        let (median, p99) = measure(&mut sims, 1, 50, 200);
+        let mut actuators = Actuators::new(model, acro_robot::KP, acro_robot::KD).unwrap();
+        let (mut q, qd) = (DEFAULT_JOINT_POSITIONS, [0.1; 12]);
+        let mut samples: Vec<f64> = (0..50)
+            .map(|_| {
+                let t = Instant::now();
+                for k in 0..1000 {
+                    q[k % 12] += 1e-4;
+                    std::hint::black_box(actuators.torques(&DEFAULT_JOINT_POSITIONS, &q, &qd, |_| 80.0));
+                }
+                t.elapsed().as_secs_f64() * 1e6 / 1000.0
+            })
+            .collect();
+        samples.sort_by(f64::total_cmp);
+        let (t50, t99) = (samples[samples.len() / 2], samples[(samples.len() * 99 / 100).min(samples.len() - 1)]);
+        println!("  {name:<16} whole step median {median:>7.1} us   p99 {p99:>7.1}   | 12 torques alone median {t50:>6.2} us   p99 {t99:>6.2}");
+    }
 }

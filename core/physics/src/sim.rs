@@ -75,6 +75,9 @@ pub struct SimConfig {
     /// cross its own radius, and the thin shanks set off the sweep on
     /// ordinary swings (~14 % of a step).
     pub ccd: bool,
+    /// What turns a target into a torque: the ideal PD (default) or the
+    /// ANYdrive actuator network.
+    pub actuator: crate::ActuatorModel,
 }
 
 impl Default for SimConfig {
@@ -90,6 +93,7 @@ impl Default for SimConfig {
             self_collisions: false,
             capsules_for_cylinders: true,
             ccd: false,
+            actuator: crate::ActuatorModel::Pd,
         }
     }
 }
@@ -109,6 +113,9 @@ pub enum SimError {
     /// The engine could not take the model or the world.
     #[error("physics engine: {0}")]
     Engine(String),
+    /// The actuator network could not be read.
+    #[error(transparent)]
+    Actuator(#[from] crate::actuator::ActuatorNetError),
 }
 
 /// Refuses an empty start list and non-finite start values (both engines).
@@ -165,6 +172,7 @@ struct Robot {
     base_acceleration: [f64; 3],
     /// The base's mass properties from the description (added mass scales them).
     base_mass: MassProperties,
+    actuators: crate::Actuators,
 }
 
 /// The base link's inertial as rapier-urdf imports it (mass, inertia
@@ -359,6 +367,7 @@ impl Simulation {
             previous_base_velocity: [0.0; 3],
             base_acceleration: [0.0; 3],
             base_mass,
+            actuators: crate::Actuators::new(config.actuator, config.kp, config.kd)?,
         })
     }
 
@@ -488,13 +497,14 @@ impl Simulation {
     pub fn step(&mut self) {
         for index in 0..self.robots.len() {
             let (q, qd) = self.joint_states(&self.robots[index]);
+            let robot = &mut self.robots[index];
+            let joints = &robot.joints;
+            let torques = robot.actuators.torques(&robot.targets, &q, &qd, |i| joints[i].effort);
             let robot = &self.robots[index];
-            let mut torques = [0.0; 12];
             // A fixed array, not a Vec: the sim's real-time step allocates nothing of its own.
             let mut applied = [None; 12];
             for (i, joint) in robot.joints.iter().enumerate() {
-                let tau = (self.config.kp * (robot.targets[i] - q[i]) - self.config.kd * qd[i]).clamp(-joint.effort, joint.effort);
-                torques[i] = tau;
+                let tau = torques[i];
                 let axis_world = self.joint_frame_world(joint).rotation * joint.axis;
                 applied[i] = Some((joint.child, joint.parent, axis_world * tau as Real));
             }
@@ -523,6 +533,7 @@ impl Simulation {
     pub fn reset_robot(&mut self, index: usize, start: RobotStart) {
         self.place(index, start.base_position, start.yaw, start.joint_positions);
         self.robots[index].torques = [0.0; 12];
+        self.robots[index].actuators.reset();
         for (_, handle) in &self.robots[index].bodies {
             self.world.bodies[*handle].reset_torques(false);
             self.world.bodies[*handle].reset_forces(false);

@@ -181,3 +181,32 @@ fn several_robots_and_their_randomisation_stay_apart_in_mujoco() {
     sim.reset_robot(2, starts[2]);
     assert_eq!(sim.robot_state(2).base_position, starts[2].base_position);
 }
+
+/// `actuator = "anydrive_lstm"` (legged_gym's ANYdrive network) on both
+/// engines: the robot stands on the default targets through the network,
+/// its torques within the effort limit and not the PD's, and a reset
+/// starts the network's state again (the run after it repeats the first).
+#[test]
+fn each_engine_stands_through_the_anydrive_actuator_network() {
+    use acro_physics::ActuatorModel;
+    for engine in ENGINES {
+        let start = RobotStart { base_position: [0.0, 0.0, 0.6], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
+        let build = |actuator| build_engine(engine, &RobotModel::anymal_c(), &Terrain::flat(), SimConfig { actuator, ..SimConfig::default() }, &[start]).unwrap();
+        let mut lstm = build(ActuatorModel::AnydriveLstm);
+        let mut pd = build(ActuatorModel::Pd);
+        let (tilt, _) = (run_for(lstm.as_mut(), 5.0), run_for(pd.as_mut(), 5.0));
+        let state = lstm.state();
+        assert!(tilt < 0.1, "{engine}: tilt {tilt} through the network");
+        assert!(state.base_position[2] > 0.4, "{engine}: base at {} m", state.base_position[2]);
+        assert!(state.joint_torques.iter().all(|t| t.is_finite() && t.abs() <= 80.0), "{engine}: {:?}", state.joint_torques);
+        assert_ne!(state.joint_torques, pd.state().joint_torques, "{engine}: the network gave the PD's torques");
+        // A reset zeroes the network's state: the same 1 s again gives the same bits.
+        let mut first = Vec::new();
+        for _ in 0..2 {
+            lstm.reset_robot(0, start);
+            run_for(lstm.as_mut(), 1.0);
+            first.push(lstm.state().joint_positions);
+        }
+        assert_eq!(first[0], first[1], "{engine}: the run after a reset depends on the network's state before it");
+    }
+}

@@ -70,6 +70,10 @@ pub struct EnvConfig {
     /// The physics engine: rapier trains; the evaluations may check a
     /// policy on MuJoCo as well (sim-to-sim).
     pub engine: Engine,
+    /// What turns a target into a torque: `pd` (the ideal PD, the
+    /// default) or `anydrive_lstm` (legged_gym's ANYdrive actuator network,
+    /// which legged_gym's ANYmal C trains with), the sim driver's option.
+    pub actuator: acro_physics::ActuatorModel,
 }
 
 /// `[env.lanes]` refused unless its tables, ramps, boards and goals fit the lane.
@@ -157,6 +161,7 @@ impl Default for EnvConfig {
             curriculum: CurriculumConfig::default(),
             lanes: LaneOptions::default(),
             engine: Engine::Rapier,
+            actuator: acro_physics::ActuatorModel::Pd,
         }
     }
 }
@@ -384,7 +389,7 @@ impl VecEnv {
                     RobotStart { base_position: start_of(tile), yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }
                 })
                 .collect();
-            let sim = build_engine(config.engine, &model, &terrain, SimConfig::default(), &starts)?;
+            let sim = build_engine(config.engine, &model, &terrain, SimConfig { actuator: config.actuator, ..SimConfig::default() }, &starts)?;
             // Placeholders: every agent is reset onto its lane below.
             let agents = (0..n).map(|_| Agent::new(tile_index(Category::Flat, 0), GoalTracker::default(), 0.6, [0.0; 3], f64::INFINITY, f64::INFINITY)).collect();
             let builders = (0..n).map(|_| ObservationBuilder::new(layout.clone())).collect();

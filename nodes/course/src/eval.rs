@@ -35,11 +35,13 @@ pub struct EvalOptions {
     pub map_length: f64,
     /// Which engine computes the network (the policy node's `inference`).
     pub inference: acro_policy::Inference,
+    /// The sim's actuator model (the sim driver's `actuator`).
+    pub actuator: acro_physics::ActuatorModel,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH, inference: acro_policy::Inference::Auto }
+        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH, inference: acro_policy::Inference::Auto, actuator: acro_physics::ActuatorModel::Pd }
     }
 }
 
@@ -55,7 +57,7 @@ pub struct RunSpec {
 pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, options: EvalOptions, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
     let RunSpec { run, seed, speed } = spec;
     let start = RobotStart { base_position: [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
-    let mut sim = build_engine(options.engine, &RobotModel::anymal_c(), &course.terrain, SimConfig::default(), &[start])?;
+    let mut sim = build_engine(options.engine, &RobotModel::anymal_c(), &course.terrain, SimConfig { actuator: options.actuator, ..SimConfig::default() }, &[start])?;
     let scoring = ScoringConfig { timeout_factor: config.timeout_factor, ..Default::default() };
     let mut scorer = RunScorer::starting_at(course.clone(), speed, scoring, 0.0);
     // The act step of the DDS policy node, fed from the sim's state.

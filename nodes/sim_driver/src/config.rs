@@ -19,6 +19,10 @@ pub struct SimDriverConfig {
     pub engine: acro_physics::Engine,
     /// rapier's joints: impulse (fast) or multibody (reference).
     pub backend: acro_physics::JointBackend,
+    /// What turns a target into a torque, on either engine: `pd` (the
+    /// policies' ideal PD, the default) or `anydrive_lstm` (legged_gym's
+    /// ANYdrive actuator network, robots/anymal_c/actuator_net/).
+    pub actuator: acro_physics::ActuatorModel,
     pub mode: Mode,
     pub real_time_factor: f64,
     /// Publishing rates \[Hz\]; each must divide the 200 Hz physics rate.
@@ -114,6 +118,7 @@ impl Default for SimDriverConfig {
             seed: 1,
             engine: acro_physics::Engine::Rapier,
             backend: acro_physics::JointBackend::Impulse,
+            actuator: acro_physics::ActuatorModel::Pd,
             mode: Mode::Realtime,
             real_time_factor: 1.0,
             rates: Rates::default(),
@@ -298,5 +303,11 @@ mod tests {
         assert_eq!(Mode::Realtime.to_string(), "realtime");
         // A parameter keeps its string form (ros2 param get shows "lockstep").
         assert_eq!(toml::to_string(&config).unwrap().lines().find(|l| l.starts_with("mode")), Some("mode = \"lockstep\""));
+        // The actuator model: the ideal PD unless asked.
+        assert_eq!(config.actuator, acro_physics::ActuatorModel::Pd);
+        let lstm: SimDriverConfig = toml::from_str("actuator = 'anydrive_lstm'").unwrap();
+        assert_eq!(lstm.actuator, acro_physics::ActuatorModel::AnydriveLstm);
+        let bad = toml::from_str::<SimDriverConfig>("actuator = 'series_elastic'").unwrap_err().to_string();
+        assert!(bad.contains("series_elastic") && bad.contains("pd") && bad.contains("anydrive_lstm"), "{bad}");
     }
 }

@@ -102,7 +102,7 @@ impl World {
     /// The arena, the robot at its start pose, and the IMU model for `seed`.
     fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Box<dyn PhysicsEngine>, Imu)> {
         let arena = Arena::from_config(config, seed)?;
-        let sim_config = SimConfig { backend: config.backend, ..Default::default() };
+        let sim_config = SimConfig { backend: config.backend, actuator: config.actuator, ..Default::default() };
         let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
         let sim = build_engine(config.engine, model, &arena.terrain, sim_config, &[RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }])?;
         let n = &config.imu_noise;

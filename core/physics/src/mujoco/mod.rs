@@ -90,6 +90,7 @@ struct Robot {
     torques: [f64; 12],
     previous_base_velocity: [f64; 3],
     base_acceleration: [f64; 3],
+    actuators: crate::Actuators,
 }
 
 /// Indices into the compiled model, the same for every robot's copy.
@@ -175,7 +176,8 @@ impl MujocoSimulation {
             if model.is_null() || data.is_null() {
                 return Err(SimError::Engine("MuJoCo could not allocate a robot".into()));
             }
-            sim.robots.push(Robot { model, data, targets: start.joint_positions, torques: [0.0; 12], previous_base_velocity: [0.0; 3], base_acceleration: [0.0; 3] });
+            let actuators = crate::Actuators::new(sim.config.actuator, sim.config.kp, sim.config.kd)?;
+            sim.robots.push(Robot { model, data, targets: start.joint_positions, torques: [0.0; 12], previous_base_velocity: [0.0; 3], base_acceleration: [0.0; 3], actuators });
             if sim.config.added_base_mass != 0.0 {
                 sim.set_robot_added_mass(index, sim.config.added_base_mass);
             }
@@ -190,6 +192,7 @@ impl MujocoSimulation {
         let robot = &mut self.robots[index];
         robot.targets = start.joint_positions;
         robot.torques = [0.0; 12];
+        robot.actuators.reset();
         robot.previous_base_velocity = [0.0; 3];
         robot.base_acceleration = [0.0; 3];
         let lib = self.lib;
@@ -481,7 +484,7 @@ impl PhysicsEngine for MujocoSimulation {
     }
 
     fn step(&mut self) {
-        let (kp, kd, dt) = (self.config.kp, self.config.kd, self.config.dt);
+        let dt = self.config.dt;
         for index in 0..self.robots.len() {
             let (q, qd) = self.joint_states(index);
             let layout = &self.layout;
@@ -489,10 +492,9 @@ impl PhysicsEngine for MujocoSimulation {
             // SAFETY: qfrc_applied and qvel have nv entries; the step owns the data.
             unsafe {
                 let applied = std::slice::from_raw_parts_mut((*robot.data).qfrc_applied, (*robot.model).nv as usize);
+                robot.torques = robot.actuators.torques(&robot.targets, &q, &qd, |j| layout.effort[j]);
                 for j in 0..12 {
-                    let tau = (kp * (robot.targets[j] - q[j]) - kd * qd[j]).clamp(-layout.effort[j], layout.effort[j]);
-                    robot.torques[j] = tau;
-                    applied[layout.dof[j]] = tau;
+                    applied[layout.dof[j]] = robot.torques[j];
                 }
                 self.lib.mj_step(robot.model, robot.data);
                 let v = std::slice::from_raw_parts((*robot.data).qvel, 3);
