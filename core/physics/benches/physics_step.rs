@@ -9,6 +9,7 @@
 //! and the accuracy difference between the rapier backends.
 //!
 //!   cargo bench -p acro_physics --bench physics_step
+//!   cargo bench -p acro_physics --bench physics_step -- actuator   # the actuator models alone
 
 use acro_physics::{Engine, JointBackend, PhysicsEngine, RobotStart, SimConfig, Simulation, build_engine};
 use acro_robot::{DEFAULT_JOINT_POSITIONS, RobotModel};
@@ -108,6 +109,11 @@ fn backend_difference() -> (f64, f64, f64) {
 
 fn main() {
     if std::env::args().any(|a| a == "--test" || a == "--list") {
+        return;
+    }
+    // `-- actuator`: only the actuator models' part.
+    if std::env::args().skip(1).any(|a| a == "actuator") {
+        actuator_cost(&Terrain::flat());
         return;
     }
     let mujoco = mujoco_baseline();
