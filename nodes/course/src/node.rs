@@ -65,9 +65,10 @@ impl Io {
     }
 
     /// Before the first reset: waits until the sim's reset reader is
-    /// discovered, every policy (a /joint_targets publisher) has its speed
-    /// and goals readers discovered (at most [`POLICY_WAIT`]: a peer may not
-    /// read them), and discovery has settled; at most `timeout` in all. A
+    /// discovered, a policy (a /joint_targets publisher) is and every policy
+    /// has its speed and goals readers discovered (at most [`POLICY_WAIT`]:
+    /// a peer may not read them, or there may be none), and discovery has
+    /// settled; at most `timeout` in all. A
     /// volatile speed published before its reader matched is lost, and the
     /// policy would take the first run's first steps at its default speed.
     async fn wait_for_listeners(&self, node: &AcroNode, timeout: Duration) {
@@ -84,7 +85,11 @@ impl Io {
                 (last, since) = (now, Instant::now());
             }
             let (resets, speeds, goals, policies) = now;
-            let policies_heard = (speeds >= policies && goals >= policies) || started.elapsed() >= POLICY_WAIT;
+            // At least one policy, unless none shows up within POLICY_WAIT: a
+            // policy discovered after the goals went out took them on its
+            // late match, after its first sensor sets (a lock-step run that
+            // then differed, seen with both processes starting slowly).
+            let policies_heard = (policies > 0 && speeds >= policies && goals >= policies) || started.elapsed() >= POLICY_WAIT;
             if resets > 0 && policies_heard && since.elapsed() >= SETTLED_AFTER {
                 tracing::info!("listeners: {resets} sim(s), {policies} policy(ies); speed readers {speeds}, goal readers {goals} ({:.2} s)", started.elapsed().as_secs_f64());
                 return;
