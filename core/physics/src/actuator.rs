@@ -100,9 +100,11 @@ fn sized(values: Vec<f32>, len: usize, what: &str) -> Result<Vec<f32>, ActuatorN
 }
 
 impl AnydriveNet {
-    /// The built-in network (`robots/anymal_c/actuator_net/anydrive_v3_lstm.onnx`).
-    pub fn builtin() -> Result<AnydriveNet, ActuatorNetError> {
-        AnydriveNet::from_onnx(ANYDRIVE_ONNX)
+    /// The built-in network (`robots/anymal_c/actuator_net/anydrive_v3_lstm.onnx`),
+    /// read once per process and shared: a trainer builds a robot per agent.
+    pub fn builtin() -> Result<std::sync::Arc<AnydriveNet>, ActuatorNetError> {
+        static BUILTIN: std::sync::OnceLock<Result<std::sync::Arc<AnydriveNet>, String>> = std::sync::OnceLock::new();
+        BUILTIN.get_or_init(|| AnydriveNet::from_onnx(ANYDRIVE_ONNX).map(std::sync::Arc::new).map_err(|e| e.0)).clone().map_err(ActuatorNetError)
     }
 
     /// Reads the graph that `convert_actuator_net.py` writes: scale, two
@@ -208,15 +210,8 @@ impl Actuators {
     pub fn new(model: ActuatorModel, kp: f64, kd: f64) -> Result<Actuators, ActuatorNetError> {
         Ok(match model {
             ActuatorModel::Pd => Actuators::Pd { kp, kd },
-            ActuatorModel::AnydriveLstm => Actuators::AnydriveLstm { net: std::sync::Arc::new(AnydriveNet::builtin()?), states: Box::new([JointState::default(); 12]) },
+            ActuatorModel::AnydriveLstm => Actuators::AnydriveLstm { net: AnydriveNet::builtin()?, states: Box::new([JointState::default(); 12]) },
         })
-    }
-
-    /// A new robot with the same weights: every state zero.
-    pub fn fresh(&self) -> Actuators {
-        let mut copy = self.clone();
-        copy.reset();
-        copy
     }
 
     /// A reset (legged_gym zeroes the network's state with the episode).

@@ -58,7 +58,11 @@ fn float_data(t: &TensorProto, name: &str) -> Result<Vec<f32>, ReadError> {
 /// transposed for MatMul and is turned back here).
 pub fn read_weights(bytes: &[u8]) -> Result<ActorWeights, ReadError> {
     let model = ModelProto::decode(bytes)?;
-    let graph = model.graph.ok_or(ReadError::NoGraph)?;
+    weights_of(&model.graph.ok_or(ReadError::NoGraph)?)
+}
+
+/// The actor's weights among `graph`'s initializers ([`read_weights`]).
+fn weights_of(graph: &crate::onnx::GraphProto) -> Result<ActorWeights, ReadError> {
     let find = |name: &str| graph.initializer.iter().find(|t| t.name.as_deref() == Some(name));
     let mut tensors = Vec::new();
     for (name, expected) in ActorWeights::expected_shapes() {
@@ -88,10 +92,10 @@ pub fn read_weights(bytes: &[u8]) -> Result<ActorWeights, ReadError> {
 /// itself (`acro_policy`'s portable engine) computes what the file says.
 /// Err names the first difference: another graph needs a general runtime.
 pub fn read_standard_actor(bytes: &[u8], info: &crate::ModelInfo) -> Result<ActorWeights, String> {
-    let weights = read_weights(bytes).map_err(|e| e.to_string())?;
+    let file = ModelProto::decode(bytes).map_err(|e| ReadError::from(e).to_string())?.graph.ok_or_else(|| ReadError::NoGraph.to_string())?;
+    let weights = weights_of(&file).map_err(|e| e.to_string())?;
     let ours = crate::write_onnx(&weights, info).map_err(|e| e.to_string())?;
-    let (file, ours) = (ModelProto::decode(bytes).map_err(|e| e.to_string())?, ModelProto::decode(ours.as_slice()).map_err(|e| e.to_string())?);
-    let (file, ours) = (file.graph.unwrap_or_default(), ours.graph.unwrap_or_default());
+    let ours = ModelProto::decode(ours.as_slice()).map_err(|e| e.to_string())?.graph.unwrap_or_default();
     if file.node.len() != ours.node.len() {
         return Err(format!("the graph has {} nodes, the Acrobotics actor {}", file.node.len(), ours.node.len()));
     }

@@ -67,10 +67,15 @@ impl Linear {
         self.bias.len()
     }
 
+    /// Output `o` before the activation: W_o · x + b_o.
+    fn unit(&self, o: usize, x: &[f32]) -> f32 {
+        (dot(&self.weight[o * self.inputs..(o + 1) * self.inputs], x) + self.bias[o] as f64) as f32
+    }
+
     /// y = W x + b, then Elu where `activate`.
     fn apply(&self, x: &[f32], y: &mut [f32], activate: bool) {
         for (o, out) in y.iter_mut().enumerate() {
-            let v = (dot(&self.weight[o * self.inputs..(o + 1) * self.inputs], x) + self.bias[o] as f64) as f32;
+            let v = self.unit(o, x);
             *out = if activate { elu(v) } else { v };
         }
     }
@@ -101,8 +106,7 @@ impl Conv2d {
                     }
                 }
                 for o in 0..self.kernel.outputs() {
-                    let w = &self.kernel.weight[o * self.kernel.inputs..(o + 1) * self.kernel.inputs];
-                    output[o * plane + i * out_cols + j] = elu((dot(w, patch) + self.kernel.bias[o] as f64) as f32);
+                    output[o * plane + i * out_cols + j] = elu(self.kernel.unit(o, patch));
                 }
             }
         }
@@ -225,8 +229,7 @@ fn conv_over_time(conv: &Conv2d, input: &[f32], steps: usize, patch: &mut Vec<f3
             patch.extend_from_slice(&input[c * steps + t * s..][..k]);
         }
         for o in 0..conv.kernel.outputs() {
-            let w = &conv.kernel.weight[o * conv.kernel.inputs..(o + 1) * conv.kernel.inputs];
-            output[o * out_steps + t] = elu((dot(w, patch) + conv.kernel.bias[o] as f64) as f32);
+            output[o * out_steps + t] = elu(conv.kernel.unit(o, patch));
         }
     }
 }
