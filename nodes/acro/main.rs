@@ -254,9 +254,20 @@ struct EvalArgs {
     /// actor's graph: the same runs on every CPU), portable or onnxruntime.
     #[arg(long, default_value = "auto")]
     inference: acro_policy::Inference,
-    /// Actuator model of the sim: pd or anydrive_lstm (legged_gym's ANYdrive network).
-    #[arg(long, default_value = "pd")]
-    actuator: acro_physics::ActuatorModel,
+    /// Actuator model of the sim: pd (default) or anydrive_lstm (legged_gym's
+    /// ANYdrive network). With --realism: that one alone (default: both).
+    #[arg(long)]
+    actuator: Option<acro_physics::ActuatorModel>,
+    /// What the robot senses and when its targets act: ideal, full,
+    /// joint_encoders, imu, odometry, elevation_map, delay, or a TOML file
+    /// (acro_realism::RealismProfile). Runs the readiness report: the runs
+    /// under each of the profile's perturbations alone and all together,
+    /// with the PD and the actuator network, one table row per condition.
+    #[arg(long)]
+    realism: Option<String>,
+    /// With --realism: only these of its conditions (ideal, a perturbation's name, all).
+    #[arg(long, num_args = 1.., requires = "realism")]
+    condition: Vec<String>,
     #[command(flatten)]
     course: CourseArgs,
 }
@@ -466,10 +477,26 @@ async fn run() -> Result<()> {
         Command::Render(ref args) => args.run(),
         Command::Eval(ref args) => {
             let config = args.course.config()?;
-            let options = course_node::eval::EvalOptions { engine: args.engine, render: args.render, map_length: args.map_length, inference: args.inference, actuator: args.actuator };
-            match args.model.as_slice() {
-                [model] => course_node::eval::evaluate(&config, model, options).map(|_| ()),
-                models => course_node::eval::compare(&config, models, options).map(|_| ()),
+            let options = course_node::eval::EvalOptions {
+                engine: args.engine,
+                render: args.render,
+                map_length: args.map_length,
+                inference: args.inference,
+                actuator: args.actuator.unwrap_or_default(),
+                realism: acro_realism::RealismProfile::default(),
+            };
+            match (args.model.as_slice(), &args.realism) {
+                ([model], Some(realism)) => {
+                    let profile = acro_realism::RealismProfile::load(realism)?;
+                    let actuators = match args.actuator {
+                        Some(actuator) => vec![actuator],
+                        None => vec![acro_physics::ActuatorModel::Pd, acro_physics::ActuatorModel::AnydriveLstm],
+                    };
+                    course_node::readiness::report(&config, model, &options, &profile, &actuators, &args.condition).map(|_| ())
+                }
+                (_, Some(_)) => anyhow::bail!("--realism reports on one model; give --model once"),
+                ([model], None) => course_node::eval::evaluate(&config, model, &options).map(|_| ()),
+                (models, None) => course_node::eval::compare(&config, models, &options).map(|_| ()),
             }
         }
         Command::Course(ref args) => {

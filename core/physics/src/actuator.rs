@@ -38,6 +38,15 @@ impl std::str::FromStr for ActuatorModel {
     }
 }
 
+impl std::fmt::Display for ActuatorModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ActuatorModel::Pd => "pd",
+            ActuatorModel::AnydriveLstm => "anydrive_lstm",
+        })
+    }
+}
+
 /// The ONNX file, built in: the sim needs no path to find it.
 const ANYDRIVE_ONNX: &[u8] = include_bytes!("../../../robots/anymal_c/actuator_net/anydrive_v3_lstm.onnx");
 

@@ -44,7 +44,11 @@ fn summarise(mut times: Vec<f64>) -> (f64, f64) {
 }
 
 fn environment(agents: usize, worlds: usize) -> (f64, f64) {
-    let config = EnvConfig { agents, worlds, curriculum: CurriculumConfig::default(), ..Default::default() };
+    environment_with(agents, worlds, acro_realism::RealismProfile::default())
+}
+
+fn environment_with(agents: usize, worlds: usize, realism: acro_realism::RealismProfile) -> (f64, f64) {
+    let config = EnvConfig { agents, worlds, curriculum: CurriculumConfig::default(), realism, ..Default::default() };
     let mut env = VecEnv::new(config).unwrap();
     let mut actions = Actions(1);
     let times = (0..STEPS)
@@ -101,6 +105,17 @@ fn main() {
         return;
     }
     let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    if std::env::args().any(|a| a == "realism") {
+        // `-- realism`: the realism profile's cost, against the ideal env in the same process.
+        println!("VecEnv with a realism profile, 64 agents on {cores} worlds (median, p99 of a control step)");
+        let full = acro_realism::RealismProfile::full();
+        let no_map = acro_realism::RealismProfile { elevation_map: None, ..full.clone() };
+        for (name, profile) in [("ideal", acro_realism::RealismProfile::default()), ("full but the exact map", no_map), ("full (ray-cast map)", full)] {
+            let (median, p99) = environment_with(64, cores, profile);
+            println!("  {name:<24} median {:.2} ms, p99 {:.2} ms", median * 1e3, p99 * 1e3);
+        }
+        return;
+    }
     println!("VecEnv throughput, {cores} cores, all 8 categories, actions N(0, 1); baseline: physics alone, flat");
     for (agents, worlds) in [(64, 1), (64, cores), (256, cores)] {
         let (median, p99) = environment(agents, worlds);

@@ -74,6 +74,11 @@ pub struct EnvConfig {
     /// default) or `anydrive_lstm` (legged_gym's ANYdrive actuator network,
     /// which legged_gym's ANYmal C trains with), the sim driver's option.
     pub actuator: acro_physics::ActuatorModel,
+    /// What the robot senses and when its targets act (`acro_realism`'s
+    /// profile, the one `acro eval --realism` and the sim driver take;
+    /// absent sections are ideal). Each episode draws its own IMU biases
+    /// and odometry drifts, and a target delay from 0 to the profile's.
+    pub realism: acro_realism::RealismProfile,
 }
 
 /// `[env.lanes]` refused unless its tables, ramps, boards and goals fit the lane.
@@ -162,6 +167,7 @@ impl Default for EnvConfig {
             lanes: LaneOptions::default(),
             engine: Engine::Rapier,
             actuator: acro_physics::ActuatorModel::Pd,
+            realism: acro_realism::RealismProfile::default(),
         }
     }
 }
@@ -204,6 +210,7 @@ impl EnvConfig {
         }
         Layout::standard().with_masked(&self.mask).map_err(|e| ConfigError::new("env.mask", e.to_string()))?;
         self.rewards.validate()?;
+        self.realism.validate().map_err(|e| ConfigError::new("env.realism", e.to_string()))?;
         validate_lanes(&self.lanes)?;
         self.curriculum.validate()
     }
@@ -275,6 +282,29 @@ struct Agent {
     air_time: [f64; 4],
     next_push: f64,
     episode_return: f64,
+    /// Its sensing and target delay, where the profile is not ideal.
+    sensing: Option<Box<Sensing>>,
+}
+
+/// One episode's realism: what the agent senses, its map, its delay line.
+struct Sensing {
+    perception: acro_realism::Perception,
+    mapper: Option<acro_realism::ElevationMapper>,
+    delay: acro_realism::DelayLine,
+    /// Physics steps since the episode began (the delay line's clock).
+    physics_steps: u64,
+}
+
+impl Sensing {
+    fn new(profile: &acro_realism::RealismProfile, seed: u64, delay_steps: usize) -> Sensing {
+        let map_length = acro_terrain::grid_map::ROBOT_MAP_LENGTH;
+        Sensing {
+            perception: acro_realism::Perception::new(profile, seed),
+            mapper: profile.elevation_map.as_ref().map(|m| acro_realism::ElevationMapper::new(m, map_length, acro_terrain::grid_map::ROBOT_MAP_RESOLUTION, seed)),
+            delay: acro_realism::DelayLine::new(delay_steps, DEFAULT_JOINT_POSITIONS),
+            physics_steps: 0,
+        }
+    }
 }
 
 impl Agent {
@@ -293,6 +323,7 @@ impl Agent {
             air_time: [0.0; 4],
             next_push,
             episode_return: 0.0,
+            sensing: None,
         }
     }
 }
@@ -595,7 +626,11 @@ fn observe_agent(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig
 /// The observation of agent `k` in `state` (one builder: acro_obs).
 fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, tiles: &[Tile], config: &EnvConfig, row: &mut [f32], noisy: bool) {
     let agent = &mut world.agents[k];
-    let mut input = state.robot_input(agent.command);
+    let truth = state.robot_input(agent.command);
+    let mut input = match agent.sensing.as_deref_mut() {
+        Some(sensing) => sensing.perception.sense(&truth),
+        None => truth,
+    };
     let n = &config.noise;
     if noisy && n.level > 0.0 {
         let mut noise = |values: &mut [f64], std: f64| {
@@ -611,7 +646,20 @@ fn observe_state(world: &mut World, k: usize, state: &acro_physics::RobotState, 
         noise(&mut input.joint_velocities, n.joint_velocity);
     }
     agent.goals.update(state.base_position);
-    world.builders[k].build_into(&input, &agent.goals, &TileHeights(&tiles[agent.tile]), row);
+    let terrain = TileHeights(&tiles[agent.tile]);
+    match agent.sensing.as_deref_mut() {
+        None => world.builders[k].build_into(&input, &agent.goals, &terrain, row),
+        Some(sensing) => {
+            let pose = sensing.perception.pose();
+            match sensing.mapper.as_mut() {
+                Some(mapper) => {
+                    let grid = mapper.update(&terrain, agent.time, state.roll_pitch_yaw()[2], &pose);
+                    world.builders[k].build_into(&input, &agent.goals, &acro_obs::GridHeightsRef(grid), row)
+                }
+                None => world.builders[k].build_into(&input, &agent.goals, &acro_realism::InEstimatedFrame { terrain: &terrain, pose }, row),
+            }
+        }
+    }
 }
 
 #[allow(clippy::too_many_arguments, reason = "one world's step takes its slices of the batch: grouping them would be a struct built and torn down every step")]
@@ -638,11 +686,25 @@ fn step_world(
         // The gate the sim driver's target input and the policy node use:
         // targets inside the joint limits, as on the robot.
         let (targets, _) = acro_safety::gate(&wanted, &DEFAULT_JOINT_POSITIONS, &acro_safety::robot_joint_limits());
-        world.sim.set_robot_targets(k, targets);
+        match world.agents[k].sensing.as_deref_mut() {
+            Some(sensing) if sensing.delay.steps() > 0 => sensing.delay.push(sensing.physics_steps, targets),
+            _ => world.sim.set_robot_targets(k, targets),
+        }
     }
     let physics_dt = world.sim.config().dt;
-    for _ in 0..DECIMATION {
+    for sub in 0..DECIMATION as u64 {
+        // Delayed agents: the targets due at this physics step.
+        for k in 0..n {
+            if let Some(sensing) = world.agents[k].sensing.as_deref_mut().filter(|s| s.delay.steps() > 0) {
+                world.sim.set_robot_targets(k, sensing.delay.at(sensing.physics_steps + sub));
+            }
+        }
         world.sim.step();
+    }
+    for agent in &mut world.agents {
+        if let Some(sensing) = agent.sensing.as_deref_mut() {
+            sensing.physics_steps += DECIMATION as u64;
+        }
     }
     let dt = physics_dt * DECIMATION as f64;
     let mut episodes = Vec::new();
@@ -751,4 +813,9 @@ fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfi
     let next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
     world.builders[k].reset();
     world.agents[k] = Agent::new(index, goals, command, start, next_push, config.episode_length);
+    if !config.realism.is_ideal() {
+        let most = config.realism.delay_steps(world.sim.config().dt);
+        let delay = world.rng.random_range(0..=most);
+        world.agents[k].sensing = Some(Box::new(Sensing::new(&config.realism, world.rng.random(), delay)));
+    }
 }

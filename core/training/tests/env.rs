@@ -386,3 +386,26 @@ fn an_episodes_progress_is_counted_as_the_promotion_rule_counts_it() {
     let along_goals = ratios(Progress::AlongGoals);
     assert!(along_goals.iter().all(|r| *r > 1.01), "{along_goals:?}");
 }
+
+#[test]
+fn a_realism_profile_reaches_the_agents_observations_and_their_targets_lag() {
+    // High steps lanes: the ray-cast map has edges to shadow.
+    let mut ideal = quiet(4, &["steps"]);
+    ideal.curriculum.max_initial_level = 19;
+    let full = EnvConfig { realism: acro_realism::RealismProfile::full(), ..ideal.clone() };
+    let run = |config: &EnvConfig| {
+        let mut env = VecEnv::new(config.clone()).unwrap();
+        let actions: Vec<f32> = (0..4 * 12).map(|i| ((i * 7 % 13) as f32 - 6.0) / 6.0).collect();
+        (0..60).map(|_| env.step(&actions).observations).collect::<Vec<_>>()
+    };
+    let (a, b, again) = (run(&ideal), run(&full), run(&full));
+    assert!(b.iter().flatten().all(|v| v.is_finite()), "noise, drift, the map's holes and the delay keep every value finite");
+    assert_eq!(b, again, "the same seed draws the same noise");
+    assert_ne!(a[0], b[0], "the profile changes what the agents see");
+    // The ray-cast map leaves unknown scan points (read as 0) that the exact terrain never has.
+    let heights = acro_obs::Layout::standard().block("heights").unwrap().range();
+    let zeros = |obs: &Vec<Vec<f32>>| obs.iter().flat_map(|o| o.chunks(OBS_SIZE)).map(|row| row[heights.clone()].iter().filter(|v| **v == 0.0).count()).sum::<usize>();
+    assert!(zeros(&b) > zeros(&a), "unknown heights: {} with the profile, {} without", zeros(&b), zeros(&a));
+    let bad = EnvConfig { realism: acro_realism::RealismProfile { delay: Some(acro_realism::Delay { targets_ms: -1.0 }), ..Default::default() }, ..ideal };
+    assert!(VecEnv::new(bad).err().unwrap().to_string().contains("env.realism"));
+}

@@ -10,10 +10,11 @@ use crate::config::CourseConfig;
 use crate::record::RunRecord;
 use crate::report::{progress_bar, report, run_line};
 use acro_model::ModelInfo;
-use acro_obs::GridHeights;
+use acro_obs::GridHeightsRef;
 use acro_physics::mujoco::render::RobotPose;
 use acro_physics::{Engine, RobotStart, SimConfig, build_engine};
 use acro_policy::{PolicyRuntime, PolicyStep};
+use acro_realism::{DelayLine, ElevationMapper, InEstimatedFrame, Perception, RealismProfile};
 use acro_robot::{DECIMATION, DEFAULT_JOINT_POSITIONS, RobotModel, SPAWN_HEIGHT};
 use acro_scoring::evaluation::EvaluationSummary;
 use acro_scoring::{RunScorer, Sample, ScoringConfig};
@@ -26,7 +27,7 @@ use std::path::{Path, PathBuf};
 use acro_terrain::grid_map::{ROBOT_MAP_LENGTH, ROBOT_MAP_RESOLUTION};
 
 /// How `acro eval` runs: on which engine, and whether it films run 0.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct EvalOptions {
     pub engine: Engine,
     /// Run 0 as a GIF (and an MP4 with ffmpeg) in the output folder.
@@ -37,11 +38,20 @@ pub struct EvalOptions {
     pub inference: acro_policy::Inference,
     /// The sim's actuator model (the sim driver's `actuator`).
     pub actuator: acro_physics::ActuatorModel,
+    /// What the robot senses and when its targets act (ideal by default).
+    pub realism: RealismProfile,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { engine: Engine::default(), render: false, map_length: ROBOT_MAP_LENGTH, inference: acro_policy::Inference::Auto, actuator: acro_physics::ActuatorModel::Pd }
+        EvalOptions {
+            engine: Engine::default(),
+            render: false,
+            map_length: ROBOT_MAP_LENGTH,
+            inference: acro_policy::Inference::Auto,
+            actuator: acro_physics::ActuatorModel::Pd,
+            realism: RealismProfile::default(),
+        }
     }
 }
 
@@ -54,7 +64,9 @@ pub struct RunSpec {
 }
 
 /// One run, in process; with `poses`, the robot's pose at every control period.
-pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, options: EvalOptions, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
+/// The policy reads what the realism profile lets it sense; the scorer
+/// judges the true state.
+pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseConfig, options: &EvalOptions, spec: RunSpec, mut poses: Option<&mut Vec<RobotPose>>) -> Result<RunRecord> {
     let RunSpec { run, seed, speed } = spec;
     let start = RobotStart { base_position: [course.start[0], course.start[1], course.start[2] + SPAWN_HEIGHT], yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS };
     let mut sim = build_engine(options.engine, &RobotModel::anymal_c(), &course.terrain, SimConfig { actuator: options.actuator, ..SimConfig::default() }, &[start])?;
@@ -63,16 +75,37 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
     // The act step of the DDS policy node, fed from the sim's state.
     let mut step = PolicyStep::new(runtime);
     step.set_goals(course.goals.clone());
+    let realism = &options.realism;
+    let mut perception = Perception::new(realism, seed);
+    let heights = acro_terrain::HeightIndex::new(&course.terrain);
+    let mut mapper = realism.elevation_map.as_ref().map(|m| ElevationMapper::new(m, options.map_length, ROBOT_MAP_RESOLUTION, seed));
+    let mut delay = DelayLine::new(realism.delay_steps(acro_robot::PHYSICS_DT), DEFAULT_JOINT_POSITIONS);
+    let mut exact = ElevationGrid { center: [0.0; 2], resolution: ROBOT_MAP_RESOLUTION, rows: 0, cols: 0, data: Vec::new() };
     let mut steps: u64 = 0;
     while !scorer.finished() {
         let state = sim.state();
         if let Some(poses) = poses.as_deref_mut() {
             poses.push(RobotPose::from(&state));
         }
-        let robot = state.robot_input(speed);
-        let grid = GridHeights { grid: ElevationGrid::sample(&course.terrain, [state.base_position[0], state.base_position[1]], options.map_length, ROBOT_MAP_RESOLUTION) };
-        sim.set_targets(step.act(&robot, &grid)?);
+        let robot = perception.sense(&state.robot_input(speed));
+        let pose = perception.pose();
+        let grid = match mapper.as_mut() {
+            Some(mapper) => mapper.update(&heights, steps as f64 * acro_robot::PHYSICS_DT, state.roll_pitch_yaw()[2], &pose),
+            None => {
+                // The exact terrain around the base, where the odometry puts it.
+                exact.resample(&InEstimatedFrame { terrain: &course.terrain, pose }, [pose.estimated[0], pose.estimated[1]], options.map_length, ROBOT_MAP_RESOLUTION);
+                &exact
+            }
+        };
+        let targets = step.act(&robot, &GridHeightsRef(grid))?;
+        delay.push(steps, targets);
+        if delay.steps() == 0 {
+            sim.set_targets(targets);
+        }
         for _ in 0..DECIMATION {
+            if delay.steps() > 0 {
+                sim.set_targets(delay.at(steps));
+            }
             sim.step();
             steps += 1;
             let s = sim.state();
@@ -94,13 +127,13 @@ pub fn run_once(course: &Course, runtime: &mut PolicyRuntime, config: &CourseCon
 }
 
 /// Every configured run of `model` on `engine`; reports as `acro course` writes them.
-pub fn evaluate(config: &CourseConfig, model: &Path, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+pub fn evaluate(config: &CourseConfig, model: &Path, options: &EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     let mut runtime = PolicyRuntime::load_with(model, &ModelInfo::standard(), options.inference)?;
     evaluate_loaded(config, &mut runtime, options)
 }
 
 /// `evaluate` with the model already loaded.
-fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
+pub(crate) fn evaluate_loaded(config: &CourseConfig, runtime: &mut PolicyRuntime, options: &EvalOptions) -> Result<(Vec<RunRecord>, EvaluationSummary)> {
     config.validate()?;
     if !(options.map_length.is_finite() && options.map_length >= ROBOT_MAP_RESOLUTION) {
         anyhow::bail!("map length {} m makes no map (4 cm cells)", options.map_length);
@@ -167,7 +200,7 @@ pub fn model_labels(models: &[PathBuf]) -> Vec<String> {
 /// table with a row per model, `comparison.csv` and `comparison.png` in
 /// `output_dir`. Every model is loaded (and refused, naming it) before the
 /// first run.
-pub fn compare(config: &CourseConfig, models: &[PathBuf], options: EvalOptions) -> Result<Vec<(String, EvaluationSummary)>> {
+pub fn compare(config: &CourseConfig, models: &[PathBuf], options: &EvalOptions) -> Result<Vec<(String, EvaluationSummary)>> {
     use anyhow::Context;
     let mut runtimes =
         models.iter().map(|model| PolicyRuntime::load_with(model, &ModelInfo::standard(), options.inference).with_context(|| format!("model {}", model.display()))).collect::<Result<Vec<_>>>()?;

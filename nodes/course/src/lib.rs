@@ -8,6 +8,7 @@ pub mod config;
 pub mod eval;
 pub mod node;
 pub mod plot;
+pub mod readiness;
 pub mod record;
 pub mod report;
 pub mod step;
