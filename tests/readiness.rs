@@ -69,3 +69,62 @@ fn a_bad_profile_or_condition_is_refused_before_any_run_with_the_reason() {
     std::fs::write(&profile, "[delay]\ntargets_ms = 20\n").unwrap();
     refused(&["--realism", profile.to_str().unwrap(), "--condition", "imu"], "condition 'imu' is not one of this profile's: ideal, delay");
 }
+
+/// The live sim under the full profile: `/odometry` and `/imu` carry what
+/// the robot reads, `/ground_truth/odometry` the truth beside them, the
+/// elevation map its ray-cast, noisy map.
+#[test]
+fn the_live_sim_publishes_what_the_robot_reads_and_the_truth_beside_it() {
+    use acro_msgs::grid_map_msgs::GridMap;
+    use acro_msgs::nav_msgs::Odometry;
+    use acro_node::{AcroNode, NodeSettings, QosPreset};
+    let domain = 181;
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--course", course_file().to_str().unwrap(), "--realism", "full", "--duration", "60"]);
+    let _sim = ChildGuard::spawn("acro sim --realism full", sim);
+    let terrain = acro_terrain::course::CourseFile::from_file(&course_file()).unwrap().build().unwrap().terrain;
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let mut settings = NodeSettings::new("realism_reader");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let odometry = node.subscribe::<Odometry>("/odometry", QosPreset::SensorData).unwrap();
+        let truth = node.subscribe::<Odometry>("/ground_truth/odometry", QosPreset::SensorData).unwrap();
+        let maps = node.subscribe::<GridMap>("/elevation_map", QosPreset::SensorData).unwrap();
+        let wait = Duration::from_secs(20);
+        let seconds = |o: &Odometry| o.header.stamp.to_nanos() as f64 * 1e-9;
+        // Past the first half second, one estimate and the truth of one step.
+        let mut estimate = tokio::time::timeout(wait, odometry.recv()).await.expect("/odometry").0;
+        while seconds(&estimate) < 0.5 {
+            estimate = tokio::time::timeout(wait, odometry.recv()).await.expect("/odometry").0;
+        }
+        let mut real = tokio::time::timeout(wait, truth.recv()).await.expect("/ground_truth/odometry").0;
+        while real.header.stamp.to_nanos() < estimate.header.stamp.to_nanos() {
+            real = tokio::time::timeout(wait, truth.recv()).await.expect("/ground_truth/odometry").0;
+        }
+        if real.header.stamp == estimate.header.stamp {
+            let (a, b) = (&estimate.twist.twist.angular, &real.twist.twist.angular);
+            assert!((a.x - b.x).abs() + (a.y - b.y).abs() + (a.z - b.z).abs() > 1e-6, "the gyro's bias and noise: {a:?} against {b:?}");
+        }
+        let standing = real.pose.pose.position.z;
+        assert!((0.4..0.7).contains(&standing), "standing: {standing} m");
+        // The map: the terrain to within the range noise, where it was seen.
+        let message = tokio::time::timeout(wait, maps.recv()).await.expect("/elevation_map").0;
+        let grid = acro_robot_io::grid_from_message(&message).unwrap();
+        let (mut seen, mut off) = (0, 0.0f64);
+        for row in 0..grid.rows {
+            for col in 0..grid.cols {
+                let h = grid.at(row, col);
+                if h.is_finite() {
+                    let [x, y] = grid.cell_position(row, col);
+                    seen += 1;
+                    off = off.max((h as f64 - terrain.height_at(x, y)).abs());
+                }
+            }
+        }
+        assert!(seen > grid.rows * grid.cols / 2, "{seen} of {} cells seen", grid.rows * grid.cols);
+        assert!(off > 1e-4 && off < 0.6, "largest height error {off} m (cells on an edge read the other side)");
+        drop((odometry, truth, maps));
+        node.close().await;
+    });
+}

@@ -84,13 +84,15 @@ fn topic_table_matches(domain: u16, engine: &str) {
     let table = readme_table();
     assert!(table.len() >= 10, "{table:?}");
     let mut sim = command_in_domain(acro(), domain);
-    sim.args(["sim", "--mode", "lockstep", "--engine", engine]);
+    // Under a realism profile, so that /ground_truth/odometry is there too
+    // and the course takes it.
+    sim.args(["sim", "--mode", "lockstep", "--engine", engine, "--realism", "full"]);
     let _sim = ChildGuard::spawn("acro sim", sim);
     let mut policy = command_in_domain(acro(), domain);
     policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/stand_still.onnx").to_str().unwrap()]);
     let _policy = ChildGuard::spawn("acro policy", policy);
     let mut course = command_in_domain(acro(), domain);
-    course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--output-dir", scratch_dir(&format!("topics_table_{engine}")).to_str().unwrap()]);
+    course.args(["course", "--runs", "1", "--timeout-factor", "0.5", "--scoring-odometry", "ground_truth", "--output-dir", scratch_dir(&format!("topics_table_{engine}")).to_str().unwrap()]);
     course.current_dir(repo_root());
     let _course = ChildGuard::spawn("acro course", course);
     let ours = announced(domain);

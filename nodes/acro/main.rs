@@ -196,6 +196,10 @@ struct CourseArgs {
     /// An earlier evaluation's summary.json of the same model, printed under the table.
     #[arg(long)]
     reference: Option<std::path::PathBuf>,
+    /// Judge the runs on odometry (default) or ground_truth (the sim's
+    /// /ground_truth/odometry, under a realism profile).
+    #[arg(long)]
+    scoring_odometry: Option<course_node::config::ScoringOdometry>,
 }
 
 impl CourseArgs {
@@ -227,6 +231,9 @@ impl CourseArgs {
         }
         if let Some(r) = &self.reference {
             config.reference = Some(r.clone());
+        }
+        if let Some(o) = self.scoring_odometry {
+            config.scoring_odometry = o;
         }
         config.validate()?;
         Ok(config)
@@ -299,6 +306,11 @@ struct SimArgs {
     /// Actuator model: pd (default) or anydrive_lstm (legged_gym's ANYdrive network).
     #[arg(long)]
     actuator: Option<acro_physics::ActuatorModel>,
+    /// Realism profile: what the robot senses and when its targets act
+    /// (ideal, full, joint_encoders, imu, odometry, elevation_map, delay, or
+    /// a TOML file); the true pose goes to /ground_truth/odometry.
+    #[arg(long)]
+    realism: Option<String>,
     /// Stop after this much sim time (s).
     #[arg(long)]
     duration: Option<f64>,
@@ -332,6 +344,9 @@ impl SimArgs {
         }
         if let Some(a) = self.actuator {
             config.actuator = a;
+        }
+        if let Some(r) = &self.realism {
+            config.realism = Some(r.clone());
         }
         if let Some(e) = self.engine {
             config.engine = e;

@@ -86,6 +86,9 @@ pub const JOINT_STATES: Topic<JointState> = Topic::new("joint_states", QosPreset
 pub const IMU: Topic<Imu> = Topic::new("imu", QosPreset::SensorData);
 /// The base pose and twist in `odom` (200 Hz).
 pub const ODOMETRY: Topic<Odometry> = Topic::new("odometry", QosPreset::SensorData);
+/// The sim's true base pose and twist, beside the estimate on `odometry`
+/// when a realism profile drifts it (the course node scores on it then).
+pub const GROUND_TRUTH_ODOMETRY: Topic<Odometry> = Topic::new("ground_truth/odometry", QosPreset::SensorData);
 /// Which feet (and other bodies) touch the ground.
 pub const FOOT_CONTACTS: Topic<FootContacts> = Topic::new("foot_contacts", QosPreset::SensorData);
 /// Where the feet touch, for viewers.
@@ -135,6 +138,7 @@ pub fn sim_stack() -> Vec<TopicRow> {
         JOINT_STATES.row(),
         IMU.row(),
         ODOMETRY.row(),
+        GROUND_TRUTH_ODOMETRY.row(),
         FOOT_CONTACTS.row(),
         FOOT_CONTACT_POINTS.row(),
         ELEVATION_MAP.row(),

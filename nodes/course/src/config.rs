@@ -24,6 +24,32 @@ pub struct CourseConfig {
     /// An earlier evaluation of the same model (its `summary.json`), printed
     /// under the table so that one run is read against many.
     pub reference: Option<PathBuf>,
+    /// Which pose the runs are judged on: `odometry` (the robot's own, the
+    /// default) or `ground_truth` (the sim's `/ground_truth/odometry`, for a
+    /// sim whose realism profile makes `/odometry` an estimate that drifts).
+    pub scoring_odometry: ScoringOdometry,
+}
+
+/// The pose a run is judged on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoringOdometry {
+    /// `/odometry`.
+    #[default]
+    Odometry,
+    /// `/ground_truth/odometry`.
+    GroundTruth,
+}
+
+impl std::str::FromStr for ScoringOdometry {
+    type Err = String;
+    fn from_str(s: &str) -> Result<ScoringOdometry, String> {
+        match s {
+            "odometry" => Ok(ScoringOdometry::Odometry),
+            "ground_truth" => Ok(ScoringOdometry::GroundTruth),
+            other => Err(format!("'{other}' is not odometry or ground_truth")),
+        }
+    }
 }
 
 impl Default for CourseConfig {
@@ -38,6 +64,7 @@ impl Default for CourseConfig {
             label: "policy".into(),
             input_timeout: 15.0,
             reference: None,
+            scoring_odometry: ScoringOdometry::Odometry,
         }
     }
 }

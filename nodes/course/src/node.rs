@@ -141,7 +141,10 @@ pub async fn run(config: CourseConfig, settings: NodeSettings) -> Result<(Vec<Ru
         events: node.publisher_for(&topics::COURSE_EVENTS)?,
         score: node.publisher_for(&topics::COURSE_SCORE)?,
         reset: node.publisher_for(&topics::SIM_RESET)?,
-        odometry: node.subscribe_to(&topics::ODOMETRY)?,
+        odometry: node.subscribe_to(match config.scoring_odometry {
+            crate::config::ScoringOdometry::Odometry => &topics::ODOMETRY,
+            crate::config::ScoringOdometry::GroundTruth => &topics::GROUND_TRUTH_ODOMETRY,
+        })?,
         feet: node.subscribe_to(&topics::FOOT_CONTACTS)?,
         joints: node.subscribe_to(&topics::JOINT_STATES)?,
     };

@@ -36,6 +36,13 @@ pub struct SimDriverConfig {
     /// Hardware mode: speak a robot's ros2_control-like interface instead
     /// of ours (a stand-in for the bridge's tests and sim_robot.toml).
     pub hardware: Option<HardwareConfig>,
+    /// What the robot senses and when its targets act: a realism profile
+    /// (`ideal`, `full`, `joint_encoders`, `imu`, `odometry`,
+    /// `elevation_map`, `delay`, or a TOML file: acro_realism), as `acro
+    /// eval --realism` and the trainer's `env.realism` take it. Unset: ideal.
+    /// With it, the sensor topics carry what the robot would read, and
+    /// `/ground_truth/odometry` the true pose beside it.
+    pub realism: Option<String>,
     /// SCHED_FIFO priority of the realtime mode's stepping thread (1 to 99; 0: normal scheduling).
     pub thread_priority: u8,
     /// Lock the process's memory (mlockall) in realtime mode.
@@ -127,6 +134,7 @@ impl Default for SimDriverConfig {
             target_timeout: 0.1,
             duration: 0.0,
             hardware: None,
+            realism: None,
             thread_priority: acro_node::RealtimeConfig::default().thread_priority,
             lock_memory: acro_node::RealtimeConfig::default().lock_memory,
         }
@@ -238,6 +246,13 @@ impl SimDriverConfig {
         acro_node::RealtimeConfig { thread_priority: self.thread_priority, lock_memory: self.lock_memory }
     }
 
+    /// The realism profile, loaded and checked (None: ideal).
+    pub fn realism_profile(&self) -> Result<Option<acro_realism::RealismProfile>, ConfigError> {
+        let Some(name) = &self.realism else { return Ok(None) };
+        let profile = acro_realism::RealismProfile::load(name).map_err(|e| ConfigError::Invalid { field: "realism", reason: e.to_string() })?;
+        Ok((!profile.is_ideal()).then_some(profile))
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.realtime().validate().map_err(|e| ConfigError::Invalid { field: "thread_priority", reason: e.to_string() })?;
         if let Some(path) = &self.course {
@@ -259,6 +274,7 @@ impl SimDriverConfig {
         if !(self.target_timeout > 0.0) {
             return Err(ConfigError::Invalid { field: "target_timeout", reason: "must be positive".into() });
         }
+        self.realism_profile()?;
         if let Some(hardware) = &self.hardware {
             hardware.order()?;
             if self.mode == Mode::Lockstep {

@@ -56,13 +56,13 @@ pub struct Rebuilt {
     arena: Arena,
     sim: Box<dyn PhysicsEngine>,
     imu: Imu,
+    realism: Option<Realism>,
     seed: u64,
 }
 
 impl Rebuilt {
     pub fn new(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<Rebuilt> {
-        let (arena, sim, imu) = World::build(config, model, seed)?;
-        Ok(Rebuilt { arena, sim, imu, seed })
+        World::build(config, model, seed)
     }
 }
 
@@ -72,6 +72,8 @@ pub struct World {
     pub model: RobotModel,
     pub sim: Box<dyn PhysicsEngine>,
     imu: Imu,
+    /// What the robot senses and when its targets act (None: ideal).
+    realism: Option<Realism>,
     pub arena: Arena,
     pub seed: u64,
     pub steps: u64,
@@ -95,19 +97,20 @@ impl World {
             Some(path) => RobotModel::from_file(path)?,
             None => RobotModel::anymal_c(),
         };
-        let (arena, sim, imu) = World::build(config, &model, seed)?;
-        Ok(World { config: config.clone(), model, sim, imu, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None, time_before_reset: None })
+        let Rebuilt { arena, sim, imu, realism, seed } = World::build(config, &model, seed)?;
+        Ok(World { config: config.clone(), model, sim, imu, realism, arena, seed, steps: 0, targets: DEFAULT_JOINT_POSITIONS, last_target_time: None, time_before_reset: None })
     }
 
-    /// The arena, the robot at its start pose, and the IMU model for `seed`.
-    fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<(Arena, Box<dyn PhysicsEngine>, Imu)> {
+    /// The arena, the robot at its start pose, the IMU model and the realism for `seed`.
+    fn build(config: &SimDriverConfig, model: &RobotModel, seed: u64) -> Result<Rebuilt> {
         let arena = Arena::from_config(config, seed)?;
         let sim_config = SimConfig { backend: config.backend, actuator: config.actuator, ..Default::default() };
         let start = [arena.start[0], arena.start[1], arena.start[2] + SPAWN_HEIGHT];
         let sim = build_engine(config.engine, model, &arena.terrain, sim_config, &[RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }])?;
         let n = &config.imu_noise;
         let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        Ok((arena, sim, imu))
+        let realism = config.realism_profile()?.map(|profile| Realism::new(&profile, config, seed));
+        Ok(Rebuilt { arena, sim, imu, realism, seed })
     }
 
     /// Back to the start pose on a lane rebuilt from `seed`.
@@ -124,6 +127,7 @@ impl World {
         std::mem::swap(&mut self.arena, &mut rebuilt.arena);
         std::mem::swap(&mut self.sim, &mut rebuilt.sim);
         std::mem::swap(&mut self.imu, &mut rebuilt.imu);
+        std::mem::swap(&mut self.realism, &mut rebuilt.realism);
         std::mem::swap(&mut self.seed, &mut rebuilt.seed);
         self.time_before_reset = Some(self.time().to_nanos());
         self.steps = 0;
@@ -164,9 +168,70 @@ impl World {
     /// One physics step; without a fresh target the robot holds its default pose.
     pub fn step(&mut self) {
         let fresh = self.last_target_time.is_some_and(|t| self.sim.time() - t <= self.config.target_timeout + 1e-9);
-        self.sim.set_targets(if fresh { self.targets } else { DEFAULT_JOINT_POSITIONS });
+        let wanted = if fresh { self.targets } else { DEFAULT_JOINT_POSITIONS };
+        // A delayed robot acts on what was wanted `delay` physics steps ago.
+        let acting = match self.realism.as_mut() {
+            Some(realism) if realism.delay.steps() > 0 => {
+                realism.delay.push(self.steps, wanted);
+                realism.delay.at(self.steps)
+            }
+            _ => wanted,
+        };
+        self.sim.set_targets(acting);
         self.sim.step();
         self.steps += 1;
+    }
+}
+
+/// The sim's realism profile at work: what the robot reads of itself, its
+/// elevation map, and the delay of its targets.
+pub struct Realism {
+    perception: acro_realism::Perception,
+    mapper: Option<acro_realism::ElevationMapper>,
+    delay: acro_realism::DelayLine,
+}
+
+/// The true base pose and twist (base frame), for `/ground_truth/odometry`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundTruth {
+    pub position: [f64; 3],
+    pub orientation: [f64; 4],
+    pub linear_velocity: [f64; 3],
+    pub angular_velocity: [f64; 3],
+}
+
+impl Realism {
+    fn new(profile: &acro_realism::RealismProfile, config: &SimDriverConfig, seed: u64) -> Realism {
+        let e = &config.elevation_map;
+        Realism {
+            perception: acro_realism::Perception::new(profile, seed),
+            mapper: profile.elevation_map.as_ref().map(|m| acro_realism::ElevationMapper::new(m, e.length, e.resolution, seed)),
+            delay: acro_realism::DelayLine::new(profile.delay_steps(PHYSICS_DT), DEFAULT_JOINT_POSITIONS),
+        }
+    }
+
+    /// Turns the true `state` into what the robot reads (joint encoders,
+    /// IMU, odometry); gives back the truth.
+    fn sense(&mut self, state: &mut acro_physics::RobotState) -> GroundTruth {
+        let truth = GroundTruth { position: state.base_position, orientation: state.base_orientation, linear_velocity: state.base_linear_velocity, angular_velocity: state.base_angular_velocity };
+        let seen = self.perception.sense(&state.robot_input(0.0));
+        state.base_position = seen.base_position;
+        state.base_orientation = seen.base_orientation;
+        state.base_linear_velocity = seen.base_linear_velocity;
+        state.base_angular_velocity = seen.base_angular_velocity;
+        state.joint_positions = seen.joint_positions;
+        state.joint_velocities = seen.joint_velocities;
+        truth
+    }
+
+    /// The elevation map the robot holds, into `map`: its ray-cast map, or
+    /// the exact terrain where its odometry puts it.
+    fn map_into(&mut self, terrain: &Terrain, time: f64, true_yaw: f64, e: &crate::config::ElevationMapConfig, map: &mut ElevationGrid) {
+        let pose = self.perception.pose();
+        match self.mapper.as_mut() {
+            Some(mapper) => map.clone_from(mapper.update(terrain, time, true_yaw, &pose)),
+            None => map.resample(&acro_realism::InEstimatedFrame { terrain, pose }, [pose.estimated[0], pose.estimated[1]], e.length, e.resolution),
+        }
     }
 }
 
@@ -183,11 +248,13 @@ struct Outputs {
     foot_contact_points: Pub<PoseArray>,
     elevation_map: Pub<GridMap>,
     tf: Pub<TFMessage>,
+    /// Under a realism profile: the true pose beside the estimate.
+    ground_truth: Option<Pub<Odometry>>,
     divisors: Divisors,
 }
 
 impl Outputs {
-    fn new(node: &mut AcroNode, model: RobotModel, divisors: Divisors, hardware: Option<(Vec<String>, Vec<usize>)>) -> Result<Outputs> {
+    fn new(node: &mut AcroNode, model: RobotModel, divisors: Divisors, hardware: Option<(Vec<String>, Vec<usize>)>, ground_truth: bool) -> Result<Outputs> {
         Ok(Outputs {
             model,
             hardware,
@@ -199,6 +266,7 @@ impl Outputs {
             foot_contact_points: node.publisher_for(&topics::FOOT_CONTACT_POINTS)?,
             elevation_map: node.publisher_for(&topics::ELEVATION_MAP)?,
             tf: node.publisher_for(&topics::TF)?,
+            ground_truth: if ground_truth { Some(node.publisher_for(&topics::GROUND_TRUTH_ODOMETRY)?) } else { None },
             divisors,
         })
     }
@@ -215,7 +283,8 @@ impl Outputs {
             (self.elevation_map.resolved(), self.elevation_map.published()),
             (self.tf.resolved(), self.tf.published()),
         ];
-        counts.iter().map(|(t, n)| format!("{t}={n}")).collect::<Vec<_>>().join(" ")
+        let truth = self.ground_truth.iter().map(|p| format!(" {}={}", p.resolved(), p.published())).collect::<String>();
+        counts.iter().map(|(t, n)| format!("{t}={n}")).collect::<Vec<_>>().join(" ") + &truth
     }
 
     /// Everything due after the world's latest step (all of it at step 0).
@@ -250,6 +319,9 @@ impl Outputs {
         }
         if frame.odometry {
             self.odometry.publish(messages::odometry(state, stamp));
+            if let (Some(publisher), Some(truth)) = (&self.ground_truth, &frame.ground_truth) {
+                publisher.publish(messages::ground_truth_odometry(truth, stamp));
+            }
         }
         if frame.tf {
             self.tf.publish(messages::tf(state, &self.model, stamp));
@@ -273,6 +345,9 @@ pub struct Frame {
     odometry: bool,
     tf: bool,
     elevation_map: Option<ElevationGrid>,
+    /// The true base pose and twist, where a realism profile makes the
+    /// state above what the robot reads.
+    ground_truth: Option<GroundTruth>,
     /// The map's buffer while no map is due, kept for reuse.
     spare_map: Option<ElevationGrid>,
 }
@@ -309,12 +384,17 @@ impl World {
     pub fn frame_into(&mut self, d: &Divisors, force_all: bool, frame: &mut Frame) {
         let due = |divisor: u64| force_all || self.steps.is_multiple_of(divisor);
         self.sim.robot_state_into(0, &mut frame.state);
+        let true_yaw = frame.state.roll_pitch_yaw()[2];
+        frame.ground_truth = self.realism.as_mut().map(|realism| realism.sense(&mut frame.state));
         frame.imu = due(d.imu).then(|| self.imu.read(&frame.state));
         let map = frame.elevation_map.take().or_else(|| frame.spare_map.take());
         if due(d.elevation_map) {
             let (e, p) = (&self.config.elevation_map, frame.state.base_position);
             let mut map = map.unwrap_or_else(|| ElevationGrid { center: [0.0; 2], resolution: e.resolution, rows: 0, cols: 0, data: Vec::new() });
-            map.resample(&self.arena.terrain, [p[0], p[1]], e.length, e.resolution);
+            match self.realism.as_mut() {
+                None => map.resample(&self.arena.terrain, [p[0], p[1]], e.length, e.resolution),
+                Some(realism) => realism.map_into(&self.arena.terrain, self.steps as f64 * PHYSICS_DT, true_yaw, e, &mut map),
+            }
             frame.elevation_map = Some(map);
         } else {
             frame.spare_map = map;
@@ -470,7 +550,7 @@ pub async fn run(config: SimDriverConfig, settings: NodeSettings) -> Result<()> 
         Some(h) => Some((h.joint_names.clone(), h.order()?)),
         None => None,
     };
-    let outputs = Outputs::new(&mut node, world.model.clone(), config.divisors()?, hardware.clone())?;
+    let outputs = Outputs::new(&mut node, world.model.clone(), config.divisors()?, hardware.clone(), config.realism_profile()?.is_some())?;
     // Fixed joints' transforms, latched as robot_state_publisher offers them (the shipped model has none).
     let tf_static: Option<Pub<TFMessage>> = match messages::tf_static(&world.model, world.time()) {
         Some(message) => {

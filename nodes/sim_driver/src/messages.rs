@@ -51,6 +51,16 @@ pub fn odometry(state: &RobotState, stamp: Time) -> Odometry {
     odometry
 }
 
+/// The true pose and twist, as `/odometry` carries the estimate.
+pub fn ground_truth_odometry(truth: &crate::driver::GroundTruth, stamp: Time) -> Odometry {
+    let mut odometry = Odometry { header: Header::new(stamp, ODOM_FRAME), child_frame_id: BASE_FRAME.into(), ..Default::default() };
+    let [x, y, z] = truth.position;
+    odometry.pose.pose = Pose { position: Point { x, y, z }, orientation: quaternion(truth.orientation) };
+    odometry.twist.twist.linear = vector(truth.linear_velocity);
+    odometry.twist.twist.angular = vector(truth.angular_velocity);
+    odometry
+}
+
 pub fn foot_contacts(state: &RobotState, stamp: Time) -> FootContacts {
     FootContacts {
         header: Header::new(stamp, BASE_FRAME),
