@@ -18,9 +18,10 @@
 //! - IMU: Xsens MTi-100 series datasheet (the IMU in ANYmal C): gyroscope
 //!   noise density 0.01 °/s/√Hz (0.2 °/s at the 400 Hz the robot reads it),
 //!   roll/pitch 0.2° static and 0.5° dynamic;
-//! - odometry drift: 2 % of the distance travelled in position and 0.1° per
-//!   metre in yaw (the gyro holds yaw well; the share left is slip). Assumed: the order of magnitude that leg-inertial
-//!   estimators (TSIF, Pronto) are reported at; no ANYmal figure is public;
+//! - odometry: localised against a map of the course (5 cm, 1°, bounded),
+//!   or drifting (`odometry_drift`: 2 % of the distance travelled, 0.1° per
+//!   metre in yaw). Assumed: no ANYmal figure is public; the drifting ones
+//!   are the order leg-inertial estimators (TSIF, Pronto) are reported at;
 //! - depth: Intel RealSense D435 (ANYmal C's depth cameras, front and back):
 //!   RMS depth error below 2 % at 2 m, growing with the square of the range
 //!   (stereo), so σ = 0.01 · r² m;
@@ -79,13 +80,36 @@ impl Default for ImuNoise {
     }
 }
 
-/// The state estimator's odometry: velocity noise and a drift that grows
-/// with the distance travelled.
+/// Where the estimator's pose error comes from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Estimator {
+    /// Localised against a map of the course (what a robot that runs a
+    /// course with goals fixed in it needs): an error of bounded size that
+    /// wanders with the distance travelled (`localisation_*`).
+    #[default]
+    Localised,
+    /// Odometry alone (leg-inertial): an error that grows with the
+    /// distance travelled (`*_drift`); the course's goals, fixed at the
+    /// start, slide away from where the robot believes them.
+    Drifting,
+}
+
+/// The state estimator: velocity noise, and a pose error that is bounded
+/// (localised) or grows with the distance travelled (drifting).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Odometry {
     /// Base linear velocity noise, standard deviation \[m/s\].
     pub linear_velocity_std: f64,
+    /// Localised or drifting.
+    pub estimator: Estimator,
+    /// Localised: the position error's standard deviation, per axis \[m\].
+    pub localisation_position_std: f64,
+    /// Localised: the yaw error's standard deviation \[rad\].
+    pub localisation_yaw_std: f64,
+    /// Localised: the distance over which the error decorrelates \[m\].
+    pub localisation_length: f64,
     /// Position drift per metre travelled, as a share of it (a random walk
     /// in x and y) \[m/m\].
     pub position_drift: f64,
@@ -97,7 +121,17 @@ pub struct Odometry {
 
 impl Default for Odometry {
     fn default() -> Self {
-        Odometry { linear_velocity_std: 0.1 / 3f64.sqrt(), position_drift: 0.02, height_drift: 0.005, yaw_drift: 0.1 * std::f64::consts::PI / 180.0 }
+        let degree = std::f64::consts::PI / 180.0;
+        Odometry {
+            linear_velocity_std: 0.1 / 3f64.sqrt(),
+            estimator: Estimator::Localised,
+            localisation_position_std: 0.05,
+            localisation_yaw_std: degree,
+            localisation_length: 2.0,
+            position_drift: 0.02,
+            height_drift: 0.005,
+            yaw_drift: 0.1 * degree,
+        }
     }
 }
 
@@ -161,7 +195,7 @@ pub struct RealismProfile {
 #[derive(Debug, thiserror::Error)]
 pub enum RealismError {
     /// Neither a profile's name nor a readable file.
-    #[error("realism profile '{0}': not one of ideal, full, joint_encoders, imu, odometry, elevation_map, delay, nor a TOML file ({1})")]
+    #[error("realism profile '{0}': not one of ideal, full, joint_encoders, imu, odometry, odometry_drift, elevation_map, delay, nor a TOML file ({1})")]
     Unknown(String, String),
     /// The file does not parse.
     #[error("realism profile {0}: {1}")]
@@ -173,7 +207,7 @@ pub enum RealismError {
 
 /// The names of the built-in profiles: `ideal`, `full`, and each
 /// perturbation alone at its default.
-pub const PROFILE_NAMES: [&str; 7] = ["ideal", "full", "joint_encoders", "imu", "odometry", "elevation_map", "delay"];
+pub const PROFILE_NAMES: [&str; 8] = ["ideal", "full", "joint_encoders", "imu", "odometry", "odometry_drift", "elevation_map", "delay"];
 
 impl RealismProfile {
     /// Every perturbation at its default.
@@ -201,6 +235,7 @@ impl RealismProfile {
             "joint_encoders" => RealismProfile { joint_encoders: full.joint_encoders, ..Default::default() },
             "imu" => RealismProfile { imu: full.imu, ..Default::default() },
             "odometry" => RealismProfile { odometry: full.odometry, ..Default::default() },
+            "odometry_drift" => RealismProfile { odometry: full.odometry.map(|o| Odometry { estimator: Estimator::Drifting, ..o }), ..Default::default() },
             "elevation_map" => RealismProfile { elevation_map: full.elevation_map, ..Default::default() },
             "delay" => RealismProfile { delay: full.delay, ..Default::default() },
             path => {
@@ -233,6 +268,11 @@ impl RealismProfile {
             check("odometry.position_drift", o.position_drift, 0.5)?;
             check("odometry.height_drift", o.height_drift, 0.5)?;
             check("odometry.yaw_drift", o.yaw_drift, 0.5)?;
+            check("odometry.localisation_position_std", o.localisation_position_std, 2.0)?;
+            check("odometry.localisation_yaw_std", o.localisation_yaw_std, 1.0)?;
+            if !(o.localisation_length.is_finite() && o.localisation_length > 0.0) {
+                return Err(RealismError::Invalid(format!("odometry.localisation_length = {} is not a positive distance", o.localisation_length)));
+            }
         }
         if let Some(m) = &self.elevation_map {
             if m.sensors.is_empty() || m.sensors.iter().flatten().any(|v| !v.is_finite() || v.abs() > 2.0) {

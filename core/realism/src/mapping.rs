@@ -23,16 +23,62 @@ use acro_terrain::scan::HeightSource;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use std::collections::HashMap;
 
 /// The smallest height variance a cell keeps \[m²\], so that a cell still
 /// follows the map as the odometry drifts under it.
 const MIN_VARIANCE: f64 = 1e-5;
 
+/// One cell of the map: its own index (so that a slot reused for a cell
+/// a window away reads the old one as unknown), its height and variance.
 #[derive(Debug, Clone, Copy)]
 struct Cell {
-    height: f64,
-    variance: f64,
+    key: (i32, i32),
+    height: f32,
+    variance: f32,
+}
+
+const EMPTY: Cell = Cell { key: (i32::MIN, i32::MIN), height: f32::NAN, variance: f32::INFINITY };
+
+/// The map's cells, direct-mapped by their index modulo `side`: a window
+/// around the robot, as grid_map's circular buffer keeps one, with no
+/// hashing and nothing to clear as the robot moves on.
+#[derive(Debug, Clone)]
+struct Cells {
+    side: usize,
+    slots: Vec<Cell>,
+}
+
+impl Cells {
+    fn new(side: usize) -> Cells {
+        Cells { side, slots: vec![EMPTY; side * side] }
+    }
+
+    fn slot(&self, (i, j): (i32, i32)) -> usize {
+        let n = self.side as i64;
+        (i as i64).rem_euclid(n) as usize * self.side + (j as i64).rem_euclid(n) as usize
+    }
+
+    fn get(&self, key: (i32, i32)) -> Option<&Cell> {
+        let cell = &self.slots[self.slot(key)];
+        (cell.key == key).then_some(cell)
+    }
+
+    fn entry(&mut self, key: (i32, i32)) -> &mut Cell {
+        let slot = self.slot(key);
+        let cell = &mut self.slots[slot];
+        if cell.key != key {
+            *cell = Cell { key, ..EMPTY };
+        }
+        cell
+    }
+
+    fn clear(&mut self) {
+        self.slots.fill(EMPTY);
+    }
+
+    fn known(&self) -> usize {
+        self.slots.iter().filter(|c| c.key != EMPTY.key).count()
+    }
 }
 
 /// One robot's elevation map; deterministic for a seed.
@@ -41,7 +87,7 @@ pub struct ElevationMapper {
     config: ElevationMap,
     length: f64,
     resolution: f64,
-    cells: HashMap<(i64, i64), Cell>,
+    cells: Cells,
     next_scan: f64,
     rng: ChaCha8Rng,
     grid: ElevationGrid,
@@ -51,7 +97,11 @@ impl ElevationMapper {
     /// A map of side `length` at `resolution` (the sim's: 3 m at 4 cm).
     pub fn new(config: &ElevationMap, length: f64, resolution: f64, seed: u64) -> ElevationMapper {
         let grid = ElevationGrid { center: [0.0; 2], resolution, rows: 0, cols: 0, data: Vec::new() };
-        ElevationMapper { config: config.clone(), length, resolution, cells: HashMap::new(), next_scan: f64::NEG_INFINITY, rng: ChaCha8Rng::seed_from_u64(seed), grid }
+        // The window holds every return of a scan and the square around the
+        // robot: the farthest sensor's reach on both sides, and the square.
+        let reach = config.max_range + config.sensors.iter().map(|s| s[0].hypot(s[1])).fold(0.0, f64::max);
+        let side = ((2.0 * reach + length) / resolution).ceil() as usize + 2;
+        ElevationMapper { config: config.clone(), length, resolution, cells: Cells::new(side), next_scan: f64::NEG_INFINITY, rng: ChaCha8Rng::seed_from_u64(seed ^ 0x0e1e_fa7e), grid }
     }
 
     /// A new run: an empty map.
@@ -75,44 +125,59 @@ impl ElevationMapper {
 
     /// Cells known in the whole map (measured at least once).
     pub fn known_cells(&self) -> usize {
-        self.cells.len()
+        self.cells.known()
     }
 
-    fn key(&self, x: f64, y: f64) -> (i64, i64) {
-        ((x / self.resolution).floor() as i64, (y / self.resolution).floor() as i64)
+    fn key(&self, x: f64, y: f64) -> (i32, i32) {
+        ((x / self.resolution).floor() as i32, (y / self.resolution).floor() as i32)
     }
 
     fn scan<S: HeightSource + ?Sized>(&mut self, terrain: &S, true_yaw: f64, pose: &PoseEstimate) {
         let (s, c) = true_yaw.sin_cos();
         let res = self.resolution;
-        let azimuths = (std::f64::consts::TAU * self.config.max_range / res).ceil() as usize;
-        let samples = ((self.config.max_range - self.config.min_range) / res).floor() as usize + 1;
+        let (near, far) = (self.config.min_range, self.config.max_range);
+        // Rays 4 cm apart at the far end would lie far closer near the
+        // sensor, measuring each cell many times over: half as many rays
+        // out to half the range, each then splitting in two that inherit
+        // its horizon (what it hides, it hides for both).
+        let split = near + ((far - near) / 2.0 / res).floor() * res;
+        let inner = ((std::f64::consts::TAU * far / res / 2.0).ceil() as usize).max(1);
         for k in 0..self.config.sensors.len() {
             let [bx, by, bz] = self.config.sensors[k];
             let origin = [pose.truth[0] + c * bx - s * by, pose.truth[1] + s * bx + c * by, pose.truth[2] + bz];
-            for a in 0..azimuths {
-                let (dy, dx) = (std::f64::consts::TAU * a as f64 / azimuths as f64).sin_cos();
-                // The steepest slope seen so far along this ray: ground whose
-                // slope from the sensor lies below it is in a shadow.
-                let mut horizon = f64::NEG_INFINITY;
-                for i in 0..samples {
-                    let r = self.config.min_range + i as f64 * res;
-                    let (x, y) = (origin[0] + r * dx, origin[1] + r * dy);
-                    let Some(h) = terrain.height(x, y) else { continue };
-                    let slope = (h - origin[2]) / r;
-                    if slope >= horizon {
-                        self.measure(origin, [x, y, h], pose);
-                    }
-                    horizon = horizon.max(slope);
+            for a in 0..inner {
+                let azimuth = std::f64::consts::TAU * a as f64 / inner as f64;
+                let horizon = self.march(terrain, origin, azimuth, near, split, f64::NEG_INFINITY, pose);
+                for child in [-0.25, 0.25] {
+                    let azimuth = azimuth + std::f64::consts::TAU * child / inner as f64;
+                    self.march(terrain, origin, azimuth, split, far, horizon, pose);
                 }
             }
         }
-        // A robot-centric map forgets what it has left far behind.
-        if self.cells.len() > 4 * ((self.length / res).ceil() as usize).pow(2) {
-            let (cx, cy) = (pose.estimated[0], pose.estimated[1]);
-            let keep = self.length;
-            self.cells.retain(|&(i, j), _| ((i as f64 + 0.5) * res - cx).abs() < keep && ((j as f64 + 0.5) * res - cy).abs() < keep);
+    }
+
+    /// One ray from `origin` along `azimuth`, from range `from` (included)
+    /// to `to` (excluded, but for the last ray's end): measures the ground
+    /// whose slope from the sensor reaches the steepest seen so far, and
+    /// returns that slope.
+    #[allow(clippy::too_many_arguments, reason = "one ray's geometry; a struct would be built per ray")]
+    fn march<S: HeightSource + ?Sized>(&mut self, terrain: &S, origin: [f64; 3], azimuth: f64, from: f64, to: f64, mut horizon: f64, pose: &PoseEstimate) -> f64 {
+        let res = self.resolution;
+        let (dy, dx) = azimuth.sin_cos();
+        let last = to >= self.config.max_range;
+        let mut r = from;
+        while r < to - 1e-9 || (last && r <= to + 1e-9) {
+            let (x, y) = (origin[0] + r * dx, origin[1] + r * dy);
+            if let Some(h) = terrain.height(x, y) {
+                let slope = (h - origin[2]) / r;
+                if slope >= horizon {
+                    self.measure(origin, [x, y, h], pose);
+                    horizon = slope;
+                }
+            }
+            r += res;
         }
+        horizon
     }
 
     /// One return off along its ray by the range noise, fused into the cell
@@ -127,13 +192,14 @@ impl ElevationMapper {
         // The height's share of the range error.
         let variance = (sigma * ray[2].abs() / range).powi(2).max(MIN_VARIANCE);
         let key = self.key(seen[0], seen[1]);
-        let cell = self.cells.entry(key).or_insert(Cell { height: seen[2], variance: f64::INFINITY });
+        let cell = self.cells.entry(key);
         if cell.variance.is_infinite() {
-            *cell = Cell { height: seen[2], variance };
+            (cell.height, cell.variance) = (seen[2] as f32, variance as f32);
         } else {
-            let total = cell.variance + variance;
-            cell.height = (cell.height * variance + seen[2] * cell.variance) / total;
-            cell.variance = (cell.variance * variance / total).max(MIN_VARIANCE);
+            let (height, prior) = (cell.height as f64, cell.variance as f64);
+            let total = prior + variance;
+            cell.height = ((height * variance + seen[2] * prior) / total) as f32;
+            cell.variance = (prior * variance / total).max(MIN_VARIANCE) as f32;
         }
     }
 
@@ -150,9 +216,9 @@ impl ElevationMapper {
         for col in 0..n {
             for row in 0..n {
                 let [x, y] = grid.cell_position(row, col);
-                let key = ((x / res).floor() as i64, (y / res).floor() as i64);
-                if let Some(cell) = self.cells.get(&key) {
-                    grid.data[col * n + row] = cell.height as f32;
+                let key = ((x / res).floor() as i32, (y / res).floor() as i32);
+                if let Some(cell) = self.cells.get(key) {
+                    grid.data[col * n + row] = cell.height;
                 }
             }
         }

@@ -74,6 +74,8 @@ pub struct Perception {
     gyro_bias: [f64; 3],
     tilt_bias: [f64; 2],
     drift: Drift,
+    /// Localised: the error in x, y \[m\] and yaw \[rad\].
+    localisation_error: [f64; 3],
     pose: PoseEstimate,
     started: bool,
 }
@@ -91,6 +93,7 @@ impl Perception {
             gyro_bias: [0.0; 3],
             tilt_bias: [0.0; 2],
             drift: Drift::default(),
+            localisation_error: [0.0; 3],
             pose: PoseEstimate::default(),
             started: false,
         };
@@ -117,6 +120,9 @@ impl Perception {
         if let Some(o) = self.profile.odometry {
             let (p, h, y) = (normal(o.position_drift), normal(o.height_drift), normal(o.yaw_drift));
             self.drift = Drift { along: p.sample(&mut self.rng), across: p.sample(&mut self.rng), up: h.sample(&mut self.rng), yaw: y.sample(&mut self.rng) };
+            // Localised: the error starts at its stationary spread.
+            let (lp, ly) = (normal(o.localisation_position_std), normal(o.localisation_yaw_std));
+            self.localisation_error = [lp.sample(&mut self.rng), lp.sample(&mut self.rng), ly.sample(&mut self.rng)];
         }
         self.started = false;
     }
@@ -166,13 +172,31 @@ impl Perception {
     /// this run's drift.
     fn track(&mut self, truth: [f64; 3]) {
         // Without odometry the estimate is the truth, to the last bit.
-        if !self.started || self.profile.odometry.is_none() {
+        let Some(o) = self.profile.odometry.filter(|_| self.started) else {
             self.pose = PoseEstimate { truth, estimated: truth, yaw_offset: 0.0 };
+            if self.profile.odometry.is_some_and(|o| o.estimator == crate::Estimator::Localised) {
+                let e = self.localisation_error;
+                self.pose = PoseEstimate { truth, estimated: [truth[0] + e[0], truth[1] + e[1], truth[2]], yaw_offset: e[2] };
+            }
             self.started = true;
             return;
-        }
+        };
         let d = [truth[0] - self.pose.truth[0], truth[1] - self.pose.truth[1], truth[2] - self.pose.truth[2]];
         let distance = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        if o.estimator == crate::Estimator::Localised {
+            // An Ornstein-Uhlenbeck error in distance: it keeps its
+            // deviation and decorrelates over localisation_length.
+            let keep = (-distance / o.localisation_length).exp();
+            let fresh = (1.0 - keep * keep).sqrt();
+            let (p, y) = (normal(o.localisation_position_std * fresh), normal(o.localisation_yaw_std * fresh));
+            let error = &mut self.localisation_error;
+            for e in error.iter_mut().take(2) {
+                *e = *e * keep + p.sample(&mut self.rng);
+            }
+            error[2] = error[2] * keep + y.sample(&mut self.rng);
+            self.pose = PoseEstimate { truth, estimated: [truth[0] + error[0], truth[1] + error[1], truth[2]], yaw_offset: error[2] };
+            return;
+        }
         let Drift { along, across, up, yaw } = self.drift;
         // The displacement as the estimator measures it, then turned by the
         // yaw it believes.

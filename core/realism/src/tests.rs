@@ -74,7 +74,7 @@ fn the_imu_bias_is_drawn_per_run_and_held_through_it() {
 
 #[test]
 fn odometry_drift_grows_with_distance_and_not_standing_still() {
-    let profile = RealismProfile::load("odometry").unwrap();
+    let profile = RealismProfile::load("odometry_drift").unwrap();
     let drift = profile.odometry.unwrap().position_drift;
     let mut errors = Vec::new();
     for seed in 0..200 {
@@ -93,6 +93,30 @@ fn odometry_drift_grows_with_distance_and_not_standing_still() {
     // with the yaw's share on top).
     let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
     assert!(rms > 20.0 * drift && rms < 20.0 * drift * 3.0, "rms position error after 20 m: {rms} m");
+}
+
+#[test]
+fn a_localised_estimate_keeps_its_error_bounded_however_far_the_robot_goes() {
+    let profile = RealismProfile::load("odometry").unwrap();
+    let o = profile.odometry.unwrap();
+    assert_eq!(o.estimator, Estimator::Localised);
+    let rms = |metres: usize| {
+        let errors: Vec<f64> = (0..300)
+            .map(|seed| {
+                let mut p = Perception::new(&profile, seed);
+                for step in 0..=metres * 50 {
+                    p.sense(&standing(step as f64 * 0.02));
+                }
+                let e = p.pose();
+                e.estimated[0] - e.truth[0]
+            })
+            .collect();
+        (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt()
+    };
+    let (short, long) = (rms(2), rms(60));
+    for r in [short, long] {
+        assert!((r / o.localisation_position_std - 1.0).abs() < 0.2, "rms x error {r} m against {}", o.localisation_position_std);
+    }
 }
 
 #[test]

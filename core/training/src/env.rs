@@ -305,6 +305,16 @@ impl Sensing {
             physics_steps: 0,
         }
     }
+
+    /// A new episode: new draws, an empty map, the delay line emptied.
+    fn reset(&mut self, seed: u64, delay_steps: usize) {
+        self.perception.reset(seed);
+        if let Some(mapper) = self.mapper.as_mut() {
+            mapper.reset(seed);
+        }
+        self.delay = acro_realism::DelayLine::new(delay_steps, DEFAULT_JOINT_POSITIONS);
+        self.physics_steps = 0;
+    }
 }
 
 impl Agent {
@@ -812,10 +822,18 @@ fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfi
     let goals = GoalTracker::new(tile.lane.goals.iter().map(|g| [g[0] + tile.offset[0], g[1] + tile.offset[1], g[2]]).collect());
     let next_push = if d.push_interval > 0.0 { d.push_interval } else { f64::INFINITY };
     world.builders[k].reset();
+    let sensing = world.agents[k].sensing.take();
     world.agents[k] = Agent::new(index, goals, command, start, next_push, config.episode_length);
     if !config.realism.is_ideal() {
         let most = config.realism.delay_steps(world.sim.config().dt);
-        let delay = world.rng.random_range(0..=most);
-        world.agents[k].sensing = Some(Box::new(Sensing::new(&config.realism, world.rng.random(), delay)));
+        let (delay, seed) = (world.rng.random_range(0..=most), world.rng.random());
+        // The map's cells are reused, not allocated again, episode after episode.
+        world.agents[k].sensing = Some(match sensing {
+            Some(mut old) => {
+                old.reset(seed, delay);
+                old
+            }
+            None => Box::new(Sensing::new(&config.realism, seed, delay)),
+        });
     }
 }
