@@ -87,8 +87,10 @@ pub const IMU: Topic<Imu> = Topic::new("imu", QosPreset::SensorData);
 /// The base pose and twist in `odom` (200 Hz).
 pub const ODOMETRY: Topic<Odometry> = Topic::new("odometry", QosPreset::SensorData);
 /// The sim's true base pose and twist, beside the estimate on `odometry`
-/// when a realism profile drifts it (the course node scores on it then).
-pub const GROUND_TRUTH_ODOMETRY: Topic<Odometry> = Topic::new("ground_truth/odometry", QosPreset::SensorData);
+/// when a realism profile makes that an estimate (the course node scores on
+/// it then). Absolute, as `/clock`: the sim's truth, wherever the robot's
+/// topics are namespaced (behind the bridge, `/robot/...`).
+pub const GROUND_TRUTH_ODOMETRY: Topic<Odometry> = Topic::new("/ground_truth/odometry", QosPreset::SensorData);
 /// Which feet (and other bodies) touch the ground.
 pub const FOOT_CONTACTS: Topic<FootContacts> = Topic::new("foot_contacts", QosPreset::SensorData);
 /// Where the feet touch, for viewers.
