@@ -15,15 +15,16 @@
 //! - joint encoders and base velocity: legged_gym's `noise_scales` for
 //!   ANYmal C (`dof_pos` 0.01 rad, `dof_vel` 1.5 rad/s, `lin_vel` 0.1 m/s,
 //!   uniform), as Gaussians of the same variance (σ = amplitude / √3);
-//! - IMU: Xsens MTi-100 series datasheet (the IMU in ANYmal C): gyroscope
-//!   noise density 0.01 °/s/√Hz (0.2 °/s at the 400 Hz the robot reads it),
-//!   roll/pitch 0.2° static and 0.5° dynamic;
+//! - IMU: Xsens MTi-100 series datasheet (a MEMS IMU of the grade legged
+//!   robots carry): gyroscope noise density 0.01 °/s/√Hz (0.2 °/s at the
+//!   400 Hz the robot reads it), roll/pitch 0.2° static and 0.5° dynamic;
 //! - odometry: localised against a map of the course (5 cm, 1°, bounded),
 //!   or drifting (`odometry_drift`: 2 % of the distance travelled, 0.1° per
 //!   metre in yaw). Assumed: no ANYmal figure is public; the drifting ones
 //!   are the order leg-inertial estimators (TSIF, Pronto) are reported at;
-//! - depth: Intel RealSense D435 (ANYmal C's depth cameras, front and back):
-//!   RMS depth error below 2 % at 2 m, growing with the square of the range
+//! - depth: Intel RealSense D435 datasheet (a stereo depth camera of the
+//!   kind ANYmal C carries; here two, front and back of the base): RMS
+//!   depth error below 2 % at 2 m, growing with the square of the range
 //!   (stereo), so σ = 0.01 · r² m;
 //! - delay: 10 ms between the sensor data and the targets' effect. Assumed
 //!   (a policy step, the bridge, one 400 Hz EtherCAT cycle); 0-20 ms is the
@@ -154,9 +155,8 @@ pub struct ElevationMap {
 
 impl Default for ElevationMap {
     fn default() -> Self {
-        // ANYmal C carries a depth camera at its front and one at its back;
-        // these origins are the front and back of its base, a little above
-        // its centre.
+        // Two depth sensors, at the front and back of the base a little above
+        // its centre: a simplification of the several a robot carries around it.
         ElevationMap { sensors: vec![[0.45, 0.0, 0.05], [-0.45, 0.0, 0.05]], min_range: 0.2, max_range: 2.5, range_noise: 0.01, update_period: 0.1 }
     }
 }

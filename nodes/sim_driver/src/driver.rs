@@ -109,7 +109,7 @@ impl World {
         let sim = build_engine(config.engine, model, &arena.terrain, sim_config, &[RobotStart { base_position: start, yaw: 0.0, joint_positions: DEFAULT_JOINT_POSITIONS }])?;
         let n = &config.imu_noise;
         let imu = Imu::new(ImuNoise { gyro_std: n.gyro_std, accel_std: n.accel_std, gyro_bias: n.gyro_bias, accel_bias: n.accel_bias }, seed);
-        let realism = config.realism_profile()?.map(|profile| Realism::new(&profile, config, seed));
+        let realism = config.realism_profile()?.map(|profile| Realism::new(&profile, config, &arena.terrain, seed));
         Ok(Rebuilt { arena, sim, imu, realism, seed })
     }
 
@@ -187,6 +187,9 @@ impl World {
 /// elevation map, and the delay of its targets.
 pub struct Realism {
     perception: acro_realism::Perception,
+    /// The arena's shapes bucketed for the map's ray casts (a scan asks
+    /// thousands of heights).
+    heights: acro_terrain::HeightIndex,
     mapper: Option<acro_realism::ElevationMapper>,
     delay: acro_realism::DelayLine,
 }
@@ -201,10 +204,11 @@ pub struct GroundTruth {
 }
 
 impl Realism {
-    fn new(profile: &acro_realism::RealismProfile, config: &SimDriverConfig, seed: u64) -> Realism {
+    fn new(profile: &acro_realism::RealismProfile, config: &SimDriverConfig, terrain: &Terrain, seed: u64) -> Realism {
         let e = &config.elevation_map;
         Realism {
             perception: acro_realism::Perception::new(profile, seed),
+            heights: acro_terrain::HeightIndex::new(terrain),
             mapper: profile.elevation_map.as_ref().map(|m| acro_realism::ElevationMapper::new(m, e.length, e.resolution, seed)),
             delay: acro_realism::DelayLine::new(profile.delay_steps(PHYSICS_DT), DEFAULT_JOINT_POSITIONS),
         }
@@ -229,7 +233,7 @@ impl Realism {
     fn map_into(&mut self, terrain: &Terrain, time: f64, true_yaw: f64, e: &crate::config::ElevationMapConfig, map: &mut ElevationGrid) {
         let pose = self.perception.pose();
         match self.mapper.as_mut() {
-            Some(mapper) => map.clone_from(mapper.update(terrain, time, true_yaw, &pose)),
+            Some(mapper) => map.clone_from(mapper.update(&self.heights, time, true_yaw, &pose)),
             None => map.resample(&acro_realism::InEstimatedFrame { terrain, pose }, [pose.estimated[0], pose.estimated[1]], e.length, e.resolution),
         }
     }
