@@ -75,9 +75,23 @@ impl Cells {
     fn clear(&mut self) {
         self.slots.fill(EMPTY);
     }
+}
 
-    fn known(&self) -> usize {
-        self.slots.iter().filter(|c| c.key != EMPTY.key).count()
+/// The cell holding the point (x, y) on a grid of `resolution`.
+fn cell_key(x: f64, y: f64, resolution: f64) -> (i32, i32) {
+    ((x / resolution).floor() as i32, (y / resolution).floor() as i32)
+}
+
+/// The fused cells as heights (None where never measured), so that the
+/// robot-centred square is sampled as every map is (`ElevationGrid::resample`).
+struct Known<'a> {
+    cells: &'a Cells,
+    resolution: f64,
+}
+
+impl HeightSource for Known<'_> {
+    fn height(&self, x: f64, y: f64) -> Option<f64> {
+        self.cells.get(cell_key(x, y, self.resolution)).map(|cell| cell.height as f64)
     }
 }
 
@@ -121,15 +135,6 @@ impl ElevationMapper {
         }
         self.fill_grid(pose.estimated);
         &self.grid
-    }
-
-    /// Cells known in the whole map (measured at least once).
-    pub fn known_cells(&self) -> usize {
-        self.cells.known()
-    }
-
-    fn key(&self, x: f64, y: f64) -> (i32, i32) {
-        ((x / self.resolution).floor() as i32, (y / self.resolution).floor() as i32)
     }
 
     fn scan<S: HeightSource + ?Sized>(&mut self, terrain: &S, true_yaw: f64, pose: &PoseEstimate) {
@@ -191,8 +196,7 @@ impl ElevationMapper {
         let seen = pose.to_estimated([origin[0] + ray[0] * stretch, origin[1] + ray[1] * stretch, origin[2] + ray[2] * stretch]);
         // The height's share of the range error.
         let variance = (sigma * ray[2].abs() / range).powi(2).max(MIN_VARIANCE);
-        let key = self.key(seen[0], seen[1]);
-        let cell = self.cells.entry(key);
+        let cell = self.cells.entry(cell_key(seen[0], seen[1], self.resolution));
         if cell.variance.is_infinite() {
             (cell.height, cell.variance) = (seen[2] as f32, variance as f32);
         } else {
@@ -206,21 +210,8 @@ impl ElevationMapper {
     /// The robot-centred square, its centre on a cell centre of the whole map.
     fn fill_grid(&mut self, center: [f64; 3]) {
         let res = self.resolution;
-        let n = (self.length / res).round().max(1.0) as usize;
         let snap = |v: f64| ((v / res).floor() + 0.5) * res;
-        let centre = [snap(center[0]), snap(center[1])];
-        let grid = &mut self.grid;
-        (grid.center, grid.resolution, grid.rows, grid.cols) = (centre, res, n, n);
-        grid.data.clear();
-        grid.data.resize(n * n, f32::NAN);
-        for col in 0..n {
-            for row in 0..n {
-                let [x, y] = grid.cell_position(row, col);
-                let key = ((x / res).floor() as i32, (y / res).floor() as i32);
-                if let Some(cell) = self.cells.get(key) {
-                    grid.data[col * n + row] = cell.height;
-                }
-            }
-        }
+        let known = Known { cells: &self.cells, resolution: res };
+        self.grid.resample(&known, [snap(center[0]), snap(center[1])], self.length, res);
     }
 }

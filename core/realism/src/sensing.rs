@@ -101,11 +101,6 @@ impl Perception {
         p
     }
 
-    /// The profile it senses under.
-    pub fn profile(&self) -> &RealismProfile {
-        &self.profile
-    }
-
     /// A new run: new biases and drifts, the estimate back on the truth.
     pub fn reset(&mut self, seed: u64) {
         self.rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_5e45);

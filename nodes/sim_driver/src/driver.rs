@@ -388,7 +388,6 @@ impl World {
     pub fn frame_into(&mut self, d: &Divisors, force_all: bool, frame: &mut Frame) {
         let due = |divisor: u64| force_all || self.steps.is_multiple_of(divisor);
         self.sim.robot_state_into(0, &mut frame.state);
-        let true_yaw = frame.state.roll_pitch_yaw()[2];
         frame.ground_truth = self.realism.as_mut().map(|realism| realism.sense(&mut frame.state));
         frame.imu = due(d.imu).then(|| self.imu.read(&frame.state));
         let map = frame.elevation_map.take().or_else(|| frame.spare_map.take());
@@ -397,7 +396,11 @@ impl World {
             let mut map = map.unwrap_or_else(|| ElevationGrid { center: [0.0; 2], resolution: e.resolution, rows: 0, cols: 0, data: Vec::new() });
             match self.realism.as_mut() {
                 None => map.resample(&self.arena.terrain, [p[0], p[1]], e.length, e.resolution),
-                Some(realism) => realism.map_into(&self.arena.terrain, self.steps as f64 * PHYSICS_DT, true_yaw, e, &mut map),
+                Some(realism) => {
+                    // The sensors sit on the true base; the state above is what the robot reads.
+                    let true_yaw = frame.ground_truth.map(|t| acro_obs::roll_pitch_yaw(t.orientation)[2]).unwrap_or_default();
+                    realism.map_into(&self.arena.terrain, self.steps as f64 * PHYSICS_DT, true_yaw, e, &mut map)
+                }
             }
             frame.elevation_map = Some(map);
         } else {
