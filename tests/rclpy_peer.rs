@@ -49,6 +49,31 @@ fn rclpy_sees_every_topic_with_its_type_and_each_endpoint_on_its_node() {
         let def = acro_msgs::registry::definition(ty).unwrap();
         assert_eq!(graph["endpoints"][topic]["publishers"][0]["hash"], acro_msgs::type_hash::type_hash(def).as_str(), "{topic}'s type hash");
     }
+    // Every endpoint of every node of ours carries the RIHS01 hash of its
+    // type, the ones ros2-client makes itself (/rosout, /parameter_events) too.
+    let mut ours_seen = 0;
+    for (topic, sides) in graph["endpoints"].as_object().unwrap() {
+        for endpoint in ["publishers", "subscriptions"].iter().flat_map(|side| sides[side].as_array().unwrap()) {
+            let node = endpoint["node"].as_str().unwrap();
+            if !["sim_driver", "policy"].contains(&node) {
+                continue;
+            }
+            ours_seen += 1;
+            let ty = endpoint["type"].as_str().unwrap();
+            let def = acro_msgs::registry::definition(ty)
+                .ok()
+                .or_else(|| acro_msgs::services::node_topic_types().into_iter().find(|def| def.ros_name() == ty))
+                .unwrap_or_else(|| panic!("{node}'s {topic}: type {ty} is neither registered nor a node topic's"));
+            assert_eq!(endpoint["hash"], acro_msgs::type_hash::type_hash(def).as_str(), "{node}'s endpoint on {topic} ({ty})");
+        }
+    }
+    for topic in ["/rosout", "/parameter_events"] {
+        let publishers = graph["endpoints"][topic]["publishers"].as_array().unwrap_or_else(|| panic!("rclpy sees no {topic}"));
+        for node in ["sim_driver", "policy"] {
+            assert!(publishers.iter().any(|p| p["node"] == node), "{topic}'s publishers lack {node}: {publishers:?}");
+        }
+    }
+    assert!(ours_seen >= 20, "only {ours_seen} endpoints of our nodes seen: {}", graph["endpoints"]);
     // ... equal to the one rclpy announces for its own endpoint of the same type.
     let subscriptions = graph["endpoints"]["/joint_states"]["subscriptions"].as_array().unwrap();
     let hash_of = |node: &str| subscriptions.iter().find(|s| s["node"] == node).map(|s| s["hash"].clone());
@@ -170,6 +195,46 @@ fn topic_info_verbose_ties_rclpys_publisher_and_the_sims_reader_to_their_nodes()
     assert_eq!(out.matches(&format!("Topic type hash: {joint_state}\n")).count(), 2, "{out}");
     let gid = out.lines().find_map(|l| l.strip_prefix("GID: ")).expect("a GID line");
     assert_eq!(gid.split('.').count(), 16, "16 bytes, dotted: {gid}");
+}
+
+/// `acro topic info` and `acro topic list` find an rclpy (Fast DDS)
+/// publisher on the first call, however long it has run: ten calls of each,
+/// the k-th at least k s after rclpy started publishing /joint_targets at
+/// 50 Hz (alone on its domain). Fast DDS sends its endpoints to a new participant at once or at
+/// its next SEDP heartbeat, a second later; the tools wait until every
+/// endpoint that a node lists on `ros_discovery_info` has come (before,
+/// with a fixed one-second quiet period, info missed it in 6 of 10 calls).
+#[test]
+fn topic_info_and_list_find_rclpys_publisher_on_the_first_call_every_time() {
+    let domain = 142;
+    // rclpy alone on the domain: nothing else has /joint_targets, so list finds it only through rclpy.
+    let names = acro_robot::JOINT_NAMES.join(",");
+    let pose: Vec<String> = acro_robot::DEFAULT_JOINT_POSITIONS.iter().map(|v| v.to_string()).collect();
+    let started = std::time::Instant::now();
+    let _publisher = ChildGuard::spawn("rclpy drive", rclpy(domain, &["drive", "--seconds", "90", "--names", &names, "--knee", "LF_KFE", "--bend", &pose.join(",")]));
+    let mut misses = Vec::new();
+    let mut slowest = Duration::ZERO;
+    for k in 1..=10u64 {
+        if let Some(wait) = Duration::from_secs(k).checked_sub(started.elapsed()) {
+            std::thread::sleep(wait);
+        }
+        for (what, args) in [("info", vec!["topic", "info", "-v", "/joint_targets"]), ("list", vec!["topic", "list", "-t"])] {
+            let age = started.elapsed();
+            let mut call = command_in_domain(acro(), domain);
+            call.args(&args);
+            let out = run_ok(&format!("acro topic {what}"), call, Duration::from_secs(30));
+            slowest = slowest.max(started.elapsed() - age);
+            let found = match what {
+                "info" => out.contains("Publisher count: 1") && out.split("\n\n").any(|b| b.contains("Node name: rclpy_peer\n") && b.contains("Endpoint type: PUBLISHER")),
+                _ => out.lines().any(|l| l == "/joint_targets [sensor_msgs/msg/JointState]"),
+            };
+            if !found {
+                misses.push(format!("{what} at {:.1} s:\n{out}", age.as_secs_f64()));
+            }
+        }
+    }
+    eprintln!("slowest call {:.2} s", slowest.as_secs_f64());
+    assert!(misses.is_empty(), "{} of 20 calls missed rclpy's publisher:\n{}", misses.len(), misses.join("\n"));
 }
 
 /// `ros2 param list/get/describe/set` through rclpy's parameter client, on

@@ -11,7 +11,8 @@ use support::repo_root;
 fn every_type_the_ros_2_wheels_describe_hashes_as_they_do() {
     let share = repo_root().join(".venv/share");
     let mut compared = Vec::new();
-    for def in acro_msgs::registry::all() {
+    // The registered types, and the two that ros2-client's own endpoints carry (/rosout, /parameter_events).
+    for def in acro_msgs::registry::all().into_iter().chain(acro_msgs::services::node_topic_types()) {
         let file = share.join(def.package).join("msg").join(format!("{}.json", def.name));
         let Ok(text) = std::fs::read_to_string(&file) else { continue };
         let json: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -21,6 +22,9 @@ fn every_type_the_ros_2_wheels_describe_hashes_as_they_do() {
     }
     // Everything but our own packages (acrobotics_msgs, grid_map_msgs) has a wheel.
     assert!(compared.len() >= 20, "only {} types compared: {compared:?}", compared.len());
+    for node_topic_type in ["rcl_interfaces/msg/Log", "rcl_interfaces/msg/ParameterEvent"] {
+        assert!(compared.iter().any(|name| name == node_topic_type), "{node_topic_type} not compared: {compared:?}");
+    }
 }
 
 /// The parameter services every node serves: each half hashes as the

@@ -31,12 +31,13 @@ fn viewer(domain: u16, port: u16, seconds: u32) -> ChildGuard {
     ChildGuard::spawn("acro view", view)
 }
 
-/// Runs the node client to its end and returns its summary.
-fn client(port: u16, seconds: u32, wait_for: &[&str]) -> serde_json::Value {
+/// Runs the node client to its end, offering only the subprotocols in
+/// `offered` (comma-separated), and returns its summary.
+fn client_offering(offered: &str, port: u16, seconds: u32, wait_for: &[&str]) -> serde_json::Value {
     let dir = repo_root().join("tests/foxglove_client");
     assert!(dir.join("node_modules/@foxglove/ws-protocol").exists(), "the Foxglove client is not installed: run ./scripts/setup.sh (npm ci in {})", dir.display());
     let mut node = Command::new("node");
-    node.current_dir(&dir).arg("client.mjs").arg(format!("ws://127.0.0.1:{port}")).arg(seconds.to_string()).args(wait_for);
+    node.current_dir(&dir).env("FOXGLOVE_SUBPROTOCOLS", offered).arg("client.mjs").arg(format!("ws://127.0.0.1:{port}")).arg(seconds.to_string()).args(wait_for);
     let stdout = run_ok("node client.mjs", node, Duration::from_secs(u64::from(seconds) + 30));
     let summary: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("client summary: {e}\n{stdout}"));
     assert_eq!(summary["errors"], serde_json::json!([]), "the client could not read what it got: {summary:#}");
@@ -52,6 +53,11 @@ fn channels(summary: &serde_json::Value) -> BTreeMap<String, (String, String, St
         .collect()
 }
 
+/// Both dialects at once, from one server: the Foxglove app's name
+/// (`foxglove.sdk.v1`) and ws-protocol's (`foxglove.websocket.v1`, what
+/// Lichtblick offers, which the SDK alone refuses with HTTP 400). Each
+/// client offers only its own and gets it back, and the channels, the URDF
+/// and the data.
 #[test]
 fn a_foxglove_client_gets_every_sim_topic_with_its_schema_and_decodes_it() {
     let domain = 161;
@@ -63,11 +69,21 @@ fn a_foxglove_client_gets_every_sim_topic_with_its_schema_and_decodes_it() {
     let port = free_port();
     let view = viewer(domain, port, 60);
     wait_for_server(port, &view);
-    let summary = client(port, 30, &["/joint_states:20", "/acro/scene:3", "/robot_description:1", "/elevation_map:2", "/foot_contacts:20"]);
+    let wait_for = ["/joint_states:20", "/acro/scene:3", "/robot_description:1", "/elevation_map:2", "/foot_contacts:20"];
+    let summaries: Vec<(&str, serde_json::Value)> = std::thread::scope(|scope| {
+        let clients: Vec<_> = ["foxglove.sdk.v1", "foxglove.websocket.v1"].into_iter().map(|offered| (offered, scope.spawn(move || client_offering(offered, port, 30, &wait_for)))).collect();
+        clients.into_iter().map(|(offered, c)| (offered, c.join().unwrap())).collect()
+    });
     drop(view);
     drop(sim);
+    for (offered, summary) in &summaries {
+        assert_eq!(summary["protocol"], *offered, "the subprotocol the server picked for a client offering only {offered}");
+        check_sim_summary(summary);
+    }
+}
 
-    let channels = channels(&summary);
+fn check_sim_summary(summary: &serde_json::Value) {
+    let channels = channels(summary);
     let expected = [
         ("/clock", "rosgraph_msgs/msg/Clock"),
         ("/joint_states", "sensor_msgs/msg/JointState"),

@@ -103,6 +103,15 @@ definition_only!(INTEGER_RANGE, "rcl_interfaces", "IntegerRange", []);
 definition_only!(PARAMETER_DESCRIPTOR, "rcl_interfaces", "ParameterDescriptor", [FLOATING_POINT_RANGE, INTEGER_RANGE]);
 definition_only!(SET_PARAMETERS_RESULT, "rcl_interfaces", "SetParametersResult", []);
 definition_only!(LIST_PARAMETERS_RESULT, "rcl_interfaces", "ListParametersResult", []);
+definition_only!(LOG, "rcl_interfaces", "Log", [crate::types::builtin_interfaces::TIME]);
+definition_only!(PARAMETER_EVENT, "rcl_interfaces", "ParameterEvent", [crate::types::builtin_interfaces::TIME, PARAMETER]);
+
+/// The topics every node publishes from inside ros2-client (`/rosout` and
+/// `/parameter_events`) carry these types: no struct of ours writes them,
+/// but their endpoints announce a type hash like every other.
+pub fn node_topic_types() -> [&'static MsgDef; 2] {
+    [&LOG, &PARAMETER_EVENT]
+}
 
 service!(LIST_PARAMETERS, "ListParameters", [], [LIST_PARAMETERS_RESULT]);
 service!(GET_PARAMETERS, "GetParameters", [], [PARAMETER_VALUE]);

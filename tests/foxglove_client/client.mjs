@@ -5,7 +5,8 @@
 // prints one JSON summary on stdout:
 //   { channels: [{topic, encoding, schemaName, schemaEncoding, schemaBytes}],
 //     counts: {topic: n}, firstBytes: {topic: n},
-//     jointStates: [{stamp, name, position}], description: "<urdf>...", errors: [] }
+//     jointStates: [{stamp, name, position}], description: "<urdf>...", errors: [],
+//     protocol: "<the subprotocol the server picked>" }
 // Usage: node client.mjs ws://127.0.0.1:PORT SECONDS [TOPIC[:COUNT] ...]
 // It exits early once every named topic has brought COUNT messages (default 5).
 // The @foxglove packages are CommonJS: their exports come through the default import.
@@ -23,15 +24,18 @@ const waitFor = waitArgs.map((arg) => {
   const [topic, count] = arg.split(":");
   return { topic, count: Number(count ?? 5) };
 });
-const summary = { channels: [], counts: {}, firstBytes: {}, jointStates: [], description: null, errors: [] };
+const summary = { protocol: null, channels: [], counts: {}, firstBytes: {}, jointStates: [], description: null, errors: [] };
 const readers = new Map();
 const topics = new Map();
 
-// The Foxglove SDK's server names protocol v1 "foxglove.sdk.v1" (inline
-// schemas, the messages this client speaks); this client package still calls
-// it "foxglove.websocket.v1" (its SUPPORTED_SUBPROTOCOL), which the SDK
-// refuses; the messages are the same.
-const client = new FoxgloveClient({ ws: new WebSocket(url, ["foxglove.sdk.v1"]) });
+// The subprotocols to offer, FOXGLOVE_SUBPROTOCOLS (comma-separated;
+// default "foxglove.sdk.v1", what the Foxglove app offers). This client
+// package's own name is "foxglove.websocket.v1" (ws-protocol's spec, what
+// Lichtblick offers); the SDK calls the same messages "foxglove.sdk.v1".
+const offered = (process.env.FOXGLOVE_SUBPROTOCOLS ?? "foxglove.sdk.v1").split(",");
+const ws = new WebSocket(url, offered);
+const client = new FoxgloveClient({ ws });
+ws.on("open", () => { summary.protocol = ws.protocol; });
 
 let finished = false;
 function finish() {

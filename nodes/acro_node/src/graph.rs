@@ -116,9 +116,48 @@ impl AcroNode {
     pub async fn settled_endpoints(&self, topic: &str, quiet: std::time::Duration, deadline: tokio::time::Instant) -> Vec<Endpoint> {
         let mut last = self.endpoints(topic);
         let mut since = tokio::time::Instant::now();
-        while tokio::time::Instant::now() < deadline && (since.elapsed() < quiet || last.iter().any(|e| e.node.is_none())) {
+        while tokio::time::Instant::now() < deadline && (since.elapsed() < quiet || last.iter().any(|e| e.node.is_none()) || self.announced_endpoints_not_discovered() > 0) {
             tokio::time::sleep(std::time::Duration::from_millis(100)).await;
             let now = self.endpoints(topic);
+            if now != last {
+                last = now;
+                since = tokio::time::Instant::now();
+            }
+        }
+        last
+    }
+
+    /// Endpoints that another participant's nodes list on
+    /// `ros_discovery_info` but whose own announcement (SEDP) has not come
+    /// yet: while there are any, the graph is known to be incomplete.
+    pub fn announced_endpoints_not_discovered(&self) -> usize {
+        let participant = self.context().domain_participant();
+        let writers: std::collections::HashSet<ros2_client::Gid> = participant.discovered_writers().into_iter().map(|w| ros2_client::Gid::from(w.writer_proxy.remote_writer_guid)).collect();
+        let readers: std::collections::HashSet<ros2_client::Gid> = participant.discovered_readers().into_iter().map(|r| ros2_client::Gid::from(r.reader_proxy.remote_reader_guid)).collect();
+        let nodes = self.ros().discovered_nodes();
+        let missing: Vec<(&str, &ros2_client::Gid, bool)> = nodes
+            .iter()
+            .flat_map(|n| {
+                let w = n.writer_gids().iter().filter(|g| !writers.contains(g)).map(move |g| (n.name(), g, true));
+                let r = n.reader_gids().iter().filter(|g| !readers.contains(g)).map(move |g| (n.name(), g, false));
+                w.chain(r)
+            })
+            .collect();
+        if !missing.is_empty() {
+            tracing::debug!("announced, not yet discovered: {:?}", missing.iter().map(|(n, g, w)| format!("{n} {} {}", if *w { "writer" } else { "reader" }, gid_text(g))).collect::<Vec<_>>());
+        }
+        missing.len()
+    }
+
+    /// The topics once discovery has settled: the set has not changed for
+    /// `quiet` and every endpoint the nodes announce is known, at most
+    /// until `deadline`.
+    pub async fn settled_topics(&self, quiet: std::time::Duration, deadline: tokio::time::Instant) -> Vec<TopicInfo> {
+        let mut last = self.discovered_topics();
+        let mut since = tokio::time::Instant::now();
+        while tokio::time::Instant::now() < deadline && (since.elapsed() < quiet || self.announced_endpoints_not_discovered() > 0) {
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+            let now = self.discovered_topics();
             if now != last {
                 last = now;
                 since = tokio::time::Instant::now();

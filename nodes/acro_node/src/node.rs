@@ -416,7 +416,8 @@ impl<M: RosMessage> Sub<M> {
 
 /// What ROS 2 reads from discovery's USER_DATA (our vendored RustDDS
 /// announces it): the enclave `/` of every participant, each registered
-/// message type's RIHS01 hash on its endpoints, computed from our `.msg`
+/// message type's RIHS01 hash on its endpoints (and `/rosout`'s and
+/// `/parameter_events`', which ros2-client writes), computed from our `.msg`
 /// texts, and on the parameter services' request readers and reply writers
 /// the hash of the request and of the response, as rmw_fastrtps announces
 /// them. Set once per process, before the first endpoint.
@@ -425,7 +426,7 @@ fn announce_ros2_user_data() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         user_data::set_participant_user_data(b"enclave=/;".to_vec());
-        for def in acro_msgs::registry::all() {
+        for def in acro_msgs::registry::all().into_iter().chain(acro_msgs::services::node_topic_types()) {
             user_data::set_type_user_data(&def.dds_type_name(), format!("typehash={};", acro_msgs::type_hash::type_hash(def)).into_bytes());
         }
         for srv in acro_msgs::services::all() {

@@ -12,6 +12,7 @@
 //! that subscribes.
 
 pub mod scene;
+pub mod subprotocol;
 
 use acro_msgs::acrobotics_msgs::FootContacts;
 use acro_msgs::geometry_msgs::PoseArray;
@@ -107,14 +108,24 @@ impl ServerListener for Subscriptions {
 
 pub async fn view(node: &mut AcroNode, options: ViewOptions) -> Result<()> {
     let (subscribed, subscriptions) = mpsc::channel();
+    // The SDK's server on a loopback port of its own, behind the front that
+    // also takes the old subprotocol name (`subprotocol`).
     let server = WebSocketServer::new()
         .name("acro view")
-        .bind(options.host.clone(), options.port)
+        .bind("127.0.0.1", 0)
         .listener(Arc::new(Subscriptions(std::sync::Mutex::new(subscribed))))
         .start()
         .await
-        .with_context(|| format!("Foxglove WebSocket server on {}:{}", options.host, options.port))?;
-    println!("acro view: Foxglove WebSocket on ws://{}:{} (Foxglove: Open connection → Foxglove WebSocket; layout: launch_configs/foxglove_layout.json)", options.host, server.port());
+        .context("Foxglove WebSocket server on a loopback port")?;
+    let port = subprotocol::serve_front(&options.host, options.port, std::net::SocketAddr::from(([127, 0, 0, 1], server.port())))
+        .await
+        .with_context(|| format!("Foxglove WebSocket on {}:{}", options.host, options.port))?;
+    println!(
+        "acro view: Foxglove WebSocket on ws://{}:{port} ({} and {}: the Foxglove app, Lichtblick; Open connection → Foxglove WebSocket; layout: launch_configs/foxglove_layout.json)",
+        options.host,
+        subprotocol::SDK_V1,
+        subprotocol::LEGACY_V1
+    );
     std::io::stdout().flush()?;
 
     let feet: Vec<Foot> = RobotModel::anymal_c().feet();

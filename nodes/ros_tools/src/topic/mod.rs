@@ -19,7 +19,8 @@ pub enum TopicCommand {
         /// Show each topic's type.
         #[arg(short = 't', long)]
         show_types: bool,
-        /// How long to listen for discovery (s).
+        /// How long to listen for discovery at most (s); it ends earlier
+        /// once the graph has settled.
         #[arg(long, default_value_t = 2.0)]
         spin_time: f64,
     },
@@ -61,8 +62,10 @@ pub struct RelayArgs {
 pub async fn run(command: TopicCommand, node: &mut AcroNode) -> Result<()> {
     match command {
         TopicCommand::List { show_types, spin_time } => {
-            tokio::time::sleep(Duration::from_secs_f64(spin_time)).await;
-            for topic in node.discovered_topics() {
+            // Until the topics have not changed for a second and every
+            // endpoint the graph's nodes announce has come, at most spin_time.
+            let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(spin_time);
+            for topic in node.settled_topics(Duration::from_secs(1), deadline).await {
                 if show_types {
                     println!("{} [{}]", topic.name, topic.type_name);
                 } else {
