@@ -8,6 +8,7 @@ pub mod log;
 pub mod memory;
 pub mod net;
 pub mod ppo;
+pub mod profile;
 pub mod progress;
 pub mod runner;
 pub mod skills;
@@ -32,6 +33,17 @@ pub struct TrainState {
     /// to zero while the window refills (absent in older checkpoints).
     #[serde(default)]
     pub recent_episodes: std::collections::VecDeque<(f64, f64)>,
+}
+
+/// CPU time this process has used, all threads, user + system \[s\].
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage writes the struct it is given and nothing else.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) } != 0 {
+        return 0.0;
+    }
+    let seconds = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    seconds(usage.ru_utime) + seconds(usage.ru_stime)
 }
 
 /// How many finished episodes the log's mean return and length cover.

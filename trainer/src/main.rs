@@ -33,6 +33,18 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Where a whole iteration's time goes, part by part, in a run's own
+    /// setting (a scratch copy of the run; the run is not touched).
+    Profile {
+        #[arg(long)]
+        run: PathBuf,
+        /// Iterations measured.
+        #[arg(long, default_value_t = 2)]
+        iterations: usize,
+        /// Iterations run first and not measured.
+        #[arg(long, default_value_t = 1)]
+        warmup: usize,
+    },
     /// Train (or continue with --resume) in a run directory.
     Train {
         #[arg(long)]
@@ -195,7 +207,9 @@ fn train(config_path: Option<PathBuf>, run: PathBuf, resume: bool, max_iteration
     Ok(())
 }
 
-/// One way of running the PPO update, a row of the bench.
+/// One way of running the PPO update, a row of the bench, with the
+/// collection setting (an index into the bench's collections) its
+/// iteration pairs it with.
 struct UpdateVariant {
     name: &'static str,
     precision: acro_train::autocast::Precision,
@@ -204,72 +218,107 @@ struct UpdateVariant {
     layout: HeightsLayout,
     /// Huge pages under libtorch's big tensors (memory.rs).
     huge_pages: bool,
+    collection: usize,
+}
+
+/// One way of collecting: the height layout, huge pages, and how many
+/// physics worlds the agents are split into (stepped by one thread a core).
+struct Collection {
+    name: &'static str,
+    layout: HeightsLayout,
+    huge_pages: bool,
+    worlds: usize,
+    engine: acro_physics::Engine,
 }
 
 /// The campaign's path before the height layout and huge pages (to iteration 2890).
 const BEFORE: (HeightsLayout, bool) = (HeightsLayout::Nchw, false);
 /// Today's.
 const TODAY: (HeightsLayout, bool) = (HeightsLayout::ChannelsLast, true);
+/// The fast path's worlds (issue 47's profile: rapier per robot is about
+/// twice as fast at 64 robots a world as at 512).
+const FAST_WORLDS: usize = 16;
 
 /// A whole training iteration at `agents` agents: collection (physics,
 /// observation, rewards, batched actor + critic inference) and the PPO
 /// update. The first row is the path issue 18 measured (fp32, rsl_rl's 5
 /// epochs × 4 minibatches, NCHW, 4 KB pages), the second the campaign's up
-/// to iteration 2890 (3 epochs); the others beside them, alternating in one
-/// run. Collection alternates between the old and today's settings too.
+/// to iteration 2890 (3 epochs), the third today's path (the speed-ups are
+/// against it), then the fast path's levers one at a time and together,
+/// alternating in one run. Collection alternates between its settings too.
 fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
     use acro_train::autocast::Precision;
-    let config = TrainConfig { env: acro_training::EnvConfig { agents, ..Default::default() }, ..Default::default() };
+    let config = TrainConfig { env: acro_training::EnvConfig { agents, worlds: 2, ..Default::default() }, ..Default::default() };
     threads(&config);
-    let mut env = acro_training::VecEnv::new(config.env.clone()).map_err(|e| anyhow::anyhow!(e))?;
+    use acro_physics::Engine::{Mujoco, Rapier};
+    let collection = |name, (layout, huge_pages): (HeightsLayout, bool), worlds, engine| Collection { name, layout, huge_pages, worlds, engine };
+    let collections = [
+        collection("before (NCHW, 4 KB pages, 2 worlds)", BEFORE, 2, Rapier),
+        collection("today (channels-last, huge pages, 2 worlds)", TODAY, 2, Rapier),
+        collection("8 worlds", TODAY, 8, Rapier),
+        collection("16 worlds (fast path)", TODAY, FAST_WORLDS, Rapier),
+        collection("32 worlds", TODAY, 32, Rapier),
+        collection("16 worlds, MuJoCo", TODAY, FAST_WORLDS, Mujoco),
+    ];
+    let (before, today, fast, mujoco) = (0, 1, 3, 5);
+    // One environment per world count, each with its own observation.
+    let mut envs = Vec::new();
+    for c in &collections {
+        let mut env = acro_training::VecEnv::new(acro_training::EnvConfig { worlds: c.worlds, engine: c.engine, ..config.env.clone() }).map_err(|e| anyhow::anyhow!(e))?;
+        let obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
+        envs.push((env, obs));
+    }
     let vs = nn::VarStore::new(Device::Cpu);
     let mut ac = acro_train::model(&vs, &config);
-    let mut obs = Tensor::from_slice(&env.observe()).view([agents as i64, -1]);
     let steps = config.ppo.steps_per_env;
     let samples = (agents * steps) as f64;
-    let row = |name, precision, epochs, minibatches, (layout, huge_pages): (HeightsLayout, bool)| UpdateVariant { name, precision, epochs, minibatches, layout, huge_pages };
+    let row = |name, precision, epochs, minibatches, (layout, huge_pages): (HeightsLayout, bool), collection| UpdateVariant { name, precision, epochs, minibatches, layout, huge_pages, collection };
     let mut variants = vec![
-        row("fp32, 5x4, NCHW, 4 KB pages (issue 18 found)", Precision::Fp32, 5, 4, BEFORE),
-        row("fp32, 3x4, NCHW, 4 KB pages (to it. 2890)", Precision::Fp32, 3, 4, BEFORE),
-        row("fp32, 3x4, channels-last, 4 KB pages", Precision::Fp32, 3, 4, (HeightsLayout::ChannelsLast, false)),
-        row("fp32, 3x4, NCHW, huge pages", Precision::Fp32, 3, 4, (HeightsLayout::Nchw, true)),
-        row("fp32, 3x4, channels-last, huge pages (today)", Precision::Fp32, 3, 4, TODAY),
-        row("fp32, 5x4 (rsl_rl), channels-last, huge", Precision::Fp32, 5, 4, TODAY),
-        row("fp32, 2x4, channels-last, huge", Precision::Fp32, 2, 4, TODAY),
-        row("fp32, 3x2, channels-last, huge", Precision::Fp32, 3, 2, TODAY),
+        row("fp32, 5x4, NCHW, 4 KB pages (issue 18 found)", Precision::Fp32, 5, 4, BEFORE, before),
+        row("fp32, 3x4, NCHW, 4 KB pages (to it. 2890)", Precision::Fp32, 3, 4, BEFORE, before),
+        row("fp32, 3x4, channels-last, huge, 2 worlds (today)", Precision::Fp32, 3, 4, TODAY, today),
+        row("fp32, 3x4, channels-last, huge, 16 worlds", Precision::Fp32, 3, 4, TODAY, fast),
+        row("fp32, 2x4, channels-last, huge, 16 worlds", Precision::Fp32, 2, 4, TODAY, fast),
     ];
     // bf16 only where the CPU computes it: on AVX2 alone libtorch emulates
     // it and a 1024-agent bf16 update takes minutes.
     if acro_train::autocast::cpu_has_native_bf16() || bf16 {
-        variants.extend([row("bf16, 3x4, channels-last, huge", Precision::Bf16, 3, 4, TODAY), row("bf16, 3x2, channels-last, huge", Precision::Bf16, 3, 2, TODAY)]);
+        variants.extend([
+            row("bf16, 3x4, channels-last, huge, 2 worlds", Precision::Bf16, 3, 4, TODAY, today),
+            row("bf16, 3x4, channels-last, huge, 16 worlds (fast)", Precision::Bf16, 3, 4, TODAY, fast),
+            row("bf16, 3x4, channels-last, huge, 16 worlds, MuJoCo", Precision::Bf16, 3, 4, TODAY, mujoco),
+        ]);
     } else {
         println!("(no bf16 rows: this CPU has no AVX512-BF16; --bf16 adds them anyway)");
     }
     if !kernel_offers_huge_pages() {
         println!("(transparent huge pages are off in this kernel: the huge-page rows run on 4 KB pages too)");
     }
-    // Collection with the old settings and with today's, index 0 and 1.
-    let settings = [BEFORE, TODAY];
-    let mut times = [CollectTimes::default(), CollectTimes::default()];
-    let mut rollout_times: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let mut times: Vec<CollectTimes> = collections.iter().map(|_| CollectTimes::default()).collect();
+    let mut rollout_times: Vec<Vec<f64>> = collections.iter().map(|_| Vec::new()).collect();
     // Collection needs PPO only for its time-out bootstrap (γ).
     let collector_ppo = Ppo::new(&vs, config.ppo.clone(), config.ppo.learning_rate, config.env.clip_actions)?;
     let mut update_times: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
     let mut kls: Vec<Vec<f64>> = vec![Vec::new(); variants.len()];
-    let bar = indicatif::ProgressBar::new((rounds * (settings.len() + variants.len())) as u64);
+    let bar = indicatif::ProgressBar::new((rounds * (collections.len() + variants.len())) as u64);
     for _ in 0..rounds {
-        // Collection of one rollout each way, as `train` collects it; the update rows use the last.
+        // Collection of one rollout each way, as `train` collects it; the update rows use today's.
         let mut rollout = None;
-        for (k, (layout, huge_pages)) in settings.iter().enumerate() {
-            set_huge_pages(*huge_pages);
-            ac.set_heights_layout(*layout);
+        let mut last = None;
+        for (k, c) in collections.iter().enumerate() {
+            set_huge_pages(c.huge_pages);
+            ac.set_heights_layout(c.layout);
+            let (env, obs) = &mut envs[k];
             let started = Instant::now();
-            rollout = Some(collect(&mut env, &ac, &collector_ppo, &mut obs, steps, Some(&mut times[k]))?.0);
+            let collected = collect(env, &ac, &collector_ppo, obs, steps, Some(&mut times[k]))?.0;
             rollout_times[k].push(started.elapsed().as_secs_f64());
+            if k == today {
+                rollout = Some(collected);
+                last = Some(tch::no_grad(|| ac.value(obs)));
+            }
             bar.inc(1);
         }
-        let rollout = rollout.expect("two collections");
-        let last = tch::no_grad(|| ac.value(&obs));
+        let (rollout, last) = (rollout.expect("today's collection"), last.expect("today's collection"));
         for (k, variant) in variants.iter().enumerate() {
             // Each variant updates a copy of the same network from the same rollout.
             let mut copy = nn::VarStore::new(Device::Cpu);
@@ -293,23 +342,35 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
         v.sort_by(f64::total_cmp);
         v[((v.len() - 1) as f64 * p).round() as usize]
     };
-    let collects = [percentile(&rollout_times[0], 0.5), percentile(&rollout_times[1], 0.5)];
-    println!("acro-train bench: {agents} agents x {steps} steps = {samples} samples per iteration, {} libtorch threads, {rounds} rounds", tch::get_num_threads());
-    for (k, name) in ["before (NCHW, 4 KB pages)", "today (channels-last, huge pages)"].iter().enumerate() {
-        println!("collection {name}, per policy step of all agents:");
-        println!("  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms", percentile(&times[k].env_step, 0.5) * 1e3, percentile(&times[k].env_step, 0.99) * 1e3);
+    let collects: Vec<f64> = rollout_times.iter().map(|t| percentile(t, 0.5)).collect();
+    println!(
+        "acro-train bench: {agents} agents x {steps} steps = {samples} samples per iteration, {} libtorch threads, {rounds} rounds, OMP_WAIT_POLICY={}",
+        tch::get_num_threads(),
+        std::env::var("OMP_WAIT_POLICY").unwrap_or_default()
+    );
+    for (k, c) in collections.iter().enumerate() {
+        println!("collection {}, per policy step of all agents:", c.name);
+        let parts = &times[k].env_parts;
+        let n = times[k].env_step.len().max(1) as f64;
+        println!(
+            "  env step (physics, observation, rewards)  median {:8.2} ms  p99 {:8.2} ms   (thread time per step: physics {:.1} ms, observation {:.1} ms, rest {:.1} ms)",
+            percentile(&times[k].env_step, 0.5) * 1e3,
+            percentile(&times[k].env_step, 0.99) * 1e3,
+            parts.physics / n * 1e3,
+            parts.observation / n * 1e3,
+            (parts.total() - parts.physics - parts.observation) / n * 1e3
+        );
         println!("  batched inference (actor + critic)         median {:8.2} ms  p99 {:8.2} ms", percentile(&times[k].inference, 0.5) * 1e3, percentile(&times[k].inference, 0.99) * 1e3);
         println!("  one rollout                                median {:8.2} s   p99 {:8.2} s  -> {:.0} policy steps/s", collects[k], percentile(&rollout_times[k], 0.99), samples / collects[k]);
     }
-    println!("whole iteration (the collection of its settings, median, + the update), against the first row:");
-    println!("  {:<46} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");
-    let collect_of = |v: &UpdateVariant| if (v.layout, v.huge_pages) == BEFORE { collects[0] } else { collects[1] };
-    let baseline = collect_of(&variants[0]) + percentile(&update_times[0], 0.5);
+    println!("whole iteration (the collection of its settings, median, + the update), against today's row:");
+    println!("  {:<50} {:>9} {:>9} {:>10} {:>12} {:>8} {:>10} {:>12}", "update", "median s", "p99 s", "samples/s", "iteration s", "it. s/s", "speed-up", "5k its [h]");
+    let baseline = collects[today] + percentile(&update_times[2], 0.5);
     for (k, variant) in variants.iter().enumerate() {
         let update = percentile(&update_times[k], 0.5);
-        let iteration = collect_of(variant) + update;
+        let iteration = collects[variant.collection] + update;
         println!(
-            "  {:<46} {:>9.2} {:>9.2} {:>10.0} {:>12.2} {:>8.0} {:>9.2}x {:>12.1}   (KL {:.4})",
+            "  {:<50} {:>9.2} {:>9.2} {:>10.0} {:>12.2} {:>8.0} {:>9.2}x {:>12.1}   (KL {:.4})",
             variant.name,
             update,
             percentile(&update_times[k], 0.99),
@@ -326,6 +387,7 @@ fn bench(agents: usize, rounds: usize, bf16: bool) -> Result<()> {
 
 fn main() -> Result<()> {
     // Before any thread starts and before libtorch allocates (memory.rs).
+    acro_train::memory::passive_openmp_threads();
     enable_huge_page_tensors();
     tracing_subscriber::fmt().with_env_filter(tracing_subscriber::EnvFilter::try_from_env("ACRO_LOG").unwrap_or_else(|_| "info".into())).with_writer(std::io::stderr).init();
     if !kernel_offers_huge_pages() {
@@ -346,6 +408,7 @@ fn main() -> Result<()> {
         }
         Command::Progress { run } => acro_train::progress::write(&run),
         Command::Bench { agents, rounds, bf16 } => bench(agents, rounds, bf16),
+        Command::Profile { run, iterations, warmup } => acro_train::profile::profile(&run, iterations, warmup),
         Command::Skills { run, episodes, level_step, speed, engine } => acro_train::skills::evaluate(&run, episodes, level_step, speed, engine),
         Command::CompareSkills { runs, output } => acro_train::skills_compare::compare(&runs, &output),
         Command::Speeds { run, commands, episodes, sampled, engine } => acro_train::speeds::evaluate(&run, &commands, episodes, sampled, engine).map(|_| ()),

@@ -32,6 +32,26 @@ pub fn enable_huge_page_tensors() {
     }
 }
 
+/// OpenMP (libtorch's thread pool, libgomp) threads that sleep as soon as
+/// a parallel region ends (`OMP_WAIT_POLICY=PASSIVE`), unless the user set
+/// the variable. libgomp's default spins first: between the collection's
+/// batched inferences the spinning threads took a core from the worlds'
+/// threads (the env step ran 1.1-1.4x slower), and beside another busy
+/// process a skills evaluation took 93 s instead of 6 (trainer/README.md,
+/// "Profile"). libgomp reads the variable when it is loaded, before main,
+/// so setting it here would change nothing: the process runs itself again
+/// with it set (same pid, same arguments). Called first in main.
+pub fn passive_openmp_threads() {
+    use std::os::unix::process::CommandExt as _;
+    if std::env::var_os("OMP_WAIT_POLICY").is_some() {
+        return;
+    }
+    let Ok(exe) = std::env::current_exe() else { return };
+    let error = std::process::Command::new(exe).args(std::env::args_os().skip(1)).env("OMP_WAIT_POLICY", "PASSIVE").exec();
+    // Only reached when exec failed: go on with libgomp's default.
+    eprintln!("acro-train: could not restart with OMP_WAIT_POLICY=PASSIVE ({error}); OpenMP threads will spin between regions");
+}
+
 /// Whether the kernel would give this process huge pages where libtorch asks:
 /// transparent huge pages "always" or "madvise", not "never".
 pub fn kernel_offers_huge_pages() -> bool {

@@ -84,12 +84,56 @@ pub struct Ppo {
     pub learning_rate: f64,
     /// The environment's action clip (`env.clip_actions`), for the bound penalty.
     pub action_clip: f64,
+    /// Where each update's time goes, summed, when set (`acro-train profile`).
+    pub times: Option<UpdateTimes>,
+}
+
+/// Wall time of the updates by part \[s\], summed (libtorch runs each op
+/// to its end on the CPU, so a clock between ops splits it exactly).
+#[derive(Debug, Clone, Default)]
+pub struct UpdateTimes {
+    /// GAE, the rollout flattened into one batch, advantage normalisation.
+    pub prepare: f64,
+    /// Minibatch gathers (index_select of observations and the rest).
+    pub gather: f64,
+    /// Actor and critic forward (under autocast) and the log-probabilities.
+    pub forward: f64,
+    /// The KL estimate and the learning-rate adaptation.
+    pub kl: f64,
+    /// Surrogate, value, entropy and bound losses.
+    pub losses: f64,
+    pub backward: f64,
+    /// zero_grad, gradient-norm clipping, Adam's step, the std projection.
+    pub optimizer: f64,
+    /// The losses read back as numbers for the log.
+    pub statistics: f64,
+    /// The process's CPU time over the updates (all threads).
+    pub cpu: f64,
+}
+
+impl UpdateTimes {
+    pub fn total(&self) -> f64 {
+        self.prepare + self.gather + self.forward + self.kl + self.losses + self.backward + self.optimizer + self.statistics
+    }
+}
+
+/// Lap timer: `lap(part)` adds the time since the last lap to `part`.
+struct Laps(std::time::Instant);
+
+impl Laps {
+    fn lap(&mut self, part: Option<&mut f64>) {
+        if let Some(part) = part {
+            let now = std::time::Instant::now();
+            *part += (now - self.0).as_secs_f64();
+            self.0 = now;
+        }
+    }
 }
 
 impl Ppo {
     pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64, action_clip: f64) -> anyhow::Result<Ppo> {
         let optimizer = nn::Adam::default().build(vs, learning_rate)?;
-        Ok(Ppo { config, optimizer, learning_rate, action_clip })
+        Ok(Ppo { config, optimizer, learning_rate, action_clip, times: None })
     }
 
     /// rsl_rl's `process_env_step`: a time-out is no failure, so its reward
@@ -126,6 +170,9 @@ impl Ppo {
     /// One PPO update on `rollout`. With `critic_only` the loss is the value
     /// loss alone and the learning rate is not adapted (critic warm-up).
     pub fn update(&mut self, model: &ActorCritic, rollout: &Rollout, last_value: &Tensor, critic_only: bool) -> UpdateStats {
+        let mut times = self.times.take();
+        let cpu_started = crate::process_cpu_seconds();
+        let mut laps = Laps(std::time::Instant::now());
         let (advantages, returns) = tch::no_grad(|| self.advantages(rollout, last_value));
         let flat = |v: &[Tensor]| Tensor::cat(v, 0);
         let observations = flat(&rollout.observations);
@@ -146,12 +193,16 @@ impl Ppo {
         for _ in 0..self.config.epochs {
             let order = Tensor::randperm(n, (Kind::Int64, observations.device()));
             for b in 0..self.config.minibatches as i64 {
+                laps.lap(times.as_mut().map(|t| &mut t.prepare));
                 let index = order.narrow(0, b * batch, batch);
                 let obs = observations.index_select(0, &index);
+                let minibatch_actions = actions.index_select(0, &index);
+                laps.lap(times.as_mut().map(|t| &mut t.gather));
                 // Only the networks run under autocast; everything after is fp32.
                 let (mean, value) = autocast::run(precision, || (model.actor.forward(&obs), model.value(&obs)));
                 let (mean, value) = (mean.to_kind(Kind::Float), value.to_kind(Kind::Float));
-                let (log_prob, entropy) = model.log_prob_entropy(&mean, &actions.index_select(0, &index));
+                let (log_prob, entropy) = model.log_prob_entropy(&mean, &minibatch_actions);
+                laps.lap(times.as_mut().map(|t| &mut t.forward));
                 // KL between the rollout's policy and the current one (adaptive rate).
                 if self.config.desired_kl > 0.0 && !critic_only {
                     let kl = tch::no_grad(|| {
@@ -175,6 +226,7 @@ impl Ppo {
                     self.optimizer.set_lr(self.learning_rate);
                     stats.kl += kl;
                 }
+                laps.lap(times.as_mut().map(|t| &mut t.kl));
                 let adv = advantages.index_select(0, &index);
                 let ratio = (&log_prob - old_log_probs.index_select(0, &index)).exp();
                 let surrogate = -(&adv * &ratio).min_other(&(&adv * ratio.clamp(1.0 - self.config.clip, 1.0 + self.config.clip))).mean(Kind::Float);
@@ -190,17 +242,25 @@ impl Ppo {
                     &surrogate + &value_loss * self.config.value_loss_coef - &entropy_mean * self.config.entropy_coef + &bound_loss * self.config.action_bound_coef
                 };
                 self.optimizer.zero_grad();
+                laps.lap(times.as_mut().map(|t| &mut t.losses));
                 loss.backward();
+                laps.lap(times.as_mut().map(|t| &mut t.backward));
                 self.optimizer.clip_grad_norm(self.config.max_grad_norm);
                 self.optimizer.step();
                 model.project_std();
+                laps.lap(times.as_mut().map(|t| &mut t.optimizer));
                 stats.value_loss += value_loss.double_value(&[]);
                 stats.surrogate_loss += surrogate.double_value(&[]);
                 stats.entropy += entropy_mean.double_value(&[]);
                 stats.bound_loss += bound_loss.double_value(&[]);
+                laps.lap(times.as_mut().map(|t| &mut t.statistics));
                 updates += 1.0;
             }
         }
+        if let Some(t) = times.as_mut() {
+            t.cpu += crate::process_cpu_seconds() - cpu_started;
+        }
+        self.times = times;
         stats.value_loss /= updates;
         stats.surrogate_loss /= updates;
         stats.entropy /= updates;

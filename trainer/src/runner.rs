@@ -20,6 +20,12 @@ use tch::{Device, Kind, Tensor, nn};
 pub struct CollectTimes {
     pub inference: Vec<f64>,
     pub env_step: Vec<f64>,
+    /// The step's answer into tensors and the rollout (rsl_rl's storage).
+    pub storage: Vec<f64>,
+    /// The env steps' thread time by part, summed over steps and threads.
+    pub env_parts: acro_training::StepTimes,
+    /// The process's CPU time (all threads) in inference, env steps and storage, summed.
+    pub cpu: [f64; 3],
 }
 
 /// One rollout of `steps` policy steps of every agent from `obs` (left at the
@@ -33,15 +39,24 @@ pub fn collect(env: &mut VecEnv, ac: &ActorCritic, ppo: &Ppo, obs: &mut Tensor, 
     let flags = |v: &[bool]| on(Tensor::from_slice(&v.iter().map(|b| *b as u8 as f32).collect::<Vec<_>>()));
     let mut rollout = Rollout::new();
     let mut episodes = Vec::new();
+    let timed = times.is_some();
+    let cpu = || if timed { crate::process_cpu_seconds() } else { 0.0 };
     for _ in 0..steps {
         let started = Instant::now();
+        let cpu_started = cpu();
         let (action, log_prob, value, mean) = ac.act(obs);
         let flat: Vec<f32> = Vec::try_from(&action.to_kind(Kind::Float).view([-1]).to_device(Device::Cpu))?;
         let inferred = Instant::now();
+        let cpu_inferred = cpu();
         let step = env.step(&flat);
+        let stepped = Instant::now();
+        let cpu_stepped = cpu();
         if let Some(times) = times.as_deref_mut() {
             times.inference.push((inferred - started).as_secs_f64());
-            times.env_step.push(inferred.elapsed().as_secs_f64());
+            times.env_step.push((stepped - inferred).as_secs_f64());
+            times.env_parts += step.times;
+            times.cpu[0] += cpu_inferred - cpu_started;
+            times.cpu[1] += cpu_stepped - cpu_inferred;
         }
         let next = on(Tensor::from_slice(&step.observations).view([agents, -1]));
         let transition = Transition {
@@ -56,6 +71,11 @@ pub fn collect(env: &mut VecEnv, ac: &ActorCritic, ppo: &Ppo, obs: &mut Tensor, 
         };
         ppo.process_env_step(&mut rollout, transition);
         episodes.extend(step.episodes.iter().map(|e| (e.episode_return, e.length)));
+        let cpu_stored = cpu();
+        if let Some(times) = times.as_deref_mut() {
+            times.storage.push(stepped.elapsed().as_secs_f64());
+            times.cpu[2] += cpu_stored - cpu_stepped;
+        }
     }
     Ok((rollout, episodes))
 }
@@ -71,6 +91,8 @@ pub struct Runner {
     pub state: TrainState,
     log: TrainLog,
     obs: Tensor,
+    /// Collection times, kept when set (`acro-train profile`; the update's are `ppo.times`).
+    pub collect_times: Option<CollectTimes>,
 }
 
 impl Runner {
@@ -98,7 +120,7 @@ impl Runner {
         let ppo = Ppo::new(&vs, config.ppo.clone(), state.learning_rate, config.env.clip_actions)?;
         let log = TrainLog::open(run, resume, state.iteration)?;
         let obs = Tensor::from_slice(&env.observe()).view([env.agents() as i64, -1]).to_device(device);
-        Ok(Runner { run: run.to_path_buf(), config, env, vs, ac, ppo, state, log, obs })
+        Ok(Runner { run: run.to_path_buf(), config, env, vs, ac, ppo, state, log, obs, collect_times: None })
     }
 
     /// One iteration: collect, update, log; a checkpoint every
@@ -108,7 +130,7 @@ impl Runner {
         let started = Instant::now();
         let config = &self.config;
         self.env.set_pretraining(self.state.iteration < config.run.pretrain_iterations);
-        let (rollout, episodes) = collect(&mut self.env, &self.ac, &self.ppo, &mut self.obs, config.ppo.steps_per_env, None)?;
+        let (rollout, episodes) = collect(&mut self.env, &self.ac, &self.ppo, &mut self.obs, config.ppo.steps_per_env, self.collect_times.as_mut())?;
         for episode in episodes {
             self.state.recent_episodes.push_back(episode);
             if self.state.recent_episodes.len() > crate::EPISODE_WINDOW {

@@ -41,6 +41,25 @@ fn a_run_checkpoints_logs_exports_and_resumes_after_an_interrupt() {
     let info = acro_model::writer::read_metadata(&std::fs::read(run.join("policy.onnx")).unwrap()).unwrap();
     acro_model::ModelInfo::from_props(&info).unwrap().check_against(&acro_model::ModelInfo::standard()).unwrap();
 
+    // Where an iteration's time goes, on a scratch copy: the run is not touched.
+    let log_before = std::fs::read_to_string(run.join("log.csv")).unwrap();
+    let out = train(&["profile", "--run", run.to_str().unwrap(), "--iterations", "2", "--warmup", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    for part in ["whole iteration:", "collection: batched inference", "physics substeps", "observation (", "update (", "backward", "threads idle"] {
+        assert!(table.contains(part), "{part} in\n{table}");
+    }
+    // libgomp reads its wait policy before main: the trainer runs itself again with it set.
+    if std::env::var_os("OMP_WAIT_POLICY").is_none() {
+        assert!(table.contains("OMP_WAIT_POLICY=PASSIVE"), "{table}");
+    }
+    let share = |part: &str| -> f64 {
+        table.lines().find(|l| l.contains(part)).and_then(|l| l.split_whitespace().find(|w| w.ends_with('%') && w.len() > 1)).and_then(|w| w.trim_end_matches('%').parse().ok()).unwrap()
+    };
+    assert!(share("collection: env step") + share("update (") > 50.0, "{table}");
+    assert_eq!(state_iteration(&run), 4, "the run itself stays at its checkpoint");
+    assert_eq!(std::fs::read_to_string(run.join("log.csv")).unwrap(), log_before);
+
     // The evaluations of a run: skills (category x level) and speed tracking.
     let out = train(&["skills", "--run", run.to_str().unwrap(), "--episodes", "1", "--level-step", "10"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));

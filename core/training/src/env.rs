@@ -31,8 +31,14 @@ const TILE_Y: f64 = 5.0;
 pub struct EnvConfig {
     /// Robots trained side by side.
     pub agents: usize,
-    /// Physics worlds, one per thread (0: one per core).
+    /// Physics worlds the agents are split into (0: one per core). More,
+    /// smaller worlds step faster per robot: rapier's broad phase and
+    /// solver at 512 robots a world cost twice what they do at 64
+    /// (trainer/README.md, "Profile").
     pub worlds: usize,
+    /// Threads that step the worlds, each taking its share of them (0: one
+    /// per core).
+    pub threads: usize,
     /// Longest episode \[s\].
     pub episode_length: f64,
     /// The first episode of each agent, after the environments are built,
@@ -152,6 +158,7 @@ impl Default for EnvConfig {
         EnvConfig {
             agents: 64,
             worlds: 0,
+            threads: 0,
             episode_length: 20.0,
             random_first_episodes: false,
             command_range: acro_obs::TRAINED_COMMAND_RANGE,
@@ -216,10 +223,18 @@ impl EnvConfig {
     }
 
     fn world_count(&self) -> usize {
-        let cores = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-        let worlds = if self.worlds == 0 { cores } else { self.worlds };
+        let worlds = if self.worlds == 0 { cores() } else { self.worlds };
         worlds.clamp(1, self.agents)
     }
+
+    fn thread_count(&self) -> usize {
+        let threads = if self.threads == 0 { cores() } else { self.threads };
+        threads.clamp(1, self.world_count())
+    }
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
 }
 
 /// One lane of the grid with its place in the world.
@@ -385,6 +400,43 @@ pub struct StepResult {
     pub timeouts: Vec<bool>,
     /// The episodes that ended this step.
     pub episodes: Vec<Episode>,
+    /// Where the step's thread time went, summed over the worlds.
+    pub times: StepTimes,
+}
+
+/// Thread time of one step by part \[s\], summed over the worlds (the
+/// threads step their worlds one after another; `acro-train profile`
+/// prints them).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepTimes {
+    /// The actions to targets (clip, gate, delay line).
+    pub targets: f64,
+    /// The physics substeps, actuator models included, and reading each
+    /// robot's state (joints, contacts) after them.
+    pub physics: f64,
+    /// Observations: sensing, the map, the height scan, the builder.
+    pub observation: f64,
+    /// Rewards, terminations, pushes and the curriculum's bookkeeping.
+    pub rewards: f64,
+    /// Episode resets (the new start pose and its randomisation).
+    pub resets: f64,
+}
+
+impl std::ops::AddAssign for StepTimes {
+    fn add_assign(&mut self, o: StepTimes) {
+        self.targets += o.targets;
+        self.physics += o.physics;
+        self.observation += o.observation;
+        self.rewards += o.rewards;
+        self.resets += o.resets;
+    }
+}
+
+impl StepTimes {
+    /// All parts together.
+    pub fn total(&self) -> f64 {
+        self.targets + self.physics + self.observation + self.rewards + self.resets
+    }
 }
 
 struct World {
@@ -459,6 +511,16 @@ impl VecEnv {
     /// Agents in all.
     pub fn agents(&self) -> usize {
         self.config.agents
+    }
+
+    /// How many worlds the agents are split into.
+    pub fn worlds(&self) -> usize {
+        self.worlds.len()
+    }
+
+    /// How many threads step them.
+    pub fn threads(&self) -> usize {
+        self.config.thread_count()
     }
 
     /// The observation layout (with the masked blocks).
@@ -592,30 +654,55 @@ impl VecEnv {
         assert_eq!(actions.len(), self.config.agents * 12, "actions: agents x 12 values");
         let size = self.layout.size;
         let agents = self.config.agents;
-        let mut result = StepResult { observations: vec![0f32; agents * size], rewards: vec![0f32; agents], dones: vec![false; agents], timeouts: vec![false; agents], episodes: Vec::new() };
+        let mut result = StepResult {
+            observations: vec![0f32; agents * size],
+            rewards: vec![0f32; agents],
+            dones: vec![false; agents],
+            timeouts: vec![false; agents],
+            episodes: Vec::new(),
+            times: StepTimes::default(),
+        };
         let (tiles, config, pretraining) = (&self.tiles, &self.config, self.pretraining);
         let mut obs_rest: &mut [f32] = &mut result.observations;
         let mut rew_rest: &mut [f32] = &mut result.rewards;
         let mut done_rest: &mut [bool] = &mut result.dones;
         let mut timeout_rest: &mut [bool] = &mut result.timeouts;
         let mut episodes: Vec<Vec<Episode>> = Vec::new();
+        // Each world with its slices of the batch; then the worlds dealt out
+        // to the threads in contiguous groups, each thread stepping its own.
+        let threads = config.thread_count();
+        let mut groups: Vec<Vec<_>> = (0..threads).map(|_| Vec::new()).collect();
+        let per_thread = self.worlds.len().div_ceil(threads);
+        for (w, world) in self.worlds.iter_mut().enumerate() {
+            let n = world.agents.len();
+            let (obs, rest) = std::mem::take(&mut obs_rest).split_at_mut(n * size);
+            obs_rest = rest;
+            let (rew, rest) = std::mem::take(&mut rew_rest).split_at_mut(n);
+            rew_rest = rest;
+            let (done, rest) = std::mem::take(&mut done_rest).split_at_mut(n);
+            done_rest = rest;
+            let (timeout, rest) = std::mem::take(&mut timeout_rest).split_at_mut(n);
+            timeout_rest = rest;
+            let world_actions = &actions[world.first * 12..(world.first + n) * 12];
+            groups[w / per_thread].push((world, world_actions, obs, rew, done, timeout));
+        }
         std::thread::scope(|scope| {
-            let mut handles = Vec::new();
-            for world in &mut self.worlds {
-                let n = world.agents.len();
-                let (obs, rest) = std::mem::take(&mut obs_rest).split_at_mut(n * size);
-                obs_rest = rest;
-                let (rew, rest) = std::mem::take(&mut rew_rest).split_at_mut(n);
-                rew_rest = rest;
-                let (done, rest) = std::mem::take(&mut done_rest).split_at_mut(n);
-                done_rest = rest;
-                let (timeout, rest) = std::mem::take(&mut timeout_rest).split_at_mut(n);
-                timeout_rest = rest;
-                let world_actions = &actions[world.first * 12..(world.first + n) * 12];
-                handles.push(scope.spawn(move || step_world(world, world_actions, tiles, config, pretraining, obs, rew, done, timeout)));
-            }
+            let handles: Vec<_> = groups
+                .into_iter()
+                .map(|group| {
+                    scope.spawn(move || {
+                        group
+                            .into_iter()
+                            .map(|(world, world_actions, obs, rew, done, timeout)| step_world(world, world_actions, tiles, config, pretraining, obs, rew, done, timeout))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
             for h in handles {
-                episodes.push(h.join().expect("a world's step panicked"));
+                for (world_episodes, times) in h.join().expect("a world's step panicked") {
+                    episodes.push(world_episodes);
+                    result.times += times;
+                }
             }
         });
         result.episodes = episodes.into_iter().flatten().collect();
@@ -683,7 +770,15 @@ fn step_world(
     rewards_out: &mut [f32],
     dones: &mut [bool],
     timeouts: &mut [bool],
-) -> Vec<Episode> {
+) -> (Vec<Episode>, StepTimes) {
+    let mut times = StepTimes::default();
+    let mut clock = std::time::Instant::now();
+    // Adds the time since the last lap to `part`.
+    let mut lap = |part: &mut f64| {
+        let now = std::time::Instant::now();
+        *part += (now - clock).as_secs_f64();
+        clock = now;
+    };
     let n = world.agents.len();
     let size = obs.len() / n.max(1);
     let mut clipped = vec![[0f64; 12]; n];
@@ -701,6 +796,7 @@ fn step_world(
             _ => world.sim.set_robot_targets(k, targets),
         }
     }
+    lap(&mut times.targets);
     let physics_dt = world.sim.config().dt;
     for sub in 0..DECIMATION as u64 {
         // Delayed agents: the targets due at this physics step.
@@ -716,10 +812,12 @@ fn step_world(
             sensing.physics_steps += DECIMATION as u64;
         }
     }
+    lap(&mut times.physics);
     let dt = physics_dt * DECIMATION as f64;
     let mut episodes = Vec::new();
     for k in 0..n {
         let state = world.sim.robot_state(k);
+        lap(&mut times.physics);
         let agent = &mut world.agents[k];
         agent.time += dt;
         // Feet air time: counted while in the air, paid on touch-down.
@@ -794,16 +892,20 @@ fn step_world(
             episodes.push(Episode { agent: world.first + k, category, level, length, episode_return, distance, progress, timeout: timeout && !fell, finished: finished && !fell, change });
             dones[k] = true;
             timeouts[k] = timeout && !fell;
+            lap(&mut times.rewards);
             reset_in_world(world, k, tiles, config);
+            lap(&mut times.resets);
         }
         world.builders[k].set_previous_action(if dones[k] { [0.0; 12] } else { clipped[k] });
+        lap(&mut times.rewards);
         if dones[k] {
             observe_agent(world, k, tiles, config, row, true);
         } else {
             observe_state(world, k, &state, tiles, config, row, true);
         }
+        lap(&mut times.observation);
     }
-    episodes
+    (episodes, times)
 }
 
 fn reset_in_world(world: &mut World, k: usize, tiles: &[Tile], config: &EnvConfig) {

@@ -409,3 +409,28 @@ fn a_realism_profile_reaches_the_agents_observations_and_their_targets_lag() {
     let bad = EnvConfig { realism: acro_realism::RealismProfile { delay: Some(acro_realism::Delay { targets_ms: -1.0 }), ..Default::default() }, ..ideal };
     assert!(VecEnv::new(bad).err().unwrap().to_string().contains("env.realism"));
 }
+
+/// The threads only deal the worlds out: 8 worlds stepped by 1, 3 or 8
+/// threads give the same observations, rewards and episodes bit for bit,
+/// and every step's parts are timed.
+#[test]
+fn threads_step_their_share_of_the_worlds_and_the_result_does_not_depend_on_how_many() {
+    let run = |threads: usize| {
+        // Short episodes: every agent ends one (and is reset) on the way.
+        let mut env = VecEnv::new(EnvConfig { worlds: 8, threads, episode_length: 1.0, ..quiet(16, &["flat", "steps"]) }).unwrap();
+        assert_eq!((env.worlds(), env.threads()), (8, threads));
+        let mut trace = Vec::new();
+        for step in 0..70 {
+            // Wild actions, so that some robots fall and reset on the way.
+            let actions: Vec<f32> = (0..16 * 12).map(|i| (((i * 7 + step * 13) % 17) as f32 / 8.0 - 1.0) * 3.0).collect();
+            let r = env.step(&actions);
+            assert!(r.times.physics > 0.0 && r.times.observation > 0.0, "{:?}", r.times);
+            trace.push((r.observations, r.rewards, r.dones, r.episodes.iter().map(|e| (e.agent, e.length.to_bits())).collect::<Vec<_>>()));
+        }
+        trace
+    };
+    let one = run(1);
+    assert!(one.iter().any(|(_, _, dones, _)| dones.iter().any(|d| *d)), "some episodes end in the trace");
+    assert!(one == run(3), "3 threads");
+    assert!(one == run(8), "8 threads");
+}
