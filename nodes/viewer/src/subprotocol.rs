@@ -124,7 +124,15 @@ pub async fn serve_front(host: &str, port: u16, upstream: SocketAddr) -> Result<
     let port = listener.local_addr()?.port();
     tokio::spawn(async move {
         loop {
-            let Ok((client, from)) = listener.accept().await else { continue };
+            let (client, from) = match listener.accept().await {
+                Ok(accepted) => accepted,
+                Err(e) => {
+                    // Out of descriptors, say: wait instead of spinning on the error.
+                    tracing::warn!("accepting a viewer connection: {e}");
+                    tokio::time::sleep(Duration::from_millis(100)).await;
+                    continue;
+                }
+            };
             tokio::spawn(async move {
                 match relay(client, upstream).await {
                     Ok(Dialect::LegacyWebsocketV1) => tracing::info!("{from}: connected with {LEGACY_V1} (ws-protocol's name, as Lichtblick offers it)"),
