@@ -117,19 +117,6 @@ impl UpdateTimes {
     }
 }
 
-/// Lap timer: `lap(part)` adds the time since the last lap to `part`.
-struct Laps(std::time::Instant);
-
-impl Laps {
-    fn lap(&mut self, part: Option<&mut f64>) {
-        if let Some(part) = part {
-            let now = std::time::Instant::now();
-            *part += (now - self.0).as_secs_f64();
-            self.0 = now;
-        }
-    }
-}
-
 impl Ppo {
     pub fn new(vs: &nn::VarStore, config: PpoConfig, learning_rate: f64, action_clip: f64) -> anyhow::Result<Ppo> {
         let optimizer = nn::Adam::default().build(vs, learning_rate)?;
@@ -172,7 +159,7 @@ impl Ppo {
     pub fn update(&mut self, model: &ActorCritic, rollout: &Rollout, last_value: &Tensor, critic_only: bool) -> UpdateStats {
         let mut times = self.times.take();
         let cpu_started = crate::process_cpu_seconds();
-        let mut laps = Laps(std::time::Instant::now());
+        let mut laps = acro_training::LapClock::start();
         let (advantages, returns) = tch::no_grad(|| self.advantages(rollout, last_value));
         let flat = |v: &[Tensor]| Tensor::cat(v, 0);
         let observations = flat(&rollout.observations);

@@ -432,6 +432,26 @@ impl std::ops::AddAssign for StepTimes {
     }
 }
 
+/// Lap timer: `lap(part)` adds the time since the last lap to `part` (the
+/// env step's parts here, the PPO update's in the trainer).
+pub struct LapClock(std::time::Instant);
+
+impl LapClock {
+    /// Starts the first lap now.
+    pub fn start() -> LapClock {
+        LapClock(std::time::Instant::now())
+    }
+
+    /// Ends the lap into `part`, when there is one to time (no clock read otherwise).
+    pub fn lap(&mut self, part: Option<&mut f64>) {
+        if let Some(part) = part {
+            let now = std::time::Instant::now();
+            *part += (now - self.0).as_secs_f64();
+            self.0 = now;
+        }
+    }
+}
+
 impl StepTimes {
     /// All parts together.
     pub fn total(&self) -> f64 {
@@ -772,13 +792,8 @@ fn step_world(
     timeouts: &mut [bool],
 ) -> (Vec<Episode>, StepTimes) {
     let mut times = StepTimes::default();
-    let mut clock = std::time::Instant::now();
-    // Adds the time since the last lap to `part`.
-    let mut lap = |part: &mut f64| {
-        let now = std::time::Instant::now();
-        *part += (now - clock).as_secs_f64();
-        clock = now;
-    };
+    let mut clock = LapClock::start();
+    let mut lap = |part: &mut f64| clock.lap(Some(part));
     let n = world.agents.len();
     let size = obs.len() / n.max(1);
     let mut clipped = vec![[0f64; 12]; n];

@@ -10,7 +10,7 @@ pub mod env;
 pub mod rewards;
 
 pub use curriculum::{Curriculum, CurriculumConfig, LevelChange, Progress};
-pub use env::{EnvConfig, EnvError, Episode, StepResult, StepTimes, VecEnv};
+pub use env::{EnvConfig, EnvError, Episode, LapClock, StepResult, StepTimes, VecEnv};
 pub use rewards::{RewardConfig, RewardTerms, StepData};
 
 /// A training configuration value that cannot be used: its key and why.

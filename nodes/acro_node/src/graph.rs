@@ -135,18 +135,20 @@ impl AcroNode {
         let writers: std::collections::HashSet<ros2_client::Gid> = participant.discovered_writers().into_iter().map(|w| ros2_client::Gid::from(w.writer_proxy.remote_writer_guid)).collect();
         let readers: std::collections::HashSet<ros2_client::Gid> = participant.discovered_readers().into_iter().map(|r| ros2_client::Gid::from(r.reader_proxy.remote_reader_guid)).collect();
         let nodes = self.ros().discovered_nodes();
-        let missing: Vec<(&str, &ros2_client::Gid, bool)> = nodes
-            .iter()
-            .flat_map(|n| {
-                let w = n.writer_gids().iter().filter(|g| !writers.contains(g)).map(move |g| (n.name(), g, true));
-                let r = n.reader_gids().iter().filter(|g| !readers.contains(g)).map(move |g| (n.name(), g, false));
-                w.chain(r)
-            })
-            .collect();
-        if !missing.is_empty() {
-            tracing::debug!("announced, not yet discovered: {:?}", missing.iter().map(|(n, g, w)| format!("{n} {} {}", if *w { "writer" } else { "reader" }, gid_text(g))).collect::<Vec<_>>());
+        fn missing<'a>(
+            n: &'a ros2_client::entities_info::NodeEntitiesInfo,
+            writers: &'a std::collections::HashSet<ros2_client::Gid>,
+            readers: &'a std::collections::HashSet<ros2_client::Gid>,
+        ) -> impl Iterator<Item = (&'a ros2_client::Gid, &'static str)> + 'a {
+            let w = n.writer_gids().iter().filter(|g| !writers.contains(g)).map(|g| (g, "writer"));
+            w.chain(n.reader_gids().iter().filter(|g| !readers.contains(g)).map(|g| (g, "reader")))
         }
-        missing.len()
+        let count = nodes.iter().map(|n| missing(n, &writers, &readers).count()).sum();
+        if count > 0 && tracing::enabled!(tracing::Level::DEBUG) {
+            let listed: Vec<String> = nodes.iter().flat_map(|n| missing(n, &writers, &readers).map(move |(g, kind)| format!("{} {kind} {}", n.name(), gid_text(g)))).collect();
+            tracing::debug!("announced, not yet discovered: {listed:?}");
+        }
+        count
     }
 
     /// The topics once discovery has settled: the set has not changed for
