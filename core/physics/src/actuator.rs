@@ -200,10 +200,10 @@ fn tanh(x: f32) -> f32 {
 pub enum Actuators {
     /// The ideal PD.
     Pd {
-        /// Stiffness \[N·m/rad\].
-        kp: f64,
-        /// Damping \[N·m·s/rad\].
-        kd: f64,
+        /// Stiffness per joint \[N·m/rad\].
+        kp: [f64; 12],
+        /// Damping per joint \[N·m·s/rad\].
+        kd: [f64; 12],
     },
     /// The ANYdrive network, with each joint's state.
     AnydriveLstm {
@@ -211,6 +211,10 @@ pub enum Actuators {
         net: std::sync::Arc<AnydriveNet>,
         /// Per joint (boxed: 1.5 kB, where the PD holds two numbers).
         states: Box<[JointState; 12]>,
+        /// Per joint: `Some(kd)` while the joint is commanded kp 0 (a
+        /// drive's damping mode, which the network was not fit on: the
+        /// torque is then −kd·q̇), `None` under the network.
+        damping: [Option<f64>; 12],
     },
 }
 
@@ -218,9 +222,24 @@ impl Actuators {
     /// The actuators of `model` with the PD gains `kp`, `kd`.
     pub fn new(model: ActuatorModel, kp: f64, kd: f64) -> Result<Actuators, ActuatorNetError> {
         Ok(match model {
-            ActuatorModel::Pd => Actuators::Pd { kp, kd },
-            ActuatorModel::AnydriveLstm => Actuators::AnydriveLstm { net: AnydriveNet::builtin()?, states: Box::new([JointState::default(); 12]) },
+            ActuatorModel::Pd => Actuators::Pd { kp: [kp; 12], kd: [kd; 12] },
+            ActuatorModel::AnydriveLstm => Actuators::AnydriveLstm { net: AnydriveNet::builtin()?, states: Box::new([JointState::default(); 12]), damping: [None; 12] },
         })
+    }
+
+    /// The gains a joint-level command asks for (a robot interface that
+    /// carries kp and kd, as `acrobotics_msgs/JointPdCommand` does). The
+    /// PD takes them as they are. The network has its gains built in: it
+    /// keeps them, except that kp 0 puts the joint in damping (−kd·q̇).
+    /// Gains that are negative or not finite are ignored, joint by joint.
+    pub fn set_gains(&mut self, kp: [f64; 12], kd: [f64; 12]) {
+        let usable = |v: f64| v.is_finite() && v >= 0.0;
+        for i in (0..12).filter(|&i| usable(kp[i]) && usable(kd[i])) {
+            match self {
+                Actuators::Pd { kp: p, kd: d } => (p[i], d[i]) = (kp[i], kd[i]),
+                Actuators::AnydriveLstm { damping, .. } => damping[i] = (kp[i] == 0.0).then_some(kd[i]),
+            }
+        }
     }
 
     /// A reset (legged_gym zeroes the network's state with the episode).
@@ -235,12 +254,15 @@ impl Actuators {
         let mut out = [0.0; 12];
         for i in 0..12 {
             let tau = match self {
-                Actuators::Pd { kp, kd } => *kp * (targets[i] - q[i]) - *kd * qd[i],
-                Actuators::AnydriveLstm { net, states } => {
-                    // A non-finite input would stay in the state for good: it reads as none.
-                    let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-                    net.torque(&mut states[i], finite(targets[i] - q[i]), finite(qd[i]))
-                }
+                Actuators::Pd { kp, kd } => kp[i] * (targets[i] - q[i]) - kd[i] * qd[i],
+                Actuators::AnydriveLstm { damping, net, states } => match damping[i] {
+                    Some(kd) => -kd * qd[i],
+                    None => {
+                        // A non-finite input would stay in the state for good: it reads as none.
+                        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+                        net.torque(&mut states[i], finite(targets[i] - q[i]), finite(qd[i]))
+                    }
+                },
             };
             // A NaN from a diverged state applies no torque rather than an undefined one.
             out[i] = if tau.is_finite() { tau.clamp(-effort(i), effort(i)) } else { 0.0 };
@@ -293,6 +315,26 @@ mod tests {
         let tau = pd.torques(&[0.2; 12], &q, &[1.0; 12], |_| 80.0);
         assert_eq!(tau[3], 80.0 * 0.1 - 2.0);
         assert_eq!(tau[0], 80.0 * 0.2 - 2.0);
+    }
+
+    #[test]
+    fn commanded_gains_reach_the_pd_and_kp_zero_damps_the_network() {
+        let mut pd = Actuators::new(ActuatorModel::Pd, 80.0, 2.0).unwrap();
+        let (mut kp, mut kd) = ([0.0; 12], [4.0; 12]);
+        kp[1] = f64::NAN; // ignored: joint 1 keeps 80 / 2
+        kd[2] = -1.0; // ignored too
+        pd.set_gains(kp, kd);
+        let tau = pd.torques(&[0.5; 12], &[0.0; 12], &[1.0; 12], |_| 80.0);
+        assert_eq!(tau[0], -4.0, "kp 0: damping only");
+        assert_eq!(tau[1], 80.0 * 0.5 - 2.0);
+        assert_eq!(tau[2], 80.0 * 0.5 - 2.0);
+        let mut net = Actuators::new(ActuatorModel::AnydriveLstm, 80.0, 2.0).unwrap();
+        net.set_gains([0.0; 12], [4.0; 12]);
+        let tau = net.torques(&[0.5; 12], &[0.0; 12], &[1.0; 12], |_| 80.0);
+        assert!(tau.iter().all(|t| *t == -4.0), "{tau:?}");
+        net.set_gains([80.0; 12], [2.0; 12]);
+        let tau = net.torques(&[0.5; 12], &[0.0; 12], &[0.0; 12], |_| 80.0);
+        assert!(tau[0] > 0.0, "back under the network, pushing toward the target: {tau:?}");
     }
 
     #[test]

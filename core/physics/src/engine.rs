@@ -65,6 +65,11 @@ pub trait PhysicsEngine: Send {
     fn set_robot_targets(&mut self, index: usize, targets: [f64; 12]);
     /// Robot `index`'s current position targets.
     fn robot_targets(&self, index: usize) -> [f64; 12];
+    /// Joint PD gains of robot `index`, per joint, as a robot interface
+    /// that carries them sets them: kp 0 with kd > 0 damps the joint
+    /// (the bridge's Disarmed and Fault). Held until changed; negative or
+    /// non-finite gains are ignored.
+    fn set_robot_gains(&mut self, index: usize, kp: [f64; 12], kd: [f64; 12]);
     /// One physics step for every robot.
     fn step(&mut self);
     /// Puts robot `index` back at rest in a new pose, targets at that pose.
@@ -147,6 +152,9 @@ impl PhysicsEngine for Simulation {
     }
     fn robot_targets(&self, index: usize) -> [f64; 12] {
         Simulation::robot_targets(self, index)
+    }
+    fn set_robot_gains(&mut self, index: usize, kp: [f64; 12], kd: [f64; 12]) {
+        Simulation::set_robot_gains(self, index, kp, kd);
     }
     fn step(&mut self) {
         Simulation::step(self);

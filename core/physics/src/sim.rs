@@ -455,6 +455,12 @@ impl Simulation {
         }
     }
 
+    /// Joint PD gains of robot `index` as a joint-level command sets them
+    /// (see [`crate::Actuators::set_gains`]); kp 0 with kd > 0 is damping.
+    pub fn set_robot_gains(&mut self, index: usize, kp: [f64; 12], kd: [f64; 12]) {
+        self.robots[index].actuators.set_gains(kp, kd);
+    }
+
     /// Robot 0's current targets.
     pub fn targets(&self) -> [f64; 12] {
         self.robots[0].targets

@@ -21,13 +21,21 @@ pub struct SafetyConfig {
     pub command_timeout_periods: f64,
     /// A robot state older than this \[s\] is a fault.
     pub state_timeout: f64,
-    /// Soft start: ramp time \[s\], tolerance to the default pose \[rad\] (a
-    /// standing ANYmal at kp 80 sags about 0.2 rad at the knees), and
-    /// how long after the ramp it may take to get there \[s\].
+    /// Soft start: the shortest ramp time \[s\]; the ramp takes longer
+    /// where `soft_start_speed` needs it.
     pub soft_start_duration: f64,
-    /// Largest distance from the default pose at the end of the soft start \[rad\].
+    /// The share of each joint's velocity limit the soft start may command.
+    pub soft_start_speed: f64,
+    /// The ramp waits while a joint lags its reference by more than this
+    /// \[rad\]: no unbounded wind-up against a leg that is held. Lifting
+    /// a lying ANYmal needs about 0.4 rad at kp 80 (30 N·m at the knees,
+    /// measured on MuJoCo): 0.15 and 0.3 stalled it there.
+    pub soft_start_max_lag: f64,
+    /// Largest distance from the default pose at the end of the soft start
+    /// \[rad\] (a standing ANYmal at kp 80 sags about 0.2 rad at the knees).
     pub soft_start_tolerance: f64,
-    /// How long after the ramp the robot may take to get within the tolerance \[s\].
+    /// How long after the ramp the robot may take to get within the
+    /// tolerance, and how long the ramp may wait on a lagging joint \[s\].
     pub soft_start_settle: f64,
     /// Targets stay this far inside the joint limits \[rad\].
     pub limit_margin: f64,
@@ -65,6 +73,8 @@ impl Default for SafetyConfig {
             command_timeout_periods: 2.5,
             state_timeout: 0.05,
             soft_start_duration: 2.0,
+            soft_start_speed: 0.5,
+            soft_start_max_lag: 0.6,
             soft_start_tolerance: 0.3,
             soft_start_settle: 2.0,
             limit_margin: 0.05,
@@ -120,6 +130,7 @@ impl SafetyConfig {
             ("state_timeout", self.state_timeout),
             ("soft_start_duration", self.soft_start_duration),
             ("soft_start_tolerance", self.soft_start_tolerance),
+            ("soft_start_max_lag", self.soft_start_max_lag),
             ("max_step", self.max_step),
             ("still_velocity", self.still_velocity),
             ("max_roll", self.max_roll),
@@ -129,6 +140,9 @@ impl SafetyConfig {
             if !(value > 0.0 && value.is_finite()) {
                 return err(key, format!("{value} must be positive"));
             }
+        }
+        if !(self.soft_start_speed > 0.0 && self.soft_start_speed <= 1.0) {
+            return err("soft_start_speed", format!("{} must be in (0, 1]: a share of each joint's velocity limit", self.soft_start_speed));
         }
         if !(self.velocity_margin > 0.0 && self.velocity_margin <= 1.0) {
             return err("velocity_margin", format!("{} must be in (0, 1]", self.velocity_margin));

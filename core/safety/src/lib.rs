@@ -111,12 +111,19 @@ pub enum Output {
 pub enum Mode {
     /// Joints damped; policy commands are not forwarded. The start state.
     Disarmed,
-    /// Armed: targets ramp from the measured pose to the policy's.
+    /// Armed: targets ramp from the measured pose to the default pose.
     SoftStart {
         /// The measured pose when arming \[rad\].
         from: [f64; 12],
         /// When the ramp started \[s\].
         started: f64,
+        /// Where the ramp is: the pose it commands \[rad\].
+        reference: [f64; 12],
+        /// When the reference last moved \[s\] (a stand-up that stalls
+        /// longer than `soft_start_settle` is a fault).
+        moved: f64,
+        /// When the reference reached the default pose \[s\].
+        arrived: Option<f64>,
     },
     /// Policy targets go to the robot, through the bounds.
     Running,
@@ -221,13 +228,49 @@ impl SafetyLayer {
         self.estop_latched
     }
 
-    /// How far the soft start's ramp is at `now`, 0 to 1 (1 in Running, 0 otherwise).
-    pub fn soft_start_progress(&self, now: f64) -> f64 {
+    /// How far the soft start's ramp is, 0 to 1 (1 in Running, 0 otherwise):
+    /// the share of the way from the pose at arming to the default pose.
+    pub fn soft_start_progress(&self) -> f64 {
         match &self.mode {
-            Mode::SoftStart { started, .. } => ((now - started) / self.config.soft_start_duration).clamp(0.0, 1.0),
+            Mode::SoftStart { from, reference, .. } => {
+                let whole = (0..12).map(|i| (DEFAULT_JOINT_POSITIONS[i] - from[i]).abs()).fold(0.0, f64::max);
+                let left = (0..12).map(|i| (DEFAULT_JOINT_POSITIONS[i] - reference[i]).abs()).fold(0.0, f64::max);
+                if whole > 0.0 { (1.0 - left / whole).clamp(0.0, 1.0) } else { 1.0 }
+            }
             Mode::Running => 1.0,
             _ => 0.0,
         }
+    }
+
+    /// One cycle of the soft start's ramp: the reference moves straight
+    /// (every joint arriving together) toward the default pose. No joint
+    /// is asked to move faster than `soft_start_speed` × its velocity
+    /// limit, and the whole way takes at least `soft_start_duration`. The
+    /// ramp waits while any joint lags its reference by more than
+    /// `soft_start_max_lag`: a foot held by friction would otherwise wind
+    /// the PD up, and break free at the joint's velocity limit (measured
+    /// on MuJoCo: 0.3 rad of wind-up snapped a knee at 7.7 rad/s).
+    /// Returns whether the reference moved.
+    fn ramp(config: &SafetyConfig, from: &[f64; 12], reference: &mut [f64; 12], measured: &[f64; 12]) -> bool {
+        if (0..12).any(|i| (reference[i] - measured[i]).abs() > config.soft_start_max_lag) {
+            return false;
+        }
+        let mut share: f64 = 1.0;
+        for i in 0..12 {
+            let left = (DEFAULT_JOINT_POSITIONS[i] - reference[i]).abs();
+            if left > 0.0 {
+                let by_speed = config.soft_start_speed * config.velocity_limit(i) * config.cycle_period;
+                let by_duration = (DEFAULT_JOINT_POSITIONS[i] - from[i]).abs() * config.cycle_period / config.soft_start_duration;
+                share = share.min(by_speed.min(by_duration) / left);
+            }
+        }
+        let mut moved = false;
+        for i in 0..12 {
+            let next = if share >= 1.0 { DEFAULT_JOINT_POSITIONS[i] } else { reference[i] + (DEFAULT_JOINT_POSITIONS[i] - reference[i]) * share };
+            moved |= next != reference[i];
+            reference[i] = next;
+        }
+        moved
     }
 
     fn go(&mut self, to: Mode, reason: Reason, now: f64) -> Transition {
@@ -281,7 +324,7 @@ impl SafetyLayer {
                 }
                 self.estop_latched = false;
                 Some(self.go(
-                    Mode::SoftStart { from: state.positions, started: now },
+                    Mode::SoftStart { from: state.positions, started: now, reference: state.positions, moved: now, arrived: None },
                     if rearm { reason!("re-armed: soft start to the default pose") } else { reason!("armed: soft start to the default pose") },
                     now,
                 ))
@@ -387,21 +430,32 @@ impl SafetyLayer {
         let (Some(state), true) = (state, matches!(self.mode, Mode::SoftStart { .. } | Mode::Running)) else {
             return (damping, transition);
         };
-        let wanted = match &self.mode {
-            Mode::SoftStart { from, started } => {
-                let progress = ((now - started) / self.config.soft_start_duration).clamp(0.0, 1.0);
-                let mut t = [0.0; 12];
-                for i in 0..12 {
-                    t[i] = from[i] + (DEFAULT_JOINT_POSITIONS[i] - from[i]) * progress;
+        let wanted = match &mut self.mode {
+            Mode::SoftStart { from, started, reference, moved, arrived } => {
+                // The first cycle sends the measured pose itself: no jump.
+                if now > *started && Self::ramp(&self.config, from, reference, &state.positions) {
+                    *moved = now;
                 }
-                if progress >= 1.0 {
-                    let off = (0..12).map(|i| (state.positions[i] - DEFAULT_JOINT_POSITIONS[i]).abs()).fold(0.0, f64::max);
-                    if off <= self.config.soft_start_tolerance {
-                        transition = Some(self.go(Mode::Running, reason!("default pose reached (within {off:.3} rad): forwarding policy targets"), now));
-                    } else if now - started > self.config.soft_start_duration + self.config.soft_start_settle {
-                        transition = self.fault(reason!("soft start did not reach the default pose: {off:.3} rad off after {:.1} s", now - started), now);
-                        return (damping, transition);
-                    }
+                let t = *reference;
+                let at_default = t == DEFAULT_JOINT_POSITIONS;
+                if at_default && arrived.is_none() {
+                    *arrived = Some(now.max(*started + self.config.soft_start_duration));
+                }
+                let (started, moved, arrived) = (*started, *moved, *arrived);
+                let off = (0..12).map(|i| (state.positions[i] - DEFAULT_JOINT_POSITIONS[i]).abs()).fold(0.0, f64::max);
+                // The shortest soft start is `soft_start_duration`, even from the default pose.
+                if at_default && off <= self.config.soft_start_tolerance && now - started >= self.config.soft_start_duration - 1e-9 {
+                    transition = Some(self.go(Mode::Running, reason!("default pose reached (within {off:.3} rad) after {:.2} s: forwarding policy targets", now - started), now));
+                } else if arrived.is_some_and(|a| now - a > self.config.soft_start_settle) {
+                    transition = self.fault(reason!("soft start did not reach the default pose: {off:.3} rad off after {:.1} s", now - started), now);
+                    return (damping, transition);
+                } else if !at_default && now - moved > self.config.soft_start_settle {
+                    let (i, lag) = (0..12).map(|i| (i, (t[i] - state.positions[i]).abs())).fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+                    transition = self.fault(
+                        reason!("soft start stalled: {} lags its ramp by {lag:.3} rad (limit {} rad) for {:.1} s", acro_robot::JOINT_NAMES[i], self.config.soft_start_max_lag, now - moved),
+                        now,
+                    );
+                    return (damping, transition);
                 }
                 t
             }

@@ -85,6 +85,76 @@ fn soft_start_ramps_from_the_measured_pose_and_reaches_the_default_before_policy
     assert_eq!(out, Output::Position { targets: policy, kp: 80.0, kd: 2.0 });
 }
 
+/// Runs a soft start against a robot that follows its targets exactly
+/// (or, with `held`, one whose joint 2 does not move); the targets sent.
+fn soft_start_targets(config: SafetyConfig, from: [f64; 12], held: bool) -> (SafetyLayer, Vec<[f64; 12]>) {
+    let mut l = SafetyLayer::new(config).unwrap();
+    let mut state = standing(0.0);
+    state.positions = from;
+    l.request(Request::Arm, Some(&state), 0.0).unwrap();
+    let dt = l.config().cycle_period;
+    let mut sent = Vec::new();
+    let mut now = 0.0;
+    while matches!(l.mode(), Mode::SoftStart { .. }) && now < 30.0 {
+        state.received = now;
+        let (out, _) = l.cycle(now, Some(&state), Some(&PolicyCommand { targets: DEFAULT, received: now }));
+        if let Output::Position { targets, .. } = out {
+            sent.push(targets);
+            let kept = state.positions[2];
+            state.positions = targets;
+            if held {
+                state.positions[2] = kept;
+            }
+        }
+        now += dt;
+    }
+    (l, sent)
+}
+
+#[test]
+fn the_soft_start_commands_at_most_its_share_of_each_velocity_limit_and_takes_as_long_as_that_needs() {
+    // A knee folded 3 rad from the default pose, the rest 0.5 rad off; a
+    // 1 s minimum: at 50 % of 7.5 rad/s the fold needs 0.8 s, at 20 % 2 s.
+    let mut from = DEFAULT.map(|d| d + 0.3);
+    for (i, q) in from.iter_mut().enumerate() {
+        let (lo, hi) = SafetyConfig::default().position_limit(i);
+        *q = q.clamp(lo + 0.06, hi - 0.06);
+    }
+    from[2] = DEFAULT[2] - 3.0;
+    for (speed, least) in [(0.5, 1.0), (0.2, 3.0 / (0.2 * 7.5))] {
+        let config = SafetyConfig { soft_start_duration: 1.0, soft_start_speed: speed, ..Default::default() };
+        let dt = config.cycle_period;
+        let (l, sent) = soft_start_targets(config, from, false);
+        assert_eq!(l.mode(), &Mode::Running, "{speed}: {}", l.last_reason);
+        let took = sent.len() as f64 * dt;
+        assert!(took >= least - 2.0 * dt && took <= least + 0.1, "{speed}: took {took:.3} s, {least:.3} s expected");
+        let mut fastest: f64 = 0.0;
+        for pair in sent.windows(2) {
+            for i in 0..12 {
+                fastest = fastest.max((pair[1][i] - pair[0][i]).abs() / dt / 7.5);
+            }
+        }
+        assert!(fastest <= speed + 1e-9, "{speed}: commanded {:.3} of the limit", fastest);
+        // Straight in joint space: every joint is the same share of its way at each cycle.
+        let mid = sent[sent.len() / 2];
+        let share = |i: usize| (mid[i] - from[i]) / (DEFAULT[i] - from[i]);
+        assert!((share(2) - share(1)).abs() < 1e-9 && (share(2) - share(7)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn a_held_joint_pauses_the_ramp_within_its_lag_and_a_stall_is_a_fault_with_the_joint_named() {
+    let mut from = DEFAULT;
+    from[2] -= 2.0;
+    let config = SafetyConfig { soft_start_max_lag: 0.2, soft_start_settle: 1.0, ..Default::default() };
+    let (l, sent) = soft_start_targets(config, from, true);
+    let Mode::Fault { reason } = l.mode() else { panic!("{:?}", l.mode()) };
+    assert!(reason.contains("soft start stalled: LF_KFE lags its ramp"), "{reason}");
+    // The PD never wound up past the lag (one ramp step beyond it at most).
+    let worst = sent.iter().map(|t| (t[2] - from[2]).abs()).fold(0.0, f64::max);
+    assert!(worst <= 0.2 + 0.04, "wound up {worst:.3} rad against the held joint");
+}
+
 fn running() -> (SafetyLayer, RobotState, f64) {
     let mut l = layer();
     let mut state = standing(0.0);

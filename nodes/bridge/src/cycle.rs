@@ -135,7 +135,7 @@ impl BridgeCycle {
         report.state_name = s.mode().name();
         report.reason = s.last_reason;
         report.estop_latched = s.estop_latched();
-        report.soft_start_progress = s.soft_start_progress(now);
+        report.soft_start_progress = s.soft_start_progress();
         report.commands_forwarded = s.commands_forwarded;
         report.targets_clipped = s.targets_clipped;
         report.faults = s.faults;

@@ -483,6 +483,10 @@ impl PhysicsEngine for MujocoSimulation {
         self.robots[index].targets
     }
 
+    fn set_robot_gains(&mut self, index: usize, kp: [f64; 12], kd: [f64; 12]) {
+        self.robots[index].actuators.set_gains(kp, kd);
+    }
+
     fn step(&mut self) {
         let dt = self.config.dt;
         for index in 0..self.robots.len() {
