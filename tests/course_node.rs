@@ -232,3 +232,59 @@ fn several_models_run_the_same_runs_and_give_one_table_row_each() {
     assert!(!output.status.success() && stderr.contains("/nowhere/model.onnx"), "{stderr}");
     assert!(!bad.join("stand_still").exists(), "no run before every model loaded");
 }
+
+#[test]
+fn a_sim_killed_mid_run_leaves_the_run_aborted_not_a_fall() {
+    let domain = 145;
+    let dir = scratch_dir("course_sim_killed");
+    let mut sim = command_in_domain(acro(), domain);
+    sim.args(["sim", "--mode", "lockstep", "--course", course_file().to_str().unwrap()]);
+    let sim = ChildGuard::spawn("acro sim", sim);
+    let mut policy = command_in_domain(acro(), domain);
+    policy.args(["policy", "--mode", "lockstep", "--model", repo_root().join("policy_models/paper_cpu_avg_7400_8000/policy.onnx").to_str().unwrap()]);
+    let _policy = ChildGuard::spawn("acro policy", policy);
+    let config = dir.join("course.toml");
+    std::fs::write(&config, format!("course = '{}'\nruns = 1\ninput_timeout = 3.0\noutput_dir = '{}'\n", course_file().display(), dir.join("out").display())).unwrap();
+    let mut course = command_in_domain(acro(), domain);
+    course.args(["course", "--config", config.to_str().unwrap()]);
+    let course = ChildGuard::spawn("acro course", course);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    let events = runtime.block_on(async {
+        let mut settings = NodeSettings::new("course_observer");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let events = node.subscribe::<CourseEvent>("/course/events", QosPreset::Default).unwrap();
+        let scores = node.subscribe::<BarkourScore>("/course/score", QosPreset::Latched).unwrap();
+        let mut seen = Vec::new();
+        // Kill the sim 3 s of wall time into the run.
+        let started = loop {
+            let (e, _) = tokio::time::timeout(Duration::from_secs(90), events.recv()).await.expect("the run starts");
+            let start = e.kind == CourseEvent::START;
+            seen.push(e);
+            if start {
+                break Instant::now();
+            }
+        };
+        while started.elapsed() < Duration::from_secs(3) {
+            if let Ok((e, _)) = tokio::time::timeout(Duration::from_millis(100), events.recv()).await {
+                seen.push(e);
+            }
+        }
+        sim.signal(9);
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !seen.iter().any(|e| e.kind == CourseEvent::ABORTED) && Instant::now() < deadline {
+            if let Ok((e, _)) = tokio::time::timeout(Duration::from_millis(200), events.recv()).await {
+                seen.push(e);
+            }
+        }
+        assert!(scores.try_recv().is_none(), "an aborted run has no score");
+        node.close().await;
+        seen
+    });
+    let aborted = events.iter().find(|e| e.kind == CourseEvent::ABORTED).unwrap_or_else(|| panic!("no ABORTED event: {events:?}"));
+    assert!(aborted.detail.contains("no /odometry for 3 s"), "{}", aborted.detail);
+    assert!(aborted.run_time > 1.0, "the run had been going: {aborted:?}");
+    assert!(!events.iter().any(|e| e.detail.starts_with("fall")), "{events:?}");
+    let (ok, _, stderr) = course.finish(Duration::from_secs(20));
+    assert!(!ok && stderr.contains("aborted") && stderr.contains("unscored"), "{stderr}");
+}

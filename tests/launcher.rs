@@ -75,6 +75,9 @@ fn unknown_keys_and_missing_files_are_refused_by_name() {
         ("model.toml", "[[node]]\nname = 'p'\nnode = 'policy'\n[node.config]\nmodel = 'policy_models/nope.onnx'\n", "policy_models/nope.onnx"),
         ("course.toml", "[[node]]\nname = 'c'\nnode = 'course'\n[node.config]\ncourse = 'nowhere.toml'\n", "nowhere.toml"),
         ("kind.toml", "[[node]]\nname = 'x'\nnode = 'bridge2'\n", "bridge2"),
+        ("both.toml", "[[node]]\nname = 's'\nnode = 'sim'\nrequired = true\nrespawn = true\n", "required and respawn exclude each other"),
+        ("delay.toml", "[[node]]\nname = 's'\nnode = 'sim'\nrespawn = true\nrespawn_delay = -1.0\n", "respawn_delay -1"),
+        ("delay_alone.toml", "[[node]]\nname = 's'\nnode = 'sim'\nrespawn_delay = 2.0\n", "respawn_delay is set but respawn is not"),
     ];
     for (name, text, expected) in cases {
         let file = dir.join(name);
@@ -86,4 +89,107 @@ fn unknown_keys_and_missing_files_are_refused_by_name() {
     }
     let missing = std::process::Command::new(acro()).arg("launch").arg(dir.join("absent.toml")).output().unwrap();
     assert!(String::from_utf8_lossy(&missing.stderr).contains("absent.toml"));
+}
+
+/// The launcher's stderr, line by line as it comes, for a test to watch.
+fn watch_stderr(guard: &mut ChildGuard) -> std::sync::Arc<std::sync::Mutex<Vec<String>>> {
+    use std::io::BufRead;
+    let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let child = guard.child.as_mut().unwrap();
+    let (stdout, stderr) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
+    // stdout drained unread: a full pipe would stop the launcher.
+    std::thread::spawn(move || std::io::copy(&mut std::io::BufReader::new(stdout), &mut std::io::sink()));
+    let sink = lines.clone();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+            sink.lock().unwrap().push(line);
+        }
+    });
+    lines
+}
+
+/// The pid in the newest launcher line that contains `what` (`started policy`, `respawned policy`).
+fn pid_from(lines: &std::sync::Mutex<Vec<String>>, what: &str) -> Option<i32> {
+    lines.lock().unwrap().iter().rev().find(|l| l.contains(what)).and_then(|l| l.split(", pid ").nth(1)).and_then(|p| p.split(' ').next()).and_then(|p| p.trim().parse().ok())
+}
+
+#[test]
+fn a_killed_policy_is_damped_by_the_bridge_respawned_by_the_launcher_and_an_arm_resumes() {
+    use acro_msgs::acrobotics_msgs::BridgeStatus;
+    use acro_msgs::sensor_msgs::JointState;
+    use acro_msgs::std_msgs::Bool;
+    use acro_node::{AcroNode, NodeSettings, QosPreset};
+    let domain = 144;
+    // sim_robot.toml as shipped, with the policy respawned 1 s after it dies.
+    let mut file: toml::Table = toml::from_str(&std::fs::read_to_string(repo_root().join("launch_configs/sim_robot.toml")).unwrap()).unwrap();
+    file.insert("domain_id".into(), toml::Value::Integer(domain as i64));
+    for node in file["node"].as_array_mut().unwrap() {
+        let node = node.as_table_mut().unwrap();
+        if node["name"].as_str() == Some("policy") {
+            node.insert("respawn".into(), toml::Value::Boolean(true));
+            node.insert("respawn_delay".into(), toml::Value::Float(1.0));
+        }
+    }
+    let path = scratch_dir("launch_respawn").join("sim_robot_respawn.toml");
+    std::fs::write(&path, toml::to_string(&file).unwrap()).unwrap();
+    let mut guard = ChildGuard::spawn("acro launch", launch(domain, &path));
+    let lines = watch_stderr(&mut guard);
+    let runtime = tokio::runtime::Runtime::new().unwrap();
+    runtime.block_on(async {
+        let mut settings = NodeSettings::new("operator");
+        settings.domain_id = Some(domain);
+        let mut node = AcroNode::new(settings).unwrap();
+        let arm = node.publisher::<Bool>("/bridge/arm", QosPreset::Command).unwrap();
+        let status = node.subscribe::<BridgeStatus>("/bridge/status", QosPreset::Latched).unwrap();
+        let targets = node.subscribe::<JointState>("/acro/joint_targets", QosPreset::Command).unwrap();
+        // Running, armed by the launch file's arm_after or, after a stall of this shared machine, by us.
+        let running = async |what: &str| {
+            let deadline = std::time::Instant::now() + Duration::from_secs(90);
+            loop {
+                assert!(std::time::Instant::now() < deadline, "{what}: the bridge never ran\n{}", lines.lock().unwrap().join("\n"));
+                if let Ok((s, _)) = tokio::time::timeout(Duration::from_secs(1), status.recv()).await {
+                    if s.state == BridgeStatus::RUNNING {
+                        return;
+                    }
+                    if s.state == BridgeStatus::FAULT || s.reason.starts_with("arm refused") || s.state == BridgeStatus::DISARMED {
+                        arm.publish(Bool { data: true });
+                        tokio::time::sleep(Duration::from_millis(500)).await;
+                    }
+                }
+            }
+        };
+        running("first start").await;
+        let first = pid_from(&lines, "started policy").expect("the launcher logs the policy's pid");
+        unsafe { libc::kill(first, 9) };
+        let killed = std::time::Instant::now();
+        // The bridge damps within its watchdog (2.5 policy periods, 50 ms, plus a cycle).
+        let fault = loop {
+            let (s, _) = tokio::time::timeout(Duration::from_secs(5), status.recv()).await.expect("a status after the kill");
+            if s.state == BridgeStatus::FAULT {
+                break s;
+            }
+        };
+        assert!(fault.reason.starts_with("watchdog: policy command"), "{}", fault.reason);
+        let age: f64 = fault.reason.split("command ").nth(1).unwrap().split(' ').next().unwrap().parse().unwrap();
+        assert!(age <= 0.100, "the last command was {age} s old when the bridge damped");
+        // The launcher starts the policy again, and its targets flow.
+        let respawned = loop {
+            if let Some(pid) = pid_from(&lines, "respawned policy") {
+                break pid;
+            }
+            assert!(killed.elapsed() < Duration::from_secs(15), "no respawn\n{}", lines.lock().unwrap().join("\n"));
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        };
+        assert_ne!(respawned, first);
+        while targets.try_recv().is_some() {}
+        tokio::time::timeout(Duration::from_secs(40), targets.recv()).await.expect("the respawned policy publishes");
+        // The fault holds until an operator re-arms; then it runs again.
+        running("after the respawn").await;
+        eprintln!("policy killed: bridge damped with the last command {:.1} ms old; respawned as pid {respawned}, re-armed {:.1} s after the kill", age * 1e3, killed.elapsed().as_secs_f64());
+        node.close().await;
+    });
+    guard.interrupt();
+    let (_, _, _) = guard.finish(Duration::from_secs(30));
+    let log = lines.lock().unwrap().join("\n");
+    assert!(log.contains("node policy exited with 137: respawning in 1 s"), "{log}");
 }

@@ -36,6 +36,7 @@ impl CourseEvent {
     pub const TRIP: u8 = 4;
     pub const FINISH: u8 = 5;
     pub const TIMEOUT: u8 = 6;
+    pub const ABORTED: u8 = 7;
 }
 
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

@@ -113,7 +113,7 @@ impl CourseRun {
             // Kept whatever the phase: a stamp that goes back (the reset) clears what came before.
             CourseInput::FootContacts(f) => self.feet.push(f.header.stamp.to_nanos(), f.body_contacts),
             CourseInput::JointState(j) => self.joints.push(j.header.stamp.to_nanos(), j.effort),
-            CourseInput::Shutdown => return self.fail(RunFailed::Interrupted(run), "interrupted"),
+            CourseInput::Shutdown => return self.fail(RunFailed::Interrupted(run), "interrupted", out),
             CourseInput::Tick => {}
             CourseInput::Odometry(odometry) => {
                 let stamp = odometry.header.stamp.to_nanos();
@@ -158,7 +158,7 @@ impl CourseRun {
             }
             Phase::Running { last_command, last_input, .. } => {
                 if now.duration_since(*last_input).as_secs_f64() > input_timeout {
-                    return self.fail(RunFailed::NoOdometry { run, timeout: input_timeout }, "no /odometry: the sim stopped");
+                    return self.fail(RunFailed::NoOdometry { run, timeout: input_timeout }, "no /odometry: the sim stopped", out);
                 }
                 if now.duration_since(*last_command) >= CMD_VEL_EVERY {
                     *last_command = now;
@@ -222,9 +222,23 @@ impl CourseRun {
         Some(record)
     }
 
-    fn fail(&mut self, failure: RunFailed, reason: &str) -> Option<Result<RunRecord, RunFailed>> {
+    /// The run ends unscored: an ABORTED event says why (a fall is a TRIP
+    /// event with a score; this is neither).
+    fn fail(&mut self, failure: RunFailed, reason: &str, out: &mut Vec<CourseOutput>) -> Option<Result<RunRecord, RunFailed>> {
         if let Phase::Running { scorer, .. } = &mut self.phase {
             scorer.abort(reason);
+            let metrics = scorer.metrics();
+            let position = scorer.trajectory.last().copied().unwrap_or_default();
+            tracing::warn!("run {} aborted after {:.1} s, unscored: {failure}", self.plan.run, metrics.run_time);
+            out.push(CourseOutput::Event(CourseEvent {
+                header: Header::new(Time::ZERO, "odom"),
+                kind: CourseEvent::ABORTED,
+                run_index: self.plan.run,
+                run_time: metrics.run_time,
+                position: Point { x: position[0], y: position[1], z: position[2] },
+                detail: format!("aborted: {failure}"),
+                ..Default::default()
+            }));
         }
         self.phase = Phase::Over;
         Some(Err(failure))

@@ -36,6 +36,13 @@ pub struct NodeEntry {
     /// The launch ends when a required node exits, with its exit code.
     #[serde(default)]
     pub required: bool,
+    /// Start the node again whenever it exits (ROS 2 launch's `respawn`),
+    /// until the launch ends.
+    #[serde(default)]
+    pub respawn: bool,
+    /// Seconds between an exit and the restart (ROS 2 launch's `respawn_delay`).
+    #[serde(default)]
+    pub respawn_delay: f64,
     /// Start this many seconds after the previous node (a recorder that must
     /// be subscribed before the policy starts driving a lock-step sim).
     #[serde(default)]
@@ -149,6 +156,15 @@ impl LaunchFile {
             }
             if !(entry.start_after >= 0.0 && entry.start_after < 3600.0) {
                 bail!("node '{}': start_after {} must be between 0 and 3600 s", entry.name, entry.start_after);
+            }
+            if entry.respawn && entry.required {
+                bail!("node '{}': required and respawn exclude each other (a required node's exit ends the launch; a respawned one is started again)", entry.name);
+            }
+            if !(entry.respawn_delay >= 0.0 && entry.respawn_delay < 3600.0) {
+                bail!("node '{}': respawn_delay {} must be between 0 and 3600 s", entry.name, entry.respawn_delay);
+            }
+            if entry.respawn_delay > 0.0 && !entry.respawn {
+                bail!("node '{}': respawn_delay is set but respawn is not", entry.name);
             }
             let context = || format!("node '{}' ({})", entry.name, entry.node);
             let Some(kind) = kinds.iter().find(|k| k.name == entry.node) else {

@@ -1,6 +1,6 @@
 //! Running a launch file: children, log prefixes, exit codes, shutdown.
 
-use crate::file::{LaunchFile, write_section};
+use crate::file::{LaunchFile, NodeEntry, write_section};
 use anyhow::{Context, Result};
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
@@ -15,6 +15,10 @@ struct Running {
     required: bool,
     child: Child,
     exit: Option<i32>,
+    /// A respawned node's next start, once it has exited.
+    restart_at: Option<Instant>,
+    /// How many times it was started again.
+    restarts: u32,
 }
 
 fn code(status: std::process::ExitStatus) -> i32 {
@@ -62,6 +66,36 @@ fn signal_all(children: &mut [Running], signal: Signal, timeout: Duration) -> bo
     }
 }
 
+/// Starts one node of `file` as a child, its output forwarded with its name.
+fn start(file: &LaunchFile, entry: &NodeEntry, dir: &std::path::Path, acro: &std::path::Path) -> Result<Child> {
+    let section = write_section(dir, entry)?;
+    let mut command = Command::new(acro);
+    command.args(["--node-name", &entry.name, "--namespace", &entry.namespace]);
+    if entry.use_sim_time.unwrap_or(file.use_sim_time) {
+        command.arg("--use-sim-time");
+    }
+    for (key, value) in &entry.params {
+        command.args(["-p", &format!("{key}:={value}")]);
+    }
+    for (from, to) in &entry.remaps {
+        command.args(["--remap", &format!("{from}:={to}")]);
+    }
+    if entry.node == "bag" {
+        command.arg("bag").args(crate::file::bag_args(&entry.config)?);
+    } else {
+        command.arg(&entry.node).arg("--config").arg(&section);
+    }
+    if let Some(domain) = file.domain_id {
+        command.env("ROS_DOMAIN_ID", domain.to_string());
+    }
+    command.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
+    let mut child = command.spawn().with_context(|| format!("cannot start node '{}'", entry.name))?;
+    forward(entry.name.clone(), child.stdout.take().expect("piped"), false);
+    forward(entry.name.clone(), child.stderr.take().expect("piped"), true);
+    tracing::info!("started {} ({}), pid {}", entry.name, entry.node, child.id());
+    Ok(child)
+}
+
 /// Starts the nodes of `file`; returns the exit code the launch ends with.
 pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<AtomicBool>) -> Result<i32> {
     let dir = std::env::temp_dir().join(format!("acro_launch_{}", std::process::id()));
@@ -74,32 +108,8 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
                 std::thread::sleep(Duration::from_millis(20));
             }
         }
-        let section = write_section(&dir, entry)?;
-        let mut command = Command::new(acro);
-        command.args(["--node-name", &entry.name, "--namespace", &entry.namespace]);
-        if entry.use_sim_time.unwrap_or(file.use_sim_time) {
-            command.arg("--use-sim-time");
-        }
-        for (key, value) in &entry.params {
-            command.args(["-p", &format!("{key}:={value}")]);
-        }
-        for (from, to) in &entry.remaps {
-            command.args(["--remap", &format!("{from}:={to}")]);
-        }
-        if entry.node == "bag" {
-            command.arg("bag").args(crate::file::bag_args(&entry.config)?);
-        } else {
-            command.arg(&entry.node).arg("--config").arg(&section);
-        }
-        if let Some(domain) = file.domain_id {
-            command.env("ROS_DOMAIN_ID", domain.to_string());
-        }
-        command.stdout(Stdio::piped()).stderr(Stdio::piped()).stdin(Stdio::null());
-        let mut child = command.spawn().with_context(|| format!("cannot start node '{}'", entry.name))?;
-        forward(entry.name.clone(), child.stdout.take().expect("piped"), false);
-        forward(entry.name.clone(), child.stderr.take().expect("piped"), true);
-        tracing::info!("started {} ({}), pid {}", entry.name, entry.node, child.id());
-        children.push(Running { name: entry.name.clone(), required: entry.required, child, exit: None });
+        let child = start(file, entry, &dir, acro)?;
+        children.push(Running { name: entry.name.clone(), required: entry.required, child, exit: None, restart_at: None, restarts: 0 });
     }
     let mut result;
     let mut stopped_by_user = false;
@@ -111,7 +121,7 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
             break;
         }
         let mut ended_by = None;
-        for running in children.iter_mut() {
+        for (running, entry) in children.iter_mut().zip(&file.nodes) {
             if running.exit.is_none()
                 && let Some(status) = running.child.try_wait()?
             {
@@ -119,9 +129,19 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
                 running.exit = Some(exit);
                 if running.required {
                     ended_by = Some((running.name.clone(), exit));
+                } else if entry.respawn {
+                    tracing::warn!("node {} exited with {exit}: respawning in {} s", running.name, entry.respawn_delay);
+                    running.restart_at = Some(Instant::now() + Duration::from_secs_f64(entry.respawn_delay));
                 } else if exit != 0 {
                     tracing::warn!("node {} exited with {exit}", running.name);
                 }
+            }
+            if running.restart_at.is_some_and(|at| Instant::now() >= at) {
+                running.restart_at = None;
+                running.restarts += 1;
+                running.child = start(file, entry, &dir, acro)?;
+                running.exit = None;
+                tracing::info!("respawned {} ({}), pid {} (restart {})", running.name, entry.node, running.child.id(), running.restarts);
             }
         }
         if let Some((name, exit)) = ended_by {
@@ -129,7 +149,7 @@ pub fn launch(file: &LaunchFile, acro: &std::path::Path, interrupted: Arc<Atomic
             result = exit;
             break;
         }
-        if children.iter().all(|r| r.exit.is_some()) {
+        if children.iter().all(|r| r.exit.is_some() && r.restart_at.is_none()) {
             result = children.iter().map(|r| r.exit.unwrap_or(0)).find(|c| *c != 0).unwrap_or(0);
             break;
         }

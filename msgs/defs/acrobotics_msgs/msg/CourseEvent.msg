@@ -7,6 +7,9 @@ uint8 OBSTACLE_FAILED=3
 uint8 TRIP=4
 uint8 FINISH=5
 uint8 TIMEOUT=6
+# The run stopped unscored: its inputs went away (the sim died or was
+# stopped), or the course node was interrupted. Not a fall.
+uint8 ABORTED=7
 
 std_msgs/Header header
 
