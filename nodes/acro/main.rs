@@ -2,6 +2,7 @@
 //! from the crates under `nodes/`; this file only parses the command line
 //! and hands over.
 
+use acrobotics::node_kinds;
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 
@@ -364,16 +365,6 @@ impl SimArgs {
 
 /// The nodes a launch file can name, each with its section's check: the
 /// launcher gets them from here and imports no node crate.
-fn node_kinds() -> [launcher::NodeKind; 5] {
-    use launcher::NodeKind;
-    [
-        NodeKind::configured::<sim_driver::SimDriverConfig>("sim"),
-        NodeKind::configured::<policy_node::PolicyConfig>("policy"),
-        NodeKind::configured::<course_node::CourseConfig>("course"),
-        NodeKind::configured::<bridge_node::BridgeConfig>("bridge"),
-        NodeKind::checked_by("bag", |section| bag_tools::check_args(&launcher::file::bag_args(section)?)),
-    ]
-}
 
 fn node_settings(cli: &Cli, default_name: &str) -> Result<acro_node::NodeSettings> {
     let mut settings = acro_node::NodeSettings::new(cli.node_name.as_deref().unwrap_or(default_name));

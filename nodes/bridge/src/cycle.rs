@@ -16,6 +16,8 @@ pub struct BridgeInputs {
     /// Roll, pitch, and when they came \[s\].
     pub attitude: Option<(f64, f64, f64)>,
     pub command: Option<PolicyCommand>,
+    /// The header stamp of the newest policy command taken \[ns\] (0: unstamped).
+    pub command_stamp: i64,
     pub estops: u64,
     /// Arm (true) or disarm requests: how many so far, and the newest.
     pub arm_requests: u64,

@@ -69,7 +69,10 @@ impl Intake {
             BridgeEvent::Map(m) => Forward::Map(m),
             BridgeEvent::Feet(m) => Forward::Feet(m),
             BridgeEvent::Targets(m) => {
+                let stamp = m.header.stamp.to_nanos();
+                check_order(stamp, inputs.command_stamp)?;
                 inputs.command = Some(PolicyCommand { targets: targets_by_name(&m)?, received: now });
+                inputs.command_stamp = stamp;
                 Forward::Nothing
             }
             BridgeEvent::Arm(m) => {
@@ -84,6 +87,21 @@ impl Intake {
             BridgeEvent::Shutdown => Forward::Nothing,
         })
     }
+}
+
+/// A policy command whose stamp is not newer than the last one taken came
+/// late over the network (reordered or duplicated: UDP delivers either)
+/// and is refused, counted in `target_messages_refused`. Unstamped
+/// commands (0) are not ordered, and a stamp more than `CLOCK_RESTART`
+/// back is a restarted clock (a sim reset under sim time), not a late
+/// packet. Stamps come from the policy's clock alone, so no clock sync
+/// with the robot is needed.
+fn check_order(stamp: i64, last: i64) -> Result<(), Refused> {
+    const CLOCK_RESTART: i64 = 1_000_000_000;
+    if stamp == 0 || last == 0 || stamp > last || last - stamp > CLOCK_RESTART {
+        return Ok(());
+    }
+    Err(Refused::Invalid(format!("is stamped {:.1} ms before the newest command taken: out of order or duplicated", (last - stamp) as f64 * 1e-6)))
 }
 
 /// The moving joints' transforms (parent link -> child link) at `q`.
@@ -143,6 +161,31 @@ mod tests {
         targets.position.remove(3);
         assert!(intake().take_in(&mut inputs, BridgeEvent::Targets(targets), 1.0).is_err());
         assert!(inputs.command.is_none());
+    }
+
+    #[test]
+    fn a_command_older_than_the_last_taken_is_refused_and_a_restarted_clock_is_not() {
+        let mut inputs = BridgeInputs::default();
+        let at = |ms: i64, value: f64| {
+            let mut m = JointState { name: JOINT_NAMES.iter().map(|s| s.to_string()).collect(), position: vec![value; 12], ..Default::default() };
+            m.header.stamp = Time::from_nanos(ms * 1_000_000);
+            BridgeEvent::Targets(m)
+        };
+        let i = intake();
+        i.take_in(&mut inputs, at(5000, 0.1), 1.0).unwrap();
+        i.take_in(&mut inputs, at(5020, 0.2), 1.02).unwrap();
+        // Reordered (5010 after 5020) and duplicated (5020 again): refused, the newest kept.
+        let late = i.take_in(&mut inputs, at(5010, 0.9), 1.03).err().expect("refused");
+        assert!(late.to_string().contains("10.0 ms before the newest command"), "{late}");
+        assert!(i.take_in(&mut inputs, at(5020, 0.9), 1.03).is_err());
+        assert_eq!(inputs.command.unwrap().targets[0], 0.2);
+        // A clock that went back 5 s restarted: taken.
+        i.take_in(&mut inputs, at(20, 0.3), 1.04).unwrap();
+        assert_eq!(inputs.command.unwrap().targets[0], 0.3);
+        // Unstamped commands are not ordered.
+        i.take_in(&mut inputs, at(0, 0.4), 1.05).unwrap();
+        i.take_in(&mut inputs, at(0, 0.5), 1.06).unwrap();
+        assert_eq!(inputs.command.unwrap().targets[0], 0.5);
     }
 
     #[test]

@@ -1,0 +1,3 @@
+#![no_main]
+// The body is acrobotics::fuzz::launch_file (nodes/acro/fuzz.rs).
+libfuzzer_sys::fuzz_target!(|data: &[u8]| acrobotics::fuzz::launch_file(data));

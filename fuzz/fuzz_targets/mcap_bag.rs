@@ -1,0 +1,3 @@
+#![no_main]
+// The body is acrobotics::fuzz::mcap_bag (nodes/acro/fuzz.rs).
+libfuzzer_sys::fuzz_target!(|data: &[u8]| acrobotics::fuzz::mcap_bag(data));
