@@ -2,38 +2,13 @@
 //! (the seeds from `fuzz/make_seeds.py`, what libFuzzer kept, and every
 //! crash it found, once fixed) through its target's body in
 //! `nodes/acro/fuzz.rs`. No input may panic, take more than 5 s, or ask
-//! for a single allocation of 1 GiB or more (the allocator below refuses
-//! it, which aborts the test: an unbounded allocation from a length field).
+//! for a single allocation of 1 GiB or more (`BoundedAllocator` refuses it,
+//! which aborts the test: an unbounded allocation from a length field).
 
-use std::alloc::{GlobalAlloc, Layout, System};
 use std::time::{Duration, Instant};
 
-struct Bounded;
-
-const LARGEST_ALLOCATION: usize = 1 << 30;
-
-// SAFETY: forwards to the system allocator; refusing (a null pointer) is
-// the allocator contract's way to fail.
-unsafe impl GlobalAlloc for Bounded {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if layout.size() >= LARGEST_ALLOCATION {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if new_size >= LARGEST_ALLOCATION {
-            return std::ptr::null_mut();
-        }
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static ALLOCATOR: Bounded = Bounded;
+static ALLOCATOR: acrobotics::fuzz::BoundedAllocator = acrobotics::fuzz::BoundedAllocator;
 
 #[test]
 fn every_corpus_input_returns_quickly_without_a_panic() {
@@ -48,7 +23,8 @@ fn every_corpus_input_returns_quickly_without_a_panic() {
         assert!(inputs.iter().any(|p| p.file_name().unwrap().to_string_lossy().starts_with("seed_")), "{target}: no seeds (fuzz/make_seeds.py)");
         let mut slowest = (Duration::ZERO, String::new());
         for input in &inputs {
-            let data = std::fs::read(input).unwrap();
+            // (A fuzzer running on the same folder may remove an input meanwhile.)
+            let Ok(data) = std::fs::read(input) else { continue };
             let started = Instant::now();
             body(&data);
             let took = started.elapsed();

@@ -71,3 +71,34 @@ pub fn mcap_bag(data: &[u8]) {
         }
     }
 }
+
+/// The global allocator of the fuzz targets and the corpus replay: a
+/// single allocation of 1 GiB or more is refused (Rust then aborts, which
+/// libFuzzer records as a crash). libFuzzer's own `-malloc_limit_mb` works
+/// only with a sanitizer's allocator, and `scripts/fuzz` builds without
+/// one; this catches a length field believed before it is checked (it
+/// found mcap's 3.9 GB chunk-header string).
+pub struct BoundedAllocator;
+
+/// The largest single allocation an input may cause.
+pub const LARGEST_ALLOCATION: usize = 1 << 30;
+
+// SAFETY: forwards to the system allocator; a null pointer is the
+// allocator contract's way to refuse.
+unsafe impl std::alloc::GlobalAlloc for BoundedAllocator {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        if layout.size() >= LARGEST_ALLOCATION {
+            return std::ptr::null_mut();
+        }
+        unsafe { std::alloc::System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: std::alloc::Layout, new_size: usize) -> *mut u8 {
+        if new_size >= LARGEST_ALLOCATION {
+            return std::ptr::null_mut();
+        }
+        unsafe { std::alloc::System.realloc(ptr, layout, new_size) }
+    }
+}

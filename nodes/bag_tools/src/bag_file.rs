@@ -128,7 +128,7 @@ impl BagContents {
                 OP_FOOTER => break,
                 _ => {}
             }
-            match mcap::parse_record(op, body) {
+            match parse_record(op, body) {
                 Ok(record) => {
                     if let Err(what) = contents.take(record, &mut catalogue) {
                         contents.damage.push(Damage { offset: record_offset, what: format!("{} record: {what}", op_name(op)) });
@@ -166,9 +166,19 @@ impl BagContents {
                 if header.uncompressed_crc != 0 && crc32fast::hash(&uncompressed) != header.uncompressed_crc {
                     return Err(format!("chunk ({}) is corrupted: its CRC does not match", if compression.is_empty() { "uncompressed" } else { &compression }));
                 }
+                // Record by record through `parse_record` (its attachment guard),
+                // not mcap's LinearReader, which parses without it.
                 let mut records = Vec::new();
-                for r in mcap::read::LinearReader::sans_magic(&uncompressed) {
-                    records.push(r.map_err(|e| format!("chunk is corrupted: {e}"))?.into_owned());
+                let mut at = 0;
+                while at < uncompressed.len() {
+                    let rest = &uncompressed[at..];
+                    let len = rest.get(1..9).map(|l| u64::from_le_bytes(l.try_into().expect("8 bytes"))).ok_or("chunk is corrupted: it ends inside a record header")?;
+                    if len > (rest.len() - 9) as u64 {
+                        return Err(format!("chunk is corrupted: a record claims {len} bytes but only {} remain", rest.len() - 9));
+                    }
+                    let record = parse_record(rest[0], &rest[9..9 + len as usize]).map_err(|e| format!("chunk is corrupted: {e}"))?;
+                    records.push(record.into_owned());
+                    at += 9 + len as usize;
                 }
                 self.compression.insert(compression);
                 for r in records {
@@ -207,6 +217,90 @@ impl BagContents {
     pub fn topic(&self, message: &BagMessage) -> &str {
         self.channels.get(&message.channel).map(|c| c.topic.as_str()).unwrap_or("")
     }
+}
+
+/// `mcap::parse_record`, after checking that every length the record
+/// claims fits in its body. mcap 0.24-0.26 (binrw underneath) allocates a
+/// string's or a vector's claimed length before reading it, up to 4 GiB
+/// from a u32, and slices an attachment shorter than its own fields out of
+/// bounds (a panic). Both were found by the `mcap_bag` fuzz target; the
+/// inputs are kept in fuzz/corpus/mcap_bag/ as crash_*. Written here
+/// because the crate has no bounded reading mode.
+fn parse_record(op: u8, body: &[u8]) -> Result<mcap::records::Record<'_>, String> {
+    lengths_fit(op, body).map_err(|what| format!("{what} (record of {} bytes)", body.len()))?;
+    mcap::parse_record(op, body).map_err(|e| e.to_string())
+}
+
+/// A record's fields in order, as far as lengths go (the MCAP spec's layouts).
+#[derive(Clone, Copy)]
+enum Field {
+    /// Fixed-size fields, this many bytes.
+    Fixed(usize),
+    /// A u32 length, then that many bytes of text.
+    Str,
+    /// A u32 byte length, then string → string pairs.
+    StrMap,
+    /// A u32 byte length, then fixed-size entries.
+    Bytes32,
+    /// A u64 byte length, then the bytes.
+    Bytes64,
+}
+
+fn layout(op: u8) -> &'static [Field] {
+    use Field::*;
+    match op {
+        0x01 => &[Str, Str],
+        0x03 => &[Fixed(2), Str, Str, Bytes32],
+        0x04 => &[Fixed(4), Str, Str, StrMap],
+        0x06 => &[Fixed(28), Str, Bytes64],
+        0x07 => &[Fixed(2), Bytes32],
+        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)],
+        0x09 => &[Fixed(16), Str, Str, Bytes64, Fixed(4)],
+        0x0A => &[Fixed(40), Str, Str],
+        0x0B => &[Fixed(42), Bytes32],
+        0x0C => &[Str, StrMap],
+        0x0D => &[Fixed(16), Str],
+        _ => &[],
+    }
+}
+
+fn lengths_fit(op: u8, body: &[u8]) -> Result<(), String> {
+    let mut at = 0usize;
+    for field in layout(op) {
+        let need = |at: usize, n: usize| if body.len().saturating_sub(at) >= n { Ok(()) } else { Err(format!("{} ends inside a field at byte {at}", op_name(op))) };
+        let u32_at = |at: usize| u32::from_le_bytes(body[at..at + 4].try_into().expect("4 bytes")) as usize;
+        match field {
+            Field::Fixed(n) => {
+                need(at, *n)?;
+                at += n;
+            }
+            Field::Str | Field::Bytes32 | Field::StrMap => {
+                need(at, 4)?;
+                let len = u32_at(at);
+                need(at + 4, len).map_err(|_| format!("{} claims a field of {len} bytes at byte {at}, past its end", op_name(op)))?;
+                if matches!(field, Field::StrMap) {
+                    // Each key and value is a string inside the map's bytes.
+                    let (mut k, end) = (at + 4, at + 4 + len);
+                    while k < end {
+                        if end - k < 4 || u32_at(k) > end - k - 4 {
+                            return Err(format!("{} has a map entry longer than its map at byte {k}", op_name(op)));
+                        }
+                        k += 4 + u32_at(k);
+                    }
+                }
+                at += 4 + len;
+            }
+            Field::Bytes64 => {
+                need(at, 8)?;
+                let len = u64::from_le_bytes(body[at..at + 8].try_into().expect("8 bytes"));
+                if len > (body.len() - at - 8) as u64 {
+                    return Err(format!("{} claims {len} bytes of data at byte {at}, past its end", op_name(op)));
+                }
+                at += 8 + len as usize;
+            }
+        }
+    }
+    Ok(())
 }
 
 fn decompress(compression: &str, data: &[u8], size: usize) -> Result<Vec<u8>, String> {
