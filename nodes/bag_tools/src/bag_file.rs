@@ -240,8 +240,10 @@ enum Field {
     Str,
     /// A u32 byte length, then string → string pairs.
     StrMap,
-    /// A u32 byte length, then fixed-size entries.
-    Bytes32,
+    /// A u32 byte length, then entries of this many bytes (mcap reads a
+    /// map whose length is not a whole number of entries past its end,
+    /// misreading every field after it).
+    Bytes32(usize),
     /// A u64 byte length, then the bytes.
     Bytes64,
 }
@@ -250,14 +252,14 @@ fn layout(op: u8) -> &'static [Field] {
     use Field::*;
     match op {
         0x01 => &[Str, Str],
-        0x03 => &[Fixed(2), Str, Str, Bytes32],
+        0x03 => &[Fixed(2), Str, Str, Bytes32(1)],
         0x04 => &[Fixed(4), Str, Str, StrMap],
         0x06 => &[Fixed(28), Str, Bytes64],
-        0x07 => &[Fixed(2), Bytes32],
-        0x08 => &[Fixed(32), Bytes32, Fixed(8), Str, Fixed(16)],
+        0x07 => &[Fixed(2), Bytes32(16)],
+        0x08 => &[Fixed(32), Bytes32(10), Fixed(8), Str, Fixed(16)],
         0x09 => &[Fixed(16), Str, Str, Bytes64, Fixed(4)],
         0x0A => &[Fixed(40), Str, Str],
-        0x0B => &[Fixed(42), Bytes32],
+        0x0B => &[Fixed(42), Bytes32(10)],
         0x0C => &[Str, StrMap],
         0x0D => &[Fixed(16), Str],
         _ => &[],
@@ -274,18 +276,27 @@ fn lengths_fit(op: u8, body: &[u8]) -> Result<(), String> {
                 need(at, *n)?;
                 at += n;
             }
-            Field::Str | Field::Bytes32 | Field::StrMap => {
+            Field::Str | Field::Bytes32(_) | Field::StrMap => {
                 need(at, 4)?;
                 let len = u32_at(at);
                 need(at + 4, len).map_err(|_| format!("{} claims a field of {len} bytes at byte {at}, past its end", op_name(op)))?;
+                if let Field::Bytes32(entry) = field
+                    && len % entry != 0
+                {
+                    return Err(format!("{} has a list of {len} bytes at byte {at}, not a whole number of {entry}-byte entries", op_name(op)));
+                }
                 if matches!(field, Field::StrMap) {
                     // Each key and value is a string inside the map's bytes.
-                    let (mut k, end) = (at + 4, at + 4 + len);
+                    let (mut k, end, mut strings) = (at + 4, at + 4 + len, 0);
                     while k < end {
                         if end - k < 4 || u32_at(k) > end - k - 4 {
                             return Err(format!("{} has a map entry longer than its map at byte {k}", op_name(op)));
                         }
                         k += 4 + u32_at(k);
+                        strings += 1;
+                    }
+                    if strings % 2 != 0 {
+                        return Err(format!("{} has a map with a key and no value at byte {at}", op_name(op)));
                     }
                 }
                 at += 4 + len;
