@@ -73,7 +73,7 @@ fn the_robot_bridge_over_a_lossy_reordering_and_partitioned_link() {
             let arm = node.publisher::<Bool>("/bridge/arm", QosPreset::Command).unwrap();
             let reset = node.publisher::<acro_msgs::std_msgs::StringMsg>("/sim/reset", QosPreset::Command).unwrap();
             let status = node.subscribe::<BridgeStatus>("/bridge/status", QosPreset::Latched).unwrap();
-            let policy_status = node.subscribe::<PolicyStatus>("/acro/policy/status", QosPreset::Latched).unwrap();
+            let policy_status = node.subscribe::<PolicyStatus>("/policy/status", QosPreset::Latched).unwrap();
             // The newest status within `within`.
             let newest = async |within: Duration| -> Option<BridgeStatus> {
                 let mut last = None;

@@ -8,7 +8,7 @@ use acro_terrain::course::Course;
 use plotters::prelude::*;
 
 /// DejaVu Sans from the system (fonts-dejavu-core); without it the plot has no text.
-fn font_available() -> bool {
+pub fn font_available() -> bool {
     use std::sync::OnceLock;
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     *REGISTERED.get_or_init(|| {
