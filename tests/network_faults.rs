@@ -37,7 +37,7 @@ struct Figures {
     frames_duplicated: u64,
     rearm_s: Vec<f64>,
     /// Share of the bridge's status messages in RUNNING while the case ran.
-    running_share: f64,
+    running_share: Option<f64>,
 }
 
 #[test]
@@ -147,7 +147,7 @@ fn the_robot_bridge_over_a_lossy_reordering_and_partitioned_link() {
                         last_arm = Instant::now();
                     }
                 }
-                f.running_share = running as f64 / all.max(1) as f64;
+                f.running_share = Some(running as f64 / all.max(1) as f64);
                 *impairment.lock().unwrap() = Impairment::default();
                 let (after, skipped_after) = snapshot().await;
                 let link_after = *counts.lock().unwrap();
@@ -187,10 +187,10 @@ fn the_robot_bridge_over_a_lossy_reordering_and_partitioned_link() {
     for f in &figures {
         let rearm = f.rearm_s.iter().map(|s| format!("{s:.1}")).collect::<Vec<_>>().join(", ");
         eprintln!(
-            "| {} | {} | {:.0} % | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
             f.name,
             f.faults,
-            f.running_share * 100.0,
+            f.running_share.map(|r| format!("{:.0} %", r * 100.0)).unwrap_or_else(|| "-".into()),
             if rearm.is_empty() { "-".into() } else { rearm },
             f.targets_refused,
             f.policy_skipped_stale,

@@ -4,8 +4,11 @@
 //! (`cargo +nightly fuzz run <target>`); `tests/fuzz_corpus.rs` replays the
 //! corpus in `fuzz/corpus/<target>/` on stable, in `./scripts/test`.
 
+/// A target's body: takes any bytes, returns without a panic.
+pub type Target = fn(&[u8]);
+
 /// The targets by name, as `fuzz/corpus/` and `fuzz/fuzz_targets/` name them.
-pub const TARGETS: [(&str, fn(&[u8])); 5] = [("cdr", cdr), ("launch_file", launch_file), ("course_file", course_file), ("onnx_model", onnx_model), ("mcap_bag", mcap_bag)];
+pub const TARGETS: [(&str, Target); 5] = [("cdr", cdr), ("launch_file", launch_file), ("course_file", course_file), ("onnx_model", onnx_model), ("mcap_bag", mcap_bag)];
 
 /// A DDS sample of any registered type, decoded as `acro topic echo`, the
 /// bag tools and every subscriber decode it. The input names its type

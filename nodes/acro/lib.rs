@@ -5,7 +5,8 @@
 
 pub mod fuzz;
 
-/// The nodes `acro launch` can start, each with the check of its section.
+/// The nodes a launch file can name, each with its section's check: the
+/// launcher gets them from here and imports no node crate.
 pub fn node_kinds() -> [launcher::NodeKind; 5] {
     use launcher::NodeKind;
     [

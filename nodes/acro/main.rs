@@ -363,9 +363,6 @@ impl SimArgs {
     }
 }
 
-/// The nodes a launch file can name, each with its section's check: the
-/// launcher gets them from here and imports no node crate.
-
 fn node_settings(cli: &Cli, default_name: &str) -> Result<acro_node::NodeSettings> {
     let mut settings = acro_node::NodeSettings::new(cli.node_name.as_deref().unwrap_or(default_name));
     settings.namespace = cli.namespace.clone();
