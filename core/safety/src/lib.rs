@@ -247,10 +247,9 @@ impl SafetyLayer {
     /// is asked to move faster than `soft_start_speed` × its velocity
     /// limit, and the whole way takes at least `soft_start_duration`. The
     /// ramp waits while any joint lags its reference by more than
-    /// `soft_start_max_lag`: a foot held by friction would otherwise wind
-    /// the PD up, and break free at the joint's velocity limit (measured
-    /// on MuJoCo: 0.3 rad of wind-up snapped a knee at 7.7 rad/s).
-    /// Returns whether the reference moved.
+    /// `soft_start_max_lag`: against a held leg the PD would otherwise
+    /// wind up without bound and release it all at once. Returns whether
+    /// the reference moved.
     fn ramp(config: &SafetyConfig, from: &[f64; 12], reference: &mut [f64; 12], measured: &[f64; 12]) -> bool {
         if (0..12).any(|i| (reference[i] - measured[i]).abs() > config.soft_start_max_lag) {
             return false;
