@@ -91,23 +91,6 @@ fn unknown_keys_and_missing_files_are_refused_by_name() {
     assert!(String::from_utf8_lossy(&missing.stderr).contains("absent.toml"));
 }
 
-/// The launcher's stderr, line by line as it comes, for a test to watch.
-fn watch_stderr(guard: &mut ChildGuard) -> std::sync::Arc<std::sync::Mutex<Vec<String>>> {
-    use std::io::BufRead;
-    let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
-    let child = guard.child.as_mut().unwrap();
-    let (stdout, stderr) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
-    // stdout drained unread: a full pipe would stop the launcher.
-    std::thread::spawn(move || std::io::copy(&mut std::io::BufReader::new(stdout), &mut std::io::sink()));
-    let sink = lines.clone();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-            sink.lock().unwrap().push(line);
-        }
-    });
-    lines
-}
-
 /// The pid in the newest launcher line that contains `what` (`started policy`, `respawned policy`).
 fn pid_from(lines: &std::sync::Mutex<Vec<String>>, what: &str) -> Option<i32> {
     lines.lock().unwrap().iter().rev().find(|l| l.contains(what)).and_then(|l| l.split(", pid ").nth(1)).and_then(|p| p.split(' ').next()).and_then(|p| p.trim().parse().ok())
@@ -133,7 +116,7 @@ fn a_killed_policy_is_damped_by_the_bridge_respawned_by_the_launcher_and_an_arm_
     let path = scratch_dir("launch_respawn").join("sim_robot_respawn.toml");
     std::fs::write(&path, toml::to_string(&file).unwrap()).unwrap();
     let mut guard = ChildGuard::spawn("acro launch", launch(domain, &path));
-    let lines = watch_stderr(&mut guard);
+    let lines = guard.watch_stderr(|_| true);
     let runtime = tokio::runtime::Runtime::new().unwrap();
     runtime.block_on(async {
         let mut settings = NodeSettings::new("operator");

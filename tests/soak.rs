@@ -13,9 +13,7 @@ mod support;
 use acro_msgs::acrobotics_msgs::PolicyStatus;
 use acro_node::{AcroNode, NodeSettings, QosPreset};
 use std::collections::BTreeMap;
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use support::*;
 
@@ -118,20 +116,8 @@ fn the_soak_keeps_memory_and_files_flat_and_the_bag_splits() {
     let mut command = command_in_domain(acro(), domain);
     command.current_dir(repo_root()).arg("launch").arg(&launch_file).env("ACRO_LOG", "info,ros2_client=warn,rustdds=warn,course_node=warn");
     let mut launch = ChildGuard::spawn("acro launch (soak)", command);
-    let lines = Arc::new(Mutex::new(Vec::<String>::new()));
-    {
-        let child = launch.child.as_mut().unwrap();
-        let (stdout, stderr) = (child.stdout.take().unwrap(), child.stderr.take().unwrap());
-        std::thread::spawn(move || std::io::copy(&mut std::io::BufReader::new(stdout), &mut std::io::sink()));
-        let sink = lines.clone();
-        std::thread::spawn(move || {
-            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
-                if line.contains(", pid ") || line.contains("exited") {
-                    sink.lock().unwrap().push(line);
-                }
-            }
-        });
-    }
+    // Only the launcher's pid and exit lines: two hours of the nodes' logs would fill the test's memory.
+    let lines = launch.watch_stderr(|line| line.contains(", pid ") || line.contains("exited"));
     let runtime = tokio::runtime::Runtime::new().unwrap();
     let samples = runtime.block_on(async {
         let mut settings = NodeSettings::new("soak_sampler");

@@ -89,6 +89,24 @@ impl ChildGuard {
         (status.unwrap().success(), stdout, stderr)
     }
 
+    /// The child's stderr lines that `keep` accepts, collected as they come
+    /// (a test watches a launcher's log); its stdout is drained unread, as
+    /// a full pipe would stop the child.
+    pub fn watch_stderr(&mut self, keep: fn(&str) -> bool) -> std::sync::Arc<std::sync::Mutex<Vec<String>>> {
+        use std::io::BufRead;
+        let lines = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let child = self.child.as_mut().expect("child");
+        let (stdout, stderr) = (child.stdout.take().expect("piped"), child.stderr.take().expect("piped"));
+        std::thread::spawn(move || std::io::copy(&mut std::io::BufReader::new(stdout), &mut std::io::sink()));
+        let sink = lines.clone();
+        std::thread::spawn(move || {
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok).filter(|l| keep(l)) {
+                sink.lock().unwrap().push(line);
+            }
+        });
+        lines
+    }
+
     /// Sends SIGINT (as Ctrl-C would).
     pub fn interrupt(&self) {
         self.signal(2);
